@@ -1,0 +1,179 @@
+//! Constants shared by the reference and the shaders, defined once.
+//!
+//! Each constant here is also emitted as WGSL by [`wgsl_source`], which the `attmc-shaders`
+//! crate prepends to every shader, so the two sides can never disagree on a value. Floating-point
+//! constants become WGSL abstract floats and are rounded once to the shader's precision (f32 or f64),
+//! exactly as `x as f32` rounds them here.
+
+macro_rules! shared_constants {
+    ($( $(#[doc = $doc:literal])* $kind:ident $name:ident = $value:expr; )*) => {
+        $( $(#[doc = $doc])* pub const $name: shared_constants!(@ty $kind) = $value; )*
+
+        /// Every shared constant as a WGSL declaration, in definition order.
+        pub fn wgsl_source() -> String {
+            let mut s = String::from("// Generated from attmc-reference/src/constants.rs; do not edit.\n");
+            $( s.push_str(&shared_constants!(@wgsl $kind $name)); )*
+            s
+        }
+
+        /// Names of every shared constant (used by tests that check the WGSL side uses them).
+        pub const NAMES: &[&str] = &[$(stringify!($name)),*];
+    };
+    (@ty f64) => { f64 };
+    (@ty u32) => { u32 };
+    (@wgsl f64 $name:ident) => { format!("const {} = {:?};\n", stringify!($name), $name) };
+    (@wgsl u32 $name:ident) => { format!("const {}: u32 = {}u;\n", stringify!($name), $name) };
+}
+
+shared_constants! {
+    // ---- Philox4x32-10 (Salmon et al. 2011, Random123) ----
+    /// Philox 4x32 multiplier for lanes 0/1.
+    u32 PHILOX_M0 = 0xD251_1F53;
+    /// Philox 4x32 multiplier for lanes 2/3.
+    u32 PHILOX_M1 = 0xCD9E_8D57;
+    /// Philox key increment (golden ratio).
+    u32 PHILOX_W0 = 0x9E37_79B9;
+    /// Philox key increment (sqrt(3) − 1).
+    u32 PHILOX_W1 = 0xBB67_AE85;
+    /// Philox rounds.
+    u32 PHILOX_ROUNDS = 10;
+
+    // ---- Random streams (SPEC §7): counter word 3 ----
+    /// Stream of the per-run dispersion draws (scenario parameters, sensor realisations).
+    u32 STREAM_DISPERSION = 0;
+    /// Stream of the gyro noise (angle random walk and rate random walk).
+    u32 STREAM_GYRO = 1;
+    /// Stream of star-tracker head 0's high-frequency noise; head h uses STREAM_STR_HEAD0 + h.
+    u32 STREAM_STR_HEAD0 = 2;
+    /// Most star-tracker heads an instance may carry (SPEC §3: two, a third optional).
+    u32 MAX_HEADS = 3;
+
+    // ---- Uniform conversion (SPEC §7) ----
+    /// 2^-24: the uniform is ((u >> 8) + 0.5) · 2^-24.
+    f64 TWO_POW_M24 = 5.960464477539063e-8;
+
+    // ---- Elementary functions built from + − × ÷ sqrt (SPEC §7, §8) ----
+    /// ln 2, high part (Cody–Waite split: exact when multiplied by an exponent below 2^11 in f64).
+    f64 LN2_HI = 0.693145751953125;
+    /// ln 2 − LN2_HI.
+    f64 LN2_LO = 1.4286068203094173e-6;
+    /// √½, the lower end of the reduced range of `ln`.
+    f64 SQRT_HALF = 0.7071067811865476;
+    /// 2π.
+    f64 TWO_PI = 6.283185307179586;
+    /// π/2.
+    f64 HALF_PI = 1.5707963267948966;
+    /// π/4.
+    f64 QUARTER_PI = 0.7853981633974483;
+    /// 2/π, to pick the quadrant of an angle in radians.
+    f64 TWO_OVER_PI = 0.6366197723675814;
+    /// π/2 split in three for Cody–Waite reduction; each part has at most 17 significant bits
+    /// so that k·part is exact for |k| < 2^7 in f32 and |k| < 2^36 in f64.
+    f64 HALF_PI_A = 1.5707855224609375;
+    /// Second part of π/2.
+    f64 HALF_PI_B = 1.0804273188114166e-5;
+    /// Remainder of π/2.
+    f64 HALF_PI_C = 6.077100506506192e-11;
+
+    // ---- Polynomial coefficients (Taylor; exact rationals rounded once to f64) ----
+    /// cos Taylor coefficient of x^2: (−1)^1/2!.
+    f64 COS_C2 = -0.5;
+    /// sin Taylor coefficient of x^3: (−1)^1/3!.
+    f64 SIN_C3 = -0.16666666666666666;
+    /// cos Taylor coefficient of x^4: (−1)^2/4!.
+    f64 COS_C4 = 0.041666666666666664;
+    /// sin Taylor coefficient of x^5: (−1)^2/5!.
+    f64 SIN_C5 = 0.008333333333333333;
+    /// cos Taylor coefficient of x^6: (−1)^3/6!.
+    f64 COS_C6 = -0.001388888888888889;
+    /// sin Taylor coefficient of x^7: (−1)^3/7!.
+    f64 SIN_C7 = -0.0001984126984126984;
+    /// cos Taylor coefficient of x^8: (−1)^4/8!.
+    f64 COS_C8 = 2.48015873015873e-05;
+    /// sin Taylor coefficient of x^9: (−1)^4/9!.
+    f64 SIN_C9 = 2.7557319223985893e-06;
+    /// cos Taylor coefficient of x^10: (−1)^5/10!.
+    f64 COS_C10 = -2.755731922398589e-07;
+    /// sin Taylor coefficient of x^11: (−1)^5/11!.
+    f64 SIN_C11 = -2.505210838544172e-08;
+    /// cos Taylor coefficient of x^12: (−1)^6/12!.
+    f64 COS_C12 = 2.08767569878681e-09;
+    /// sin Taylor coefficient of x^13: (−1)^6/13!.
+    f64 SIN_C13 = 1.6059043836821613e-10;
+    /// cos Taylor coefficient of x^14: (−1)^7/14!.
+    f64 COS_C14 = -1.1470745597729725e-11;
+    /// sin Taylor coefficient of x^15: (−1)^7/15!.
+    f64 SIN_C15 = -7.647163731819816e-13;
+    /// cos Taylor coefficient of x^16: (−1)^8/16!.
+    f64 COS_C16 = 4.779477332387385e-14;
+    /// sin Taylor coefficient of x^17: (−1)^8/17!.
+    f64 SIN_C17 = 2.8114572543455206e-15;
+    /// 1/3: atanh series coefficient of s^2 in ln m = 2s·Σ s^2k/(2k+1).
+    f64 INV_3 = 0.3333333333333333;
+    /// 1/5: atanh series coefficient of s^4 in ln m = 2s·Σ s^2k/(2k+1).
+    f64 INV_5 = 0.2;
+    /// 1/7: atanh series coefficient of s^6 in ln m = 2s·Σ s^2k/(2k+1).
+    f64 INV_7 = 0.14285714285714285;
+    /// 1/9: atanh series coefficient of s^8 in ln m = 2s·Σ s^2k/(2k+1).
+    f64 INV_9 = 0.1111111111111111;
+    /// 1/11: atanh series coefficient of s^10 in ln m = 2s·Σ s^2k/(2k+1).
+    f64 INV_11 = 0.09090909090909091;
+    /// 1/13: atanh series coefficient of s^12 in ln m = 2s·Σ s^2k/(2k+1).
+    f64 INV_13 = 0.07692307692307693;
+    /// 1/15: atanh series coefficient of s^14 in ln m = 2s·Σ s^2k/(2k+1).
+    f64 INV_15 = 0.06666666666666667;
+    /// 1/17: atanh series coefficient of s^16 in ln m = 2s·Σ s^2k/(2k+1).
+    f64 INV_17 = 0.058823529411764705;
+    /// 1/19: atanh series coefficient of s^18 in ln m = 2s·Σ s^2k/(2k+1).
+    f64 INV_19 = 0.05263157894736842;
+    /// 1/21: atanh series coefficient of s^20 in ln m = 2s·Σ s^2k/(2k+1).
+    f64 INV_21 = 0.047619047619047616;
+    /// 1/23: atanh series coefficient of s^22 in ln m = 2s·Σ s^2k/(2k+1).
+    f64 INV_23 = 0.043478260869565216;
+    /// 1/25: atanh series coefficient of s^24 in ln m = 2s·Σ s^2k/(2k+1).
+    f64 INV_25 = 0.04;
+}
+
+/// Gravitational parameter of the Earth, m³/s² (SPEC §2).
+pub const EARTH_MU_M3_S2: f64 = 3.986004418e14;
+/// Equatorial radius of the Earth, m (SPEC §2).
+pub const EARTH_RADIUS_M: f64 = 6_378_137.0;
+/// Arcseconds per radian.
+pub const ARCSEC_PER_RAD: f64 = 180.0 * 3600.0 / std::f64::consts::PI;
+/// Degrees per radian.
+pub const DEG_PER_RAD: f64 = 180.0 / std::f64::consts::PI;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn split_constants_sum_to_their_value() {
+        assert_eq!(LN2_HI + LN2_LO, std::f64::consts::LN_2);
+        let half_pi = HALF_PI_A + HALF_PI_B + HALF_PI_C;
+        assert!((half_pi - std::f64::consts::FRAC_PI_2).abs() < 1e-16);
+        assert_eq!(TWO_PI, 2.0 * std::f64::consts::PI);
+        assert_eq!(TWO_POW_M24, 2f64.powi(-24));
+        assert_eq!(SQRT_HALF, std::f64::consts::FRAC_1_SQRT_2);
+    }
+
+    #[test]
+    fn cody_waite_parts_are_short() {
+        // A part with at most 17 significant bits times an integer below 2^7 is exact in f32.
+        for part in [HALF_PI_A, HALF_PI_B] {
+            let bits = part.abs().to_bits() & ((1u64 << 52) - 1);
+            assert!(bits.trailing_zeros() >= 52 - 16, "{part} has too many bits");
+        }
+        let hi_bits = LN2_HI.to_bits() & ((1u64 << 52) - 1);
+        assert!(hi_bits.trailing_zeros() >= 52 - 16);
+    }
+
+    #[test]
+    fn wgsl_source_declares_every_constant() {
+        let src = wgsl_source();
+        for name in NAMES {
+            assert!(src.contains(&format!("const {name}")), "{name} missing");
+        }
+        assert!(src.contains("const STREAM_GYRO: u32 = 1u;"));
+    }
+}

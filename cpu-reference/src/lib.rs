@@ -1,0 +1,25 @@
+//! attmc's reference models in f64: the oracle the WGSL shaders are checked against, the CPU
+//! fallback engine and the single-run replay.
+//!
+//! Every module has a WGSL twin of the same name under `shaders/shader/` and implements the
+//! section of `SPEC.md` (and the thesis equation) its doc comments cite. Conventions (SPEC §1):
+//! scalar-first quaternions, passive attitude matrices, `A(q ⊗ p) = A(q) A(p)`.
+
+pub mod constants;
+pub mod control;
+pub mod dynamics;
+pub mod gyro;
+pub mod lvlh;
+pub mod mathfn;
+pub mod params;
+pub mod quaternion;
+pub mod rng;
+pub mod star_tracker;
+#[cfg(any(test, feature = "strategies"))]
+pub mod strategies;
+pub mod torques;
+pub mod truth;
+
+pub use nalgebra;
+pub use params::InstanceParams;
+pub use quaternion::Quat;

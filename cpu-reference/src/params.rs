@@ -1,0 +1,149 @@
+//! Per-instance parameters of the truth model and sensors: everything one Monte Carlo instance
+//! needs, already sampled from its dispersions and reduced to SI units and radians.
+//!
+//! These are built on the host from a scenario (engine crate, `scenario` module) and are the
+//! same values the GPU receives per instance.
+
+use crate::constants::MAX_HEADS;
+use crate::quaternion::Quat;
+use nalgebra::{Matrix3, Vector3};
+
+/// Circular orbit and the analytic LVLH frame (SPEC §2, thesis §2.1).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OrbitParams {
+    /// Orbital rate ω0 = √(μ/r³), rad/s.
+    pub omega0_rad_s: f64,
+    /// Orbit radius r = R⊕ + h, m.
+    pub radius_m: f64,
+    /// Orbital speed V = √(μ/r), m/s.
+    pub speed_m_s: f64,
+    /// Attitude of LVLH relative to ECI at t = 0, q_LI(0).
+    pub q_li0: Quat,
+}
+
+/// Rigid body (eq 4.1).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyParams {
+    /// Inertia about the centre of mass in body axes, kg m².
+    pub inertia: Matrix3<f64>,
+    /// Its inverse.
+    pub inertia_inv: Matrix3<f64>,
+}
+
+/// Disturbance torques (SPEC §2 table); a scale of 0 switches a torque off.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TorqueParams {
+    /// Multiplier of the gravity-gradient torque (eq 2.56), 1 = nominal.
+    pub gravity_gradient_scale: f64,
+    /// Drag force magnitude ½ ρ Cd A V², already scaled, N (eq 2.58).
+    pub drag_force_n: f64,
+    /// Drag centre of pressure relative to the centre of mass, body axes, m.
+    pub drag_cp_m: Vector3<f64>,
+    /// Solar-pressure force magnitude p A (1 + r_f), already scaled, N (eq 2.59).
+    pub srp_force_n: f64,
+    /// Solar-pressure centre of pressure, body axes, m.
+    pub srp_cp_m: Vector3<f64>,
+    /// Unit vector to the Sun in ECI (fixed).
+    pub sun_eci: Vector3<f64>,
+    /// Geomagnetic field magnitude 2 M λ / r³, already scaled, T (eq 2.61).
+    pub mag_field_t: f64,
+    /// Residual magnetic dipole of the spacecraft, body axes, A m².
+    pub mag_dipole_am2: Vector3<f64>,
+}
+
+/// PD attitude control (eq 2.47–2.48).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlParams {
+    /// Proportional gain per axis, N m (per unit quaternion vector part).
+    pub kp: Vector3<f64>,
+    /// Derivative gain per axis, N m s.
+    pub kd: Vector3<f64>,
+    /// Desired attitude relative to LVLH, q_des.
+    pub q_des: Quat,
+    /// Per-axis torque limit, N m, applied when `saturate` is set.
+    pub saturation_nm: Vector3<f64>,
+    /// Whether the per-axis saturation is applied.
+    pub saturate: bool,
+}
+
+/// Rate-integrating gyro triad (eq 3.63–3.66, SPEC §3).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GyroParams {
+    /// Truth steps per gyro sample.
+    pub period_steps: u32,
+    /// Angle random walk σv, rad/s^½.
+    pub sigma_v: f64,
+    /// Rate random walk σu, rad/s^(3/2).
+    pub sigma_u: f64,
+    /// Scale-factor error per axis (dimensionless, 100 ppm = 1e-4).
+    pub scale_factor: Vector3<f64>,
+    /// Bias at t = 0 per axis, rad/s.
+    pub bias0_rad_s: Vector3<f64>,
+}
+
+/// Rate breakpoints of the high-frequency noise table (Table 3.2), rad/s.
+pub type NoiseRates = [f64; 4];
+
+/// One star-tracker head (eq 3.61, SPEC §3).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HeadParams {
+    /// Nominal mount q_S0←B.
+    pub q_s0b: Quat,
+    /// Misalignment δq_mis (true vs nominal, sensor axes), constant per run.
+    pub q_mis: Quat,
+    /// Bias δq_bias (sensor axes), constant per run.
+    pub q_bias: Quat,
+    /// Low-frequency error amplitude per sensor axis (√2 σ), rad.
+    pub lf_amplitude_rad: Vector3<f64>,
+    /// Low-frequency error phase per sensor axis, rad.
+    pub lf_phase_rad: Vector3<f64>,
+    /// High-frequency noise 1σ per sensor axis (rows X, Y, Z) at each rate breakpoint, rad.
+    pub noise_sigma_rad: [[f64; 4]; 3],
+}
+
+/// The star-tracker assembly.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StarTrackerParams {
+    /// Truth steps per star-tracker sample.
+    pub period_steps: u32,
+    /// Number of heads in use (≤ MAX_HEADS).
+    pub n_heads: u32,
+    /// The heads; entries past `n_heads` are ignored.
+    pub heads: [HeadParams; MAX_HEADS as usize],
+    /// Breakpoints of the noise table, body rate magnitude, rad/s.
+    pub noise_rates_rad_s: NoiseRates,
+    /// No output above this body rate, rad/s (Normal Mode limit); `None` = gate off.
+    pub max_rate_rad_s: Option<f64>,
+    /// Low-frequency error angular frequency, rad/s (the orbital rate).
+    pub lf_omega_rad_s: f64,
+}
+
+/// Initial truth state relative to LVLH.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InitialState {
+    /// q_BL(0).
+    pub q_bl: Quat,
+    /// ω_BL(0), body axes, rad/s.
+    pub rate_bl_rad_s: Vector3<f64>,
+}
+
+/// Everything one instance needs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InstanceParams {
+    /// Integration step, s.
+    pub dt_s: f64,
+    /// Orbit and LVLH.
+    pub orbit: OrbitParams,
+    /// Rigid body.
+    pub body: BodyParams,
+    /// Disturbances.
+    pub torques: TorqueParams,
+    /// Controller.
+    pub control: ControlParams,
+    /// Gyro.
+    pub gyro: GyroParams,
+    /// Star trackers.
+    pub star_tracker: StarTrackerParams,
+    /// Initial state.
+    pub initial: InitialState,
+}

@@ -1,0 +1,205 @@
+//! Quaternion algebra in the SPEC §1 convention: scalar first, passive attitude matrix
+//! (eq 2.32), product of eq 2.30 so that `A(q ⊗ p) = A(q) A(p)`, and `q_C←A = q_C←B ⊗ q_B←A`.
+//! Twin: `shaders/shader/shared/quaternion.wgsl`.
+
+use crate::mathfn;
+use nalgebra::{Matrix3, Vector3};
+
+/// A quaternion `[q0, q1, q2, q3]`, scalar first (SPEC §1).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Quat(pub [f64; 4]);
+
+/// Skew matrix `[v×]` with `[v×] w = v × w`.
+pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+}
+
+impl Quat {
+    /// The identity rotation.
+    pub const IDENTITY: Quat = Quat([1.0, 0.0, 0.0, 0.0]);
+
+    /// From scalar part and vector part.
+    pub fn from_parts(q0: f64, v: Vector3<f64>) -> Self {
+        Quat([q0, v.x, v.y, v.z])
+    }
+
+    /// Scalar part q0.
+    pub fn scalar(&self) -> f64 {
+        self.0[0]
+    }
+
+    /// Vector part [q1, q2, q3].
+    pub fn vector(&self) -> Vector3<f64> {
+        Vector3::new(self.0[1], self.0[2], self.0[3])
+    }
+
+    /// Euclidean norm |q|.
+    pub fn norm(&self) -> f64 {
+        let q = &self.0;
+        (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt()
+    }
+
+    /// q / |q|.
+    pub fn normalized(&self) -> Self {
+        let n = self.norm();
+        Quat(self.0.map(|c| c / n))
+    }
+
+    /// Conjugate = inverse for a unit quaternion: [q0, −v].
+    pub fn conj(&self) -> Self {
+        let q = &self.0;
+        Quat([q[0], -q[1], -q[2], -q[3]])
+    }
+
+    /// −q (the same attitude).
+    pub fn neg(&self) -> Self {
+        Quat(self.0.map(|c| -c))
+    }
+
+    /// The same attitude with q0 ≥ 0 (reporting and residual hemisphere only, SPEC §1).
+    pub fn canonical(&self) -> Self {
+        if self.0[0] < 0.0 { self.neg() } else { *self }
+    }
+
+    /// Product of eq 2.30: `q ⊗ p = [q0 p0 − v·w ; q0 w + p0 v − v × w]`.
+    pub fn mul(&self, p: &Quat) -> Quat {
+        let (q0, v) = (self.scalar(), self.vector());
+        let (p0, w) = (p.scalar(), p.vector());
+        Quat::from_parts(q0 * p0 - v.dot(&w), q0 * w + p0 * v - v.cross(&w))
+    }
+
+    /// Passive attitude matrix of eq 2.32: `A(q) = (q0² − |v|²) I + 2 v vᵀ − 2 q0 [v×]`.
+    pub fn to_matrix(&self) -> Matrix3<f64> {
+        let (q0, v) = (self.scalar(), self.vector());
+        Matrix3::identity() * (q0 * q0 - v.dot(&v)) + 2.0 * v * v.transpose() - 2.0 * q0 * skew(&v)
+    }
+
+    /// `A(q) x`: a vector's components in the target frame, from those in the source frame.
+    pub fn rotate(&self, x: &Vector3<f64>) -> Vector3<f64> {
+        let (q0, v) = (self.scalar(), self.vector());
+        (q0 * q0 - v.dot(&v)) * x + 2.0 * v.dot(x) * v - 2.0 * q0 * v.cross(x)
+    }
+
+    /// `A(q)ᵀ x`: components in the source frame from those in the target frame.
+    pub fn rotate_inv(&self, x: &Vector3<f64>) -> Vector3<f64> {
+        self.conj().rotate(x)
+    }
+
+    /// Rotation by angle |φ| about φ/|φ|, as the frame change `A = exp(−[φ×])` (so that
+    /// `δq(φ) ≈ [1, φ/2]`); exact for any |φ| ≤ 200 rad.
+    pub fn from_rotvec(phi: &Vector3<f64>) -> Quat {
+        let angle = phi.norm();
+        if angle == 0.0 {
+            return Quat::IDENTITY;
+        }
+        let (s, c) = mathfn::sincos(0.5 * angle);
+        Quat::from_parts(c, phi * (s / angle))
+    }
+
+    /// The rotation vector of q, taken in the q0 ≥ 0 hemisphere (inverse of `from_rotvec`).
+    pub fn to_rotvec(&self) -> Vector3<f64> {
+        let q = self.canonical();
+        let v = q.vector();
+        let n = v.norm();
+        if n == 0.0 {
+            return Vector3::zeros();
+        }
+        v * (2.0 * mathfn::atan2_pos(n, q.scalar()) / n)
+    }
+
+    /// Kinematics, eq 2.34–2.36: `q̇ = ½ Ω(ω) q = ½ [0; ω] ⊗ q`, ω in the body (target) axes.
+    pub fn derivative(&self, omega: &Vector3<f64>) -> Quat {
+        let w = Quat::from_parts(0.0, *omega);
+        Quat(w.mul(self).0.map(|c| 0.5 * c))
+    }
+
+    /// Rotation angle between two attitudes, `2 atan2(|v|, |q0|)` of `self ⊗ other⁻¹`, rad.
+    pub fn angle_to(&self, other: &Quat) -> f64 {
+        let d = self.mul(&other.conj()).canonical();
+        2.0 * mathfn::atan2_pos(d.vector().norm(), d.scalar())
+    }
+
+    /// Componentwise a·self + b·other (RK4 stage combination).
+    pub fn axpy(&self, a: f64, other: &Quat, b: f64) -> Quat {
+        Quat(std::array::from_fn(|i| a * self.0[i] + b * other.0[i]))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::strategies::{rotvec, unit_quat};
+    use proptest::prelude::*;
+
+    /// Identities below hold to rounding: a few ulps of unit-sized quantities.
+    const ALGEBRA_EPS: f64 = 1e-14;
+
+    proptest! {
+        #[test]
+        fn matrix_of_product_is_product_of_matrices(q in unit_quat(), p in unit_quat()) {
+            let lhs = q.mul(&p).to_matrix();
+            let rhs = q.to_matrix() * p.to_matrix();
+            prop_assert!((lhs - rhs).abs().max() < ALGEBRA_EPS);
+        }
+
+        #[test]
+        fn negated_quaternion_is_the_same_attitude(q in unit_quat()) {
+            prop_assert!((q.neg().to_matrix() - q.to_matrix()).abs().max() < ALGEBRA_EPS);
+        }
+
+        #[test]
+        fn product_with_inverse_is_identity(q in unit_quat()) {
+            let e = q.mul(&q.conj());
+            prop_assert!((e.0[0] - 1.0).abs() < ALGEBRA_EPS);
+            prop_assert!(e.vector().norm() < ALGEBRA_EPS);
+            let e = q.conj().mul(&q);
+            prop_assert!((e.0[0] - 1.0).abs() < ALGEBRA_EPS && e.vector().norm() < ALGEBRA_EPS);
+        }
+
+        #[test]
+        fn matrix_is_orthonormal_and_rotate_agrees(q in unit_quat(), x in rotvec(10.0)) {
+            let a = q.to_matrix();
+            prop_assert!((a * a.transpose() - Matrix3::identity()).abs().max() < ALGEBRA_EPS);
+            prop_assert!((a.determinant() - 1.0).abs() < ALGEBRA_EPS);
+            prop_assert!((q.rotate(&x) - a * x).norm() < ALGEBRA_EPS * 10.0);
+            prop_assert!((q.rotate_inv(&x) - a.transpose() * x).norm() < ALGEBRA_EPS * 10.0);
+        }
+
+        #[test]
+        // |φ| < π (1.8·√3 = 3.12), where the rotation vector is unique.
+        fn rotvec_round_trip(phi in rotvec(1.8)) {
+            let q = Quat::from_rotvec(&phi);
+            prop_assert!((q.norm() - 1.0).abs() < ALGEBRA_EPS);
+            prop_assert!((q.to_rotvec() - phi).norm() < 1e-13);
+        }
+
+        /// Eq 3.61's composition order: each factor is applied after the one on its right, so
+        /// q_C←A = q_C←B ⊗ q_B←A maps A-components to C-components through B.
+        #[test]
+        fn composition_order_of_eq_3_61(q_ba in unit_quat(), q_cb in unit_quat(), x in rotvec(5.0)) {
+            let q_ca = q_cb.mul(&q_ba);
+            let through_b = q_cb.rotate(&q_ba.rotate(&x));
+            prop_assert!((q_ca.rotate(&x) - through_b).norm() < ALGEBRA_EPS * 10.0);
+        }
+    }
+
+    #[test]
+    fn small_rotation_is_passive_about_its_axis() {
+        // A frame rotated by +θ about z sees a fixed x-vector at −θ: A = Rz(θ)ᵀ-passive.
+        let th = 0.3f64;
+        let q = Quat::from_rotvec(&Vector3::new(0.0, 0.0, th));
+        let x = q.rotate(&Vector3::x());
+        assert!((x - Vector3::new(th.cos(), -th.sin(), 0.0)).norm() < 1e-15);
+    }
+
+    #[test]
+    fn derivative_matches_omega_matrix_of_eq_2_36() {
+        let q = Quat([0.5, 0.5, -0.5, 0.5]);
+        let w = Vector3::new(0.1, -0.2, 0.3);
+        // Eq 2.36: q̇0 = −½ ωᵀ v, v̇ = ½ (q0 ω − ω × v).
+        let d = q.derivative(&w);
+        let v = q.vector();
+        assert!((d.0[0] + 0.5 * w.dot(&v)).abs() < 1e-16);
+        assert!((d.vector() - 0.5 * (q.0[0] * w - w.cross(&v))).norm() < 1e-16);
+    }
+}

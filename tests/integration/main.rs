@@ -1,0 +1,1 @@
+//! attmc integration tests.
