@@ -1,1 +1,7 @@
+//! attmc: Monte Carlo campaigns of spacecraft attitude estimation on the GPU.
+//!
+//! The host side: scenarios, adapters and dispatch, the campaign API and the `attmc` CLI.
+//! The models live in `attmc-reference` (f64 oracle) and `attmc-shaders` (WGSL twins).
 
+pub mod gpu;
+pub mod kernels;

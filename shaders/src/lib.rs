@@ -1,1 +1,289 @@
-pub fn placeholder() {}
+//! attmc's WGSL compute shaders: one file per pipeline stage under `shader/`, shared modules
+//! under `shader/shared/`, each the twin of the `attmc-reference` module of the same name.
+//!
+//! A stage is *composed* before use: the shared constants (generated from
+//! `attmc_reference::constants`), the precision alias `real` (f32 or f64), then every module it
+//! `#import`s, once each in dependency order, then the stage itself. Every composed stage is
+//! parsed and validated by naga in this crate's tests, without a device.
+
+use naga::valid::{Capabilities, ValidationFlags, Validator};
+use std::fmt;
+
+/// Floating-point precision of a composed shader (SPEC §8): f32 everywhere, f64 where the
+/// adapter offers SHADER_F64.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Precision {
+    /// 32-bit floats.
+    F32,
+    /// 64-bit floats (feature SHADER_F64): + − × ÷ and sqrt only.
+    F64,
+}
+
+impl Precision {
+    /// The WGSL type name.
+    pub fn wgsl_type(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::F64 => "f64",
+        }
+    }
+
+    /// Size of one `real` in bytes.
+    pub fn size(self) -> usize {
+        match self {
+            Precision::F32 => 4,
+            Precision::F64 => 8,
+        }
+    }
+}
+
+impl fmt::Display for Precision {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.wgsl_type())
+    }
+}
+
+/// A shared module: name (as `#import`ed) and source.
+pub const SHARED: &[(&str, &str)] = &[
+    ("mathfn", include_str!("../shader/shared/mathfn.wgsl")),
+    ("rng", include_str!("../shader/shared/rng.wgsl")),
+];
+
+/// A pipeline stage: one compute shader file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Stage {
+    /// Stage name = file name without `.wgsl` = name of the reference twin.
+    pub name: &'static str,
+    /// Source before composition.
+    pub source: &'static str,
+    /// Entry point.
+    pub entry: &'static str,
+}
+
+/// Tier-1 random-stream check kernel.
+pub const RNG_FILL: Stage =
+    Stage { name: "rng_fill", source: include_str!("../shader/rng_fill.wgsl"), entry: "main" };
+
+/// Every stage.
+pub const STAGES: &[Stage] = &[RNG_FILL];
+
+/// Errors of composition and validation.
+#[derive(Debug, thiserror::Error)]
+pub enum ShaderError {
+    /// A `#import` names no shared module.
+    #[error("{file}: #import of unknown module `{name}`")]
+    UnknownImport {
+        /// File holding the import.
+        file: String,
+        /// Name imported.
+        name: String,
+    },
+    /// An import cycle.
+    #[error("import cycle through `{0}`")]
+    Cycle(String),
+    /// naga could not parse the composed source.
+    #[error("{stage} ({precision}): WGSL parse error:\n{message}")]
+    Parse {
+        /// Stage.
+        stage: String,
+        /// Precision.
+        precision: Precision,
+        /// naga's report with the offending source lines.
+        message: String,
+    },
+    /// naga's validator rejected the module.
+    #[error("{stage} ({precision}): validation error:\n{message}")]
+    Validation {
+        /// Stage.
+        stage: String,
+        /// Precision.
+        precision: Precision,
+        /// naga's report.
+        message: String,
+    },
+}
+
+fn shared_source(name: &str) -> Option<&'static str> {
+    SHARED.iter().find(|(n, _)| *n == name).map(|(_, s)| *s)
+}
+
+fn imports(src: &str) -> impl Iterator<Item = &str> {
+    src.lines().filter_map(|l| l.trim().strip_prefix("#import ")).map(str::trim)
+}
+
+fn strip_imports(src: &str) -> String {
+    src.lines()
+        .map(|l| if l.trim().starts_with("#import ") { "" } else { l })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+fn visit(
+    file: &str,
+    src: &str,
+    done: &mut Vec<&'static str>,
+    stack: &mut Vec<String>,
+    out: &mut String,
+) -> Result<(), ShaderError> {
+    for name in imports(src) {
+        if done.contains(&name) {
+            continue;
+        }
+        if stack.iter().any(|s| s == name) {
+            return Err(ShaderError::Cycle(name.to_string()));
+        }
+        let (key, dep) = SHARED
+            .iter()
+            .find(|(n, _)| *n == name)
+            .copied()
+            .ok_or_else(|| ShaderError::UnknownImport { file: file.to_string(), name: name.to_string() })?;
+        stack.push(key.to_string());
+        visit(key, dep, done, stack, out)?;
+        stack.pop();
+        out.push_str(&format!("// ---- shared/{key}.wgsl ----\n"));
+        out.push_str(&strip_imports(dep));
+        out.push('\n');
+        done.push(key);
+    }
+    Ok(())
+}
+
+/// Compose a stage's full source at a precision (constants, `alias real`, imports, stage).
+pub fn compose(stage: &Stage, precision: Precision) -> Result<String, ShaderError> {
+    let mut out = String::new();
+    out.push_str(&attmc_reference::constants::wgsl_source());
+    out.push_str(&format!("alias real = {};\n", precision.wgsl_type()));
+    let mut done = Vec::new();
+    visit(stage.name, stage.source, &mut done, &mut Vec::new(), &mut out)?;
+    out.push_str(&format!("// ---- {}.wgsl ----\n", stage.name));
+    out.push_str(&strip_imports(stage.source));
+    Ok(out)
+}
+
+/// A parsed and validated shader.
+pub struct Validated {
+    /// The composed source.
+    pub source: String,
+    /// naga's module.
+    pub module: naga::Module,
+    /// naga's analysis.
+    pub info: naga::valid::ModuleInfo,
+}
+
+/// Compose, parse and validate a stage with naga (no device needed).
+pub fn validate(stage: &Stage, precision: Precision) -> Result<Validated, ShaderError> {
+    let source = compose(stage, precision)?;
+    let module = naga::front::wgsl::parse_str(&source).map_err(|e| ShaderError::Parse {
+        stage: stage.name.to_string(),
+        precision,
+        message: e.emit_to_string(&source),
+    })?;
+    let caps = match precision {
+        Precision::F32 => Capabilities::empty(),
+        Precision::F64 => Capabilities::FLOAT64,
+    };
+    let info = Validator::new(ValidationFlags::all(), caps).validate(&module).map_err(|e| {
+        ShaderError::Validation {
+            stage: stage.name.to_string(),
+            precision,
+            message: e.emit_to_string(&source),
+        }
+    })?;
+    Ok(Validated { source, module, info })
+}
+
+/// Size, alignment and member offsets of a WGSL struct as naga lays it out in a storage or
+/// uniform buffer; the host twin's layout test compares against this.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct StructLayout {
+    /// Size in bytes (stride in an array).
+    pub size: u32,
+    /// Alignment in bytes.
+    pub align: u32,
+    /// (member name, byte offset) in declaration order.
+    pub members: Vec<(String, u32)>,
+}
+
+impl Validated {
+    /// Layout of the struct named `name`, if the module declares it.
+    pub fn struct_layout(&self, name: &str) -> Option<StructLayout> {
+        let mut layouter = naga::proc::Layouter::default();
+        layouter.update(self.module.to_ctx()).ok()?;
+        let (handle, ty) = self.module.types.iter().find(|(_, t)| t.name.as_deref() == Some(name))?;
+        let naga::TypeInner::Struct { members, span } = &ty.inner else { return None };
+        let members = members
+            .iter()
+            .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
+            .collect();
+        Some(StructLayout { size: *span, align: layouter[handle].alignment * 1, members })
+    }
+}
+
+/// Look a stage up by name.
+pub fn stage(name: &str) -> Option<&'static Stage> {
+    STAGES.iter().find(|s| s.name == name)
+}
+
+#[doc(hidden)]
+pub fn shared_module(name: &str) -> Option<&'static str> {
+    shared_source(name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_stage_validates_in_both_precisions() {
+        for stage in STAGES {
+            for p in [Precision::F32, Precision::F64] {
+                if let Err(e) = validate(stage, p) {
+                    panic!("{e}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn every_shared_module_is_used_by_some_stage() {
+        for (name, _) in SHARED {
+            let used = STAGES.iter().any(|s| compose(s, Precision::F32).unwrap().contains(&format!("shared/{name}.wgsl")));
+            assert!(used, "shared module {name} is imported by no stage");
+        }
+    }
+
+    #[test]
+    fn imports_are_resolved_once_in_dependency_order() {
+        let src = compose(&RNG_FILL, Precision::F32).unwrap();
+        let m = src.find("shared/mathfn.wgsl").unwrap();
+        let r = src.find("shared/rng.wgsl").unwrap();
+        assert!(m < r);
+        assert_eq!(src.matches("shared/mathfn.wgsl").count(), 1);
+        assert!(!src.contains("#import"));
+    }
+
+    #[test]
+    fn unknown_import_is_an_error() {
+        let bad = Stage { name: "bad", source: "#import nosuch\n", entry: "main" };
+        assert!(matches!(compose(&bad, Precision::F32), Err(ShaderError::UnknownImport { .. })));
+    }
+
+    #[test]
+    fn f64_stage_uses_f64_and_no_builtin_transcendentals() {
+        // SPEC §8: only + − × ÷ and sqrt (and exact floor) on reals; no builtin trig/exp/log.
+        for stage in STAGES {
+            let src = compose(stage, Precision::F64).unwrap();
+            assert!(src.contains("alias real = f64;"));
+            for banned in ["sin(", "cos(", "tan(", "exp(", "log(", "pow(", "exp2(", "log2(", "acos(", "asin(", "atan("] {
+                for (i, _) in src.match_indices(banned) {
+                    let prev = src[..i].chars().last().unwrap_or(' ');
+                    assert!(
+                        !(prev.is_whitespace() || "(,=-+*/".contains(prev)),
+                        "{}: builtin {banned} used",
+                        stage.name
+                    );
+                }
+            }
+        }
+    }
+}

@@ -1,1 +1,4 @@
-//! attmc integration tests.
+//! attmc integration tests: one binary, one module per concern.
+
+/// Tier 1 (SPEC §9): Philox blocks and normals, GPU vs reference.
+mod rng_gpu;

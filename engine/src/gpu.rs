@@ -1,0 +1,268 @@
+//! GPU adapters and devices: discovery, selection (a real GPU first, then a software Vulkan
+//! adapter such as lavapipe), and small helpers for buffers and readback.
+
+use std::fmt;
+use wgpu::util::DeviceExt;
+
+/// How to install a software Vulkan adapter when none is found.
+pub const INSTALL_HINT: &str = "no GPU adapter found. Install a Vulkan driver: on Debian/Ubuntu \
+`apt-get install mesa-vulkan-drivers` gives the software adapter lavapipe; or run with \
+`--backend cpu` to use the reference engine";
+
+/// Environment variable selecting an adapter by a case-insensitive substring of its name.
+pub const ADAPTER_ENV: &str = "ATTMC_ADAPTER";
+
+/// What an adapter is and offers, as `attmc devices` and the test script print it.
+#[derive(Clone, Debug)]
+pub struct AdapterReport {
+    /// Adapter name.
+    pub name: String,
+    /// Driver name.
+    pub driver: String,
+    /// Driver version text.
+    pub driver_info: String,
+    /// Backend (Vulkan, Metal, Dx12, Gl).
+    pub backend: String,
+    /// Device type (discrete, integrated, virtual, CPU).
+    pub device_type: wgpu::DeviceType,
+    /// Whether WGSL f64 (feature SHADER_F64) is available.
+    pub shader_f64: bool,
+    /// Largest storage-buffer binding, bytes.
+    pub max_storage_buffer_binding_size: u64,
+    /// Largest buffer, bytes.
+    pub max_buffer_size: u64,
+    /// Largest dispatch per dimension, workgroups.
+    pub max_compute_workgroups_per_dimension: u32,
+    /// Largest workgroup, invocations.
+    pub max_compute_invocations_per_workgroup: u32,
+}
+
+impl AdapterReport {
+    fn new(adapter: &wgpu::Adapter) -> Self {
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        Self {
+            name: info.name,
+            driver: info.driver,
+            driver_info: info.driver_info,
+            backend: format!("{:?}", info.backend),
+            device_type: info.device_type,
+            shader_f64: adapter.features().contains(wgpu::Features::SHADER_F64),
+            max_storage_buffer_binding_size: u64::from(limits.max_storage_buffer_binding_size),
+            max_buffer_size: limits.max_buffer_size,
+            max_compute_workgroups_per_dimension: limits.max_compute_workgroups_per_dimension,
+            max_compute_invocations_per_workgroup: limits.max_compute_invocations_per_workgroup,
+        }
+    }
+
+    /// Whether this is a software (CPU) adapter.
+    pub fn is_software(&self) -> bool {
+        self.device_type == wgpu::DeviceType::Cpu
+    }
+}
+
+impl fmt::Display for AdapterReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "adapter: {} ({:?})", self.name, self.device_type)?;
+        writeln!(f, "  driver: {} {}", self.driver, self.driver_info)?;
+        writeln!(f, "  backend: {}", self.backend)?;
+        writeln!(f, "  SHADER_F64: {}", if self.shader_f64 { "yes" } else { "no" })?;
+        writeln!(f, "  max storage buffer binding size: {} bytes", self.max_storage_buffer_binding_size)?;
+        writeln!(f, "  max buffer size: {} bytes", self.max_buffer_size)?;
+        writeln!(f, "  max workgroups per dimension: {}", self.max_compute_workgroups_per_dimension)?;
+        write!(f, "  max invocations per workgroup: {}", self.max_compute_invocations_per_workgroup)
+    }
+}
+
+/// Errors from adapter and device set-up and from GPU work.
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    /// No adapter at all.
+    #[error("{INSTALL_HINT}")]
+    NoAdapter,
+    /// `ATTMC_ADAPTER` matched nothing.
+    #[error("{ADAPTER_ENV}={0:?} matches no adapter; `attmc devices` lists them")]
+    NoMatch(String),
+    /// The device could not be created.
+    #[error("could not open a device on {adapter}: {message}")]
+    Device {
+        /// Adapter name.
+        adapter: String,
+        /// wgpu's message.
+        message: String,
+    },
+    /// f64 was asked for but the adapter lacks SHADER_F64.
+    #[error("{0} does not offer SHADER_F64; use --precision f32")]
+    NoF64(String),
+    /// A shader failed to compose or validate.
+    #[error(transparent)]
+    Shader(#[from] attmc_shaders::ShaderError),
+    /// A buffer could not be read back.
+    #[error("GPU readback failed: {0}")]
+    Readback(String),
+}
+
+fn instance() -> wgpu::Instance {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+    desc.backends = wgpu::Backends::PRIMARY;
+    wgpu::Instance::new(desc)
+}
+
+/// Rank for selection: real GPUs first, then virtual, then software.
+fn rank(t: wgpu::DeviceType) -> u8 {
+    match t {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Other => 3,
+        wgpu::DeviceType::Cpu => 4,
+    }
+}
+
+fn adapters() -> Vec<wgpu::Adapter> {
+    let mut list = pollster::block_on(instance().enumerate_adapters(wgpu::Backends::PRIMARY));
+    list.sort_by_key(|a| rank(a.get_info().device_type));
+    list
+}
+
+/// Every adapter this machine offers, best first.
+pub fn list_adapters() -> Vec<AdapterReport> {
+    adapters().iter().map(AdapterReport::new).collect()
+}
+
+/// An open device on the selected adapter.
+pub struct GpuContext {
+    /// The adapter.
+    pub adapter: wgpu::Adapter,
+    /// The device.
+    pub device: wgpu::Device,
+    /// Its queue.
+    pub queue: wgpu::Queue,
+    /// What it is.
+    pub report: AdapterReport,
+}
+
+impl GpuContext {
+    /// Open the best adapter (or the one `ATTMC_ADAPTER` names), with SHADER_F64 when offered
+    /// and the adapter's own limits.
+    pub fn new() -> Result<Self, GpuError> {
+        let list = adapters();
+        let adapter = match std::env::var(ADAPTER_ENV) {
+            Ok(want) if !want.is_empty() => {
+                let w = want.to_lowercase();
+                list.into_iter()
+                    .find(|a| a.get_info().name.to_lowercase().contains(&w))
+                    .ok_or(GpuError::NoMatch(want))?
+            }
+            _ => list.into_iter().next().ok_or(GpuError::NoAdapter)?,
+        };
+        let report = AdapterReport::new(&adapter);
+        let features = adapter.features() & wgpu::Features::SHADER_F64;
+        let desc = wgpu::DeviceDescriptor {
+            label: Some("attmc"),
+            required_features: features,
+            required_limits: adapter.limits(),
+            ..Default::default()
+        };
+        let (device, queue) = pollster::block_on(adapter.request_device(&desc))
+            .map_err(|e| GpuError::Device { adapter: report.name.clone(), message: e.to_string() })?;
+        Ok(Self { adapter, device, queue, report })
+    }
+
+    /// Build a compute pipeline for a stage at a precision (automatic bind-group layout).
+    pub fn pipeline(
+        &self,
+        stage: &attmc_shaders::Stage,
+        precision: attmc_shaders::Precision,
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
+        if precision == attmc_shaders::Precision::F64 && !self.report.shader_f64 {
+            return Err(GpuError::NoF64(self.report.name.clone()));
+        }
+        let source = attmc_shaders::validate(stage, precision)?.source;
+        let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(stage.name),
+            source: wgpu::ShaderSource::Wgsl(source.into()),
+        });
+        Ok(self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(stage.name),
+            layout: None,
+            module: &module,
+            entry_point: Some(stage.entry),
+            compilation_options: Default::default(),
+            cache: None,
+        }))
+    }
+
+    /// A storage buffer initialised from `data`, readable back.
+    pub fn storage_init(&self, label: &str, data: &[u8]) -> wgpu::Buffer {
+        self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents: data,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+        })
+    }
+
+    /// A zeroed storage buffer of `size` bytes, readable back.
+    pub fn storage(&self, label: &str, size: u64) -> wgpu::Buffer {
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: size.max(16),
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    /// A uniform buffer holding `data`.
+    pub fn uniform(&self, label: &str, data: &[u8]) -> wgpu::Buffer {
+        self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents: data,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        })
+    }
+
+    /// Copy `size` bytes of `buffer` to the host and wait for them.
+    pub fn read(&self, buffer: &wgpu::Buffer, size: u64) -> Result<Vec<u8>, GpuError> {
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(buffer, 0, &staging, 0, size);
+        self.queue.submit([enc.finish()]);
+        let (tx, rx) = std::sync::mpsc::channel();
+        staging.map_async(wgpu::MapMode::Read, .., move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        rx.recv()
+            .map_err(|e| GpuError::Readback(e.to_string()))?
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        let bytes = staging
+            .get_mapped_range(..)
+            .map_err(|e| GpuError::Readback(e.to_string()))?
+            .to_vec();
+        staging.unmap();
+        Ok(bytes)
+    }
+
+    /// Dispatch `pipeline` over `threads` invocations of a 64-wide workgroup, folding the
+    /// workgroup count into two dimensions when it exceeds the per-dimension limit.
+    pub fn dispatch_1d(&self, pipeline: &wgpu::ComputePipeline, bind_group: &wgpu::BindGroup, threads: u32) {
+        let groups = threads.div_ceil(64).max(1);
+        let max = self.report.max_compute_workgroups_per_dimension.max(1);
+        let (x, y) = if groups <= max { (groups, 1) } else { (max, groups.div_ceil(max)) };
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, bind_group, &[]);
+            pass.dispatch_workgroups(x, y, 1);
+        }
+        self.queue.submit([enc.finish()]);
+    }
+}
