@@ -5,3 +5,4 @@
 
 pub mod gpu;
 pub mod kernels;
+pub mod scenario;

@@ -1,0 +1,574 @@
+//! Scenarios: the serde/TOML schema of everything in SPEC §2, §3 and §6, with units in the
+//! field names, dispersion declarations per parameter, validation that names the field and the
+//! reason, and the per-run sampling into the reference's [`InstanceParams`].
+
+mod param;
+mod presets;
+mod validate;
+
+pub use param::{AttitudeParam, Param, normal, path_id};
+pub use presets::{PRESETS, Preset, preset};
+
+use attmc_reference::constants::{ARCSEC_PER_RAD, MAX_HEADS, STREAM_DISPERSION};
+use attmc_reference::nalgebra::{Matrix3, Vector3};
+use attmc_reference::params::*;
+use attmc_reference::rng::StreamCtx;
+use attmc_reference::{Quat, control, lvlh};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// A whole scenario file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name (shown in reports).
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// Simulated time per run, s.
+    pub duration_s: f64,
+    /// Truth integration step, s (SPEC §2 default 0.1).
+    pub dt_s: f64,
+    /// Interval between logged samples (CSV rows, ensemble statistics), s; a multiple of dt.
+    pub log_interval_s: f64,
+    /// Orbit and LVLH.
+    pub orbit: Orbit,
+    /// Mass properties.
+    pub spacecraft: Spacecraft,
+    /// Initial state relative to LVLH.
+    pub initial: Initial,
+    /// Disturbance torques.
+    pub torques: Torques,
+    /// PD controller.
+    pub control: Control,
+    /// Gyro triad.
+    pub gyro: Gyro,
+    /// Star trackers.
+    pub star_tracker: StarTracker,
+}
+
+/// Circular orbit (SPEC §2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Orbit {
+    /// Altitude above the equatorial radius, km.
+    pub altitude_km: f64,
+    /// Gravitational parameter μ, m³/s².
+    pub earth_mu_m3_s2: f64,
+    /// Earth radius R⊕, km.
+    pub earth_radius_km: f64,
+    /// q_LI(0): attitude of LVLH relative to ECI at t = 0 (scalar first).
+    pub q_lvlh_eci_initial: [f64; 4],
+}
+
+/// Mass properties (eq 4.1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Spacecraft {
+    /// Inertia about the centre of mass, body axes, kg m² (symmetric positive definite).
+    pub inertia_kg_m2: [[f64; 3]; 3],
+    /// Per-axis multiplicative dispersion s of the inertia: J' = D J D with D = diag(√s).
+    pub inertia_scale: [Param; 3],
+}
+
+/// Initial state (eq 4.4, 4.8).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Initial {
+    /// q_BL(0), scalar first; normalised when used.
+    pub q_body_lvlh: AttitudeParam,
+    /// ω_BL(0) in body axes, rad/s.
+    pub rate_body_lvlh_rad_s: [Param; 3],
+}
+
+/// The four disturbance torques.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Torques {
+    /// Eq 2.56.
+    pub gravity_gradient: GravityGradient,
+    /// Eq 2.58.
+    pub drag: Drag,
+    /// Eq 2.59.
+    pub solar_pressure: SolarPressure,
+    /// Eq 2.61.
+    pub magnetic: Magnetic,
+}
+
+/// Gravity gradient, eq 2.56.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GravityGradient {
+    /// Whether it acts.
+    pub enabled: bool,
+    /// Multiplier.
+    pub scale: Param,
+}
+
+/// Aerodynamic drag, eq 2.58.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Drag {
+    /// Whether it acts.
+    pub enabled: bool,
+    /// Multiplier.
+    pub scale: Param,
+    /// Atmospheric density ρ, kg/m³.
+    pub density_kg_m3: Param,
+    /// Drag coefficient Cd.
+    pub drag_coefficient: Param,
+    /// Reference area A, m².
+    pub area_m2: Param,
+    /// Centre of pressure relative to the centre of mass, body axes, m.
+    pub cp_offset_m: [Param; 3],
+}
+
+/// Solar radiation pressure, eq 2.59 (worst case).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolarPressure {
+    /// Whether it acts.
+    pub enabled: bool,
+    /// Multiplier.
+    pub scale: Param,
+    /// Solar pressure p, N/m².
+    pub pressure_n_m2: Param,
+    /// Illuminated area A, m².
+    pub area_m2: Param,
+    /// Reflectance factor r_f.
+    pub reflectance: Param,
+    /// Centre of pressure, body axes, m.
+    pub cp_offset_m: [Param; 3],
+    /// Direction to the Sun in ECI (normalised when used).
+    pub sun_direction_eci: [f64; 3],
+}
+
+/// Residual magnetic dipole, eq 2.61.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Magnetic {
+    /// Whether it acts.
+    pub enabled: bool,
+    /// Multiplier.
+    pub scale: Param,
+    /// Earth's dipole strength M, T m³.
+    pub earth_dipole_t_m3: f64,
+    /// Latitude factor λ of eq 2.61 (1 at the magnetic equator... as the thesis uses it).
+    pub latitude_factor: f64,
+    /// Spacecraft residual dipole D, body axes, A m².
+    pub residual_dipole_a_m2: [Param; 3],
+}
+
+/// Which attitude and rate the controller is fed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Feedback {
+    /// The true state (thesis §4.1).
+    Truth,
+}
+
+/// PD controller, eq 2.47.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Control {
+    /// Closed-loop natural frequency ωn, rad/s: Kp = 2 J ωn² per axis.
+    pub natural_frequency_rad_s: f64,
+    /// Damping ratio ζ: Kd = 2 ζ ωn J per axis.
+    pub damping_ratio: f64,
+    /// Explicit Kp per axis, N m, overriding ωn.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kp_n_m: Option<[f64; 3]>,
+    /// Explicit Kd per axis, N m s, overriding ωn and ζ.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kd_n_m_s: Option<[f64; 3]>,
+    /// Per-axis torque limit, N m; absent = no saturation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub saturation_n_m: Option<[f64; 3]>,
+    /// Desired attitude relative to LVLH (identity = nadir pointing).
+    pub q_desired_lvlh: [f64; 4],
+    /// What the controller is fed.
+    pub feedback: Feedback,
+}
+
+/// Rate-integrating gyro triad (SPEC §3, eq 3.63–3.66).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gyro {
+    /// Sample rate, Hz; 1/(rate·dt) must be a whole number of steps.
+    pub rate_hz: f64,
+    /// Angle random walk σv, rad/s^½.
+    pub arw_rad_per_sqrt_s: f64,
+    /// Rate random walk σu, rad/s^(3/2).
+    pub rrw_rad_per_s_3_2: f64,
+    /// Bias at t = 0 per axis, deg/h.
+    pub initial_bias_deg_h: [Param; 3],
+    /// Scale-factor error per axis, ppm.
+    pub scale_factor_ppm: [Param; 3],
+}
+
+/// Star-tracker assembly (SPEC §3, Tables 3.1–3.2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StarTracker {
+    /// Sample rate, Hz; 1/(rate·dt) must be a whole number of steps.
+    pub rate_hz: f64,
+    /// Normal Mode limit: no output above this body rate, deg/s; absent = gate off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_rate_deg_s: Option<f64>,
+    /// Body-rate breakpoints of the noise table, deg/s, strictly increasing.
+    pub noise_rates_deg_s: [f64; 4],
+    /// High-frequency noise 3σ about sensor X (boresight, roll) at each breakpoint, arcsec.
+    pub noise_x_arcsec_3sigma: [f64; 4],
+    /// High-frequency noise 3σ about sensor Y at each breakpoint, arcsec.
+    pub noise_y_arcsec_3sigma: [f64; 4],
+    /// High-frequency noise 3σ about sensor Z at each breakpoint, arcsec.
+    pub noise_z_arcsec_3sigma: [f64; 4],
+    /// The heads (1 to 3).
+    pub heads: Vec<Head>,
+}
+
+/// One star-tracker head.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Head {
+    /// Label.
+    pub name: String,
+    /// Nominal mount q_S0←B, scalar first (normalised when used).
+    pub mount_q_sensor_body: [f64; 4],
+    /// Constant bias per sensor axis (X roll, Y, Z), arcsec.
+    pub bias_arcsec: [Param; 3],
+    /// Low-frequency error per sensor axis, 3σ, arcsec (Table 3.1): a sinusoid at the orbital
+    /// rate whose RMS is σ = value/3.
+    pub low_frequency_arcsec_3sigma: [Param; 3],
+    /// Low-frequency error phase per sensor axis, rad.
+    pub low_frequency_phase_rad: [Param; 3],
+    /// Misalignment of the true mount vs the nominal, per sensor axis, arcsec.
+    pub misalignment_arcsec: [Param; 3],
+}
+
+/// A scenario problem: the field (dotted path) and the reason.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct FieldError {
+    /// Dotted path of the field, e.g. `gyro.rate_hz` (empty for the whole file).
+    pub field: String,
+    /// What is wrong.
+    pub reason: String,
+}
+
+/// One or more scenario problems.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub struct ScenarioError {
+    /// Where the scenario came from (file name or preset).
+    pub source_name: String,
+    /// The problems, in field order.
+    pub errors: Vec<FieldError>,
+}
+
+impl fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "invalid scenario {}:", self.source_name)?;
+        for e in &self.errors {
+            if e.field.is_empty() {
+                write!(f, "\n  {}", e.reason)?;
+            } else {
+                write!(f, "\n  `{}`: {}", e.field, e.reason)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl ScenarioError {
+    fn one(source_name: &str, field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self {
+            source_name: source_name.to_string(),
+            errors: vec![FieldError { field: field.into(), reason: reason.into() }],
+        }
+    }
+
+    /// Whether some error names exactly `field`.
+    pub fn names(&self, field: &str) -> bool {
+        self.errors.iter().any(|e| e.field == field)
+    }
+}
+
+/// Sample counts and intervals derived from a validated scenario.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Timing {
+    /// Truth steps per run.
+    pub steps: u32,
+    /// Steps per gyro sample.
+    pub gyro_period_steps: u32,
+    /// Steps per star-tracker sample.
+    pub str_period_steps: u32,
+    /// Steps per logged sample.
+    pub log_period_steps: u32,
+}
+
+/// The values one run drew for each dispersed parameter: (path, value in the file's units).
+pub type Draws = Vec<(String, f64)>;
+
+impl Scenario {
+    /// Parse and validate a TOML scenario; `source_name` is used in error messages.
+    pub fn from_toml_str(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
+        let de = toml::Deserializer::parse(text)
+            .map_err(|e| ScenarioError::one(source_name, "", format!("TOML syntax: {}", e.to_string().trim())))?;
+        let s: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
+            let field = e.path().to_string();
+            let field = if field == "." { String::new() } else { field };
+            let inner = e.into_inner();
+            ScenarioError::one(source_name, field, inner.message().trim().to_string())
+        })?;
+        s.validate(source_name)?;
+        Ok(s)
+    }
+
+    /// Load a scenario from a preset name or a TOML file path.
+    pub fn load(name_or_path: &str) -> Result<Self, ScenarioError> {
+        if let Some(p) = preset(name_or_path) {
+            return Scenario::from_toml_str(p.toml, p.name);
+        }
+        let path = std::path::Path::new(name_or_path);
+        if !path.exists() {
+            let names: Vec<&str> = PRESETS.iter().map(|p| p.name).collect();
+            return Err(ScenarioError::one(
+                name_or_path,
+                "",
+                format!("no preset of that name and no such file (presets: {})", names.join(", ")),
+            ));
+        }
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ScenarioError::one(name_or_path, "", format!("cannot read: {e}")))?;
+        Scenario::from_toml_str(&text, name_or_path)
+    }
+
+    /// The scenario as TOML (loads back to an equal scenario).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a validated scenario always serialises")
+    }
+
+    /// Step counts; valid only after validation.
+    pub fn timing(&self) -> Timing {
+        let steps_of = |interval_s: f64| (interval_s / self.dt_s).round() as u32;
+        Timing {
+            steps: steps_of(self.duration_s),
+            gyro_period_steps: steps_of(1.0 / self.gyro.rate_hz),
+            str_period_steps: steps_of(1.0 / self.star_tracker.rate_hz),
+            log_period_steps: steps_of(self.log_interval_s),
+        }
+    }
+
+    /// Every dispersed parameter's path, in sampling order (the columns of `runs.csv`).
+    pub fn dispersed_paths(&self) -> Vec<String> {
+        let mut sampler = Sampler::new(0, 0);
+        self.build(&mut sampler);
+        sampler.draws.into_iter().map(|(p, _)| p).collect()
+    }
+
+    /// The parameters of run `run` under campaign seed `seed`, and the values it drew for each
+    /// dispersed parameter. Errors name the field when a draw is physically impossible (a
+    /// non-positive inertia scale, say).
+    pub fn instance(&self, seed: u64, run: u32) -> Result<(InstanceParams, Draws), ScenarioError> {
+        let mut sampler = Sampler::new(seed, run);
+        let p = self.build(&mut sampler);
+        if !sampler.errors.is_empty() {
+            return Err(ScenarioError { source_name: format!("{} (run {run})", self.name), errors: sampler.errors });
+        }
+        Ok((p, sampler.draws))
+    }
+
+    /// Build one instance's parameters, drawing every parameter through `sm` (which also
+    /// records declaration errors, so validation and sampling walk the same fields).
+    fn build(&self, sm: &mut Sampler) -> InstanceParams {
+        let timing = self.timing();
+
+        // Orbit.
+        let o = &self.orbit;
+        let (w0, v, r) = lvlh::circular_orbit(o.earth_mu_m3_s2, o.earth_radius_km * 1e3, o.altitude_km * 1e3);
+        let orbit = OrbitParams { omega0_rad_s: w0, radius_m: r, speed_m_s: v, q_li0: Quat(o.q_lvlh_eci_initial).normalized() };
+
+        // Body.
+        let scale = sm.vec3("spacecraft.inertia_scale", &self.spacecraft.inertia_scale, 1.0);
+        for i in 0..3 {
+            if !(scale[i] > 0.0) {
+                sm.error(format!("spacecraft.inertia_scale[{i}]"), format!("drew {} (must be > 0)", scale[i]));
+            }
+        }
+        let j0 = Matrix3::from_fn(|i, k| self.spacecraft.inertia_kg_m2[i][k]);
+        let d = Matrix3::from_diagonal(&scale.map(f64::sqrt));
+        let inertia = d * j0 * d;
+        let inertia_inv = inertia.try_inverse().unwrap_or_else(|| {
+            sm.error("spacecraft.inertia_kg_m2", "is singular");
+            Matrix3::identity()
+        });
+        let body = BodyParams { inertia, inertia_inv };
+
+        // Torques.
+        let t = &self.torques;
+        let on = |e: bool| if e { 1.0 } else { 0.0 };
+        let gg = on(t.gravity_gradient.enabled) * sm.nonneg("torques.gravity_gradient.scale", &t.gravity_gradient.scale);
+        let dr = &t.drag;
+        let drag_force_n = on(dr.enabled)
+            * sm.nonneg("torques.drag.scale", &dr.scale)
+            * 0.5
+            * sm.nonneg("torques.drag.density_kg_m3", &dr.density_kg_m3)
+            * sm.nonneg("torques.drag.drag_coefficient", &dr.drag_coefficient)
+            * sm.nonneg("torques.drag.area_m2", &dr.area_m2)
+            * v
+            * v;
+        let drag_cp_m = sm.vec3("torques.drag.cp_offset_m", &dr.cp_offset_m, 1.0);
+        let sp = &t.solar_pressure;
+        let srp_force_n = on(sp.enabled)
+            * sm.nonneg("torques.solar_pressure.scale", &sp.scale)
+            * sm.nonneg("torques.solar_pressure.pressure_n_m2", &sp.pressure_n_m2)
+            * sm.nonneg("torques.solar_pressure.area_m2", &sp.area_m2)
+            * (1.0 + sm.nonneg("torques.solar_pressure.reflectance", &sp.reflectance));
+        let srp_cp_m = sm.vec3("torques.solar_pressure.cp_offset_m", &sp.cp_offset_m, 1.0);
+        let sun = Vector3::from(sp.sun_direction_eci);
+        let mg = &t.magnetic;
+        let mag_field_t = on(mg.enabled) * sm.nonneg("torques.magnetic.scale", &mg.scale) * 2.0 * mg.earth_dipole_t_m3 * mg.latitude_factor / (r * r * r);
+        let mag_dipole_am2 = sm.vec3("torques.magnetic.residual_dipole_a_m2", &mg.residual_dipole_a_m2, 1.0);
+        let torques = TorqueParams {
+            gravity_gradient_scale: gg,
+            drag_force_n,
+            drag_cp_m,
+            srp_force_n,
+            srp_cp_m,
+            sun_eci: sun.normalize(),
+            mag_field_t,
+            mag_dipole_am2,
+        };
+
+        // Control (gains from the dispersed inertia's diagonal).
+        let c = &self.control;
+        let (kp, kd) = control::default_gains(&inertia.diagonal(), c.natural_frequency_rad_s, c.damping_ratio);
+        let control = ControlParams {
+            kp: c.kp_n_m.map(Vector3::from).unwrap_or(kp),
+            kd: c.kd_n_m_s.map(Vector3::from).unwrap_or(kd),
+            q_des: Quat(c.q_desired_lvlh).normalized(),
+            saturation_nm: c.saturation_n_m.map(Vector3::from).unwrap_or(Vector3::zeros()),
+            saturate: c.saturation_n_m.is_some(),
+        };
+
+        // Gyro.
+        let g = &self.gyro;
+        let deg_h = std::f64::consts::PI / 180.0 / 3600.0;
+        let gyro = GyroParams {
+            period_steps: timing.gyro_period_steps,
+            sigma_v: g.arw_rad_per_sqrt_s,
+            sigma_u: g.rrw_rad_per_s_3_2,
+            scale_factor: sm.vec3("gyro.scale_factor_ppm", &g.scale_factor_ppm, 1e-6),
+            bias0_rad_s: sm.vec3("gyro.initial_bias_deg_h", &g.initial_bias_deg_h, deg_h),
+        };
+
+        // Star trackers.
+        let st = &self.star_tracker;
+        let as_rad = 1.0 / ARCSEC_PER_RAD;
+        let sigma = |t3: &[f64; 4]| t3.map(|x| x / 3.0 * as_rad);
+        let unused = HeadParams {
+            q_s0b: Quat::IDENTITY,
+            q_mis: Quat::IDENTITY,
+            q_bias: Quat::IDENTITY,
+            lf_amplitude_rad: Vector3::zeros(),
+            lf_phase_rad: Vector3::zeros(),
+            noise_sigma_rad: [[0.0; 4]; 3],
+        };
+        let mut heads = [unused; MAX_HEADS as usize];
+        for (h, head) in st.heads.iter().enumerate() {
+            let b = format!("star_tracker.heads[{h}]");
+            let mis = sm.vec3(&format!("{b}.misalignment_arcsec"), &head.misalignment_arcsec, as_rad);
+            let bias = sm.vec3(&format!("{b}.bias_arcsec"), &head.bias_arcsec, as_rad);
+            let lf_sigma = sm.vec3(&format!("{b}.low_frequency_arcsec_3sigma"), &head.low_frequency_arcsec_3sigma, as_rad / 3.0);
+            let lf_phase = sm.vec3(&format!("{b}.low_frequency_phase_rad"), &head.low_frequency_phase_rad, 1.0);
+            heads[h] = HeadParams {
+                q_s0b: Quat(head.mount_q_sensor_body).normalized(),
+                q_mis: Quat::from_rotvec(&mis),
+                q_bias: Quat::from_rotvec(&bias),
+                lf_amplitude_rad: lf_sigma * std::f64::consts::SQRT_2,
+                lf_phase_rad: lf_phase,
+                noise_sigma_rad: [sigma(&st.noise_x_arcsec_3sigma), sigma(&st.noise_y_arcsec_3sigma), sigma(&st.noise_z_arcsec_3sigma)],
+            };
+        }
+        let star_tracker = StarTrackerParams {
+            period_steps: timing.str_period_steps,
+            n_heads: st.heads.len() as u32,
+            heads,
+            noise_rates_rad_s: st.noise_rates_deg_s.map(f64::to_radians),
+            max_rate_rad_s: st.max_rate_deg_s.map(f64::to_radians),
+            lf_omega_rad_s: w0,
+        };
+
+        // Initial state.
+        let rate = sm.vec3("initial.rate_body_lvlh_rad_s", &self.initial.rate_body_lvlh_rad_s, 1.0);
+        let q_bl = sm.attitude("initial.q_body_lvlh", &self.initial.q_body_lvlh);
+        let initial = InitialState { q_bl, rate_bl_rad_s: rate };
+
+        InstanceParams { dt_s: self.dt_s, orbit, body, torques, control, gyro, star_tracker, initial }
+    }
+}
+
+/// Draws every parameter of one run from the dispersion stream, recording what it drew and
+/// any declaration errors with the parameter's path.
+struct Sampler {
+    ctx: StreamCtx,
+    draws: Draws,
+    errors: Vec<FieldError>,
+}
+
+impl Sampler {
+    fn new(seed: u64, run: u32) -> Self {
+        Self { ctx: StreamCtx::new(seed, run, STREAM_DISPERSION), draws: Vec::new(), errors: Vec::new() }
+    }
+
+    fn error(&mut self, field: impl Into<String>, reason: impl Into<String>) {
+        self.errors.push(FieldError { field: field.into(), reason: reason.into() });
+    }
+
+    fn scalar(&mut self, path: &str, p: &Param) -> f64 {
+        if let Some(reason) = p.check() {
+            self.error(path, reason);
+        }
+        let v = p.sample(&self.ctx, path);
+        if p.is_dispersed() {
+            self.draws.push((path.to_string(), v));
+        }
+        v
+    }
+
+    /// A parameter that is physically non-negative (areas, densities, scales, noise RMS).
+    fn nonneg(&mut self, path: &str, p: &Param) -> f64 {
+        if p.check().is_none() && p.lower_bound() < 0.0 {
+            self.error(path, "must be non-negative (for a normal: mean − 6σ ≥ 0; or use uniform)");
+        }
+        let v = self.scalar(path, p);
+        if v < 0.0 {
+            self.error(path, format!("drew {v} (must be ≥ 0)"));
+        }
+        v
+    }
+
+    fn vec3(&mut self, base: &str, a: &[Param; 3], scale: f64) -> Vector3<f64> {
+        let mut v = Vector3::zeros();
+        for i in 0..3 {
+            v[i] = self.scalar(&format!("{base}[{i}]"), &a[i]) * scale;
+        }
+        v
+    }
+
+    fn attitude(&mut self, path: &str, p: &AttitudeParam) -> Quat {
+        if let Some(reason) = p.check() {
+            self.error(path, reason);
+        }
+        let q = p.sample(&self.ctx, path);
+        if p.is_dispersed() {
+            for i in 0..4 {
+                self.draws.push((format!("{path}[{i}]"), q.0[i]));
+            }
+        }
+        q
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,284 @@
+//! Scenario schema tests: presets, round trips, every validation rule, and no panics.
+
+use super::*;
+use proptest::prelude::*;
+
+fn case1() -> &'static str {
+    preset("thesis-case1").unwrap().toml
+}
+
+/// Load case 1 with one line replaced (the line must exist).
+fn with_line(old: &str, new: &str) -> Result<Scenario, ScenarioError> {
+    let text = case1();
+    assert!(text.contains(old), "test bug: `{old}` not in the preset");
+    Scenario::from_toml_str(&text.replacen(old, new, 1), "test")
+}
+
+fn expect_field(res: Result<Scenario, ScenarioError>, field: &str) -> String {
+    let err = res.expect_err("should be rejected");
+    assert!(err.names(field), "expected an error naming `{field}`, got: {err}");
+    err.to_string()
+}
+
+#[test]
+fn presets_load_and_round_trip() {
+    for p in PRESETS {
+        let s = Scenario::from_toml_str(p.toml, p.name).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.name, p.name);
+        let again = Scenario::from_toml_str(&s.to_toml(), "round trip").unwrap();
+        assert_eq!(s, again, "{} does not round-trip through to_toml", p.name);
+        assert_eq!(s.timing().steps, 36_000);
+    }
+}
+
+#[test]
+fn presets_differ_as_the_thesis_says() {
+    let c1 = Scenario::load("thesis-case1").unwrap();
+    let c2 = Scenario::load("thesis-case2").unwrap();
+    let c3 = Scenario::load("thesis-case3").unwrap();
+    assert_eq!(c1.initial.rate_body_lvlh_rad_s[0].nominal(), 0.02);
+    assert_eq!(c2.initial.rate_body_lvlh_rad_s[0].nominal(), 0.2);
+    let sigma = |s: &Scenario| match s.star_tracker.heads[0].misalignment_arcsec[0] {
+        Param::Normal { std, .. } => std,
+        _ => panic!("misalignment should be a normal"),
+    };
+    assert_eq!(sigma(&c2), 30.0);
+    assert!((sigma(&c3) / sigma(&c2) - 50f64.sqrt()).abs() < 1e-12);
+}
+
+#[test]
+fn sampling_depends_only_on_seed_run_and_path() {
+    let s = Scenario::load("thesis-case1").unwrap();
+    let (a, da) = s.instance(7, 3).unwrap();
+    let (b, db) = s.instance(7, 3).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(da, db);
+    let (c, _) = s.instance(7, 4).unwrap();
+    assert_ne!(a.gyro.bias0_rad_s, c.gyro.bias0_rad_s);
+    // Dispersing one more parameter leaves every other draw unchanged.
+    let t = case1().replacen(
+        "density_kg_m3 = 3.96e-12",
+        "density_kg_m3 = { dist = \"uniform\", min = 1e-12, max = 5e-12 }",
+        1,
+    );
+    let s2 = Scenario::from_toml_str(&t, "t").unwrap();
+    let (_, d2) = s2.instance(7, 3).unwrap();
+    for (path, v) in &da {
+        let w = d2.iter().find(|(p, _)| p == path).unwrap().1;
+        assert_eq!(*v, w, "{path}");
+    }
+    assert_eq!(d2.len(), da.len() + 1);
+    assert_eq!(s.dispersed_paths(), da.iter().map(|(p, _)| p.clone()).collect::<Vec<_>>());
+}
+
+#[test]
+fn sampled_values_have_the_declared_distribution() {
+    let s = Scenario::load("thesis-case1").unwrap();
+    let n = 4000;
+    let (mut m, mut m2) = (0.0, 0.0);
+    for run in 0..n {
+        let (_, d) = s.instance(11, run).unwrap();
+        let v = d.iter().find(|(p, _)| p == "star_tracker.heads[0].misalignment_arcsec[1]").unwrap().1;
+        m += v;
+        m2 += v * v;
+    }
+    let mean = m / f64::from(n);
+    let std = (m2 / f64::from(n) - mean * mean).sqrt();
+    // σ 30": standard error of the mean 0.47", of the std 0.34".
+    assert!(mean.abs() < 2.0, "{mean}");
+    assert!((std - 30.0).abs() < 1.5, "{std}");
+}
+
+#[test]
+fn unknown_keys_are_named() {
+    let msg = expect_field(with_line("rate_hz = 10.0\narw", "rate_hz = 10.0\nrate_hzz = 3\narw"), "gyro.rate_hzz");
+    assert!(msg.contains("rate_hzz"), "{msg}");
+    let err = with_line("[orbit]\n", "bogus = 1\n[orbit]\n").unwrap_err();
+    assert!(err.to_string().contains("bogus"), "{err}");
+}
+
+#[test]
+fn missing_and_mistyped_fields_are_named() {
+    expect_field(with_line("dt_s = 0.1\n", ""), "");
+    let e = with_line("dt_s = 0.1", "dt_s = \"fast\"").unwrap_err();
+    assert!(e.names("dt_s"), "{e}");
+    let e = with_line("area_m2 = 10.0", "area_m2 = { dist = \"gamma\", k = 2.0 }").unwrap_err();
+    assert!(e.names("torques.drag.area_m2") && e.to_string().contains("gamma"), "{e}");
+}
+
+#[test]
+fn bad_quaternions_are_rejected() {
+    expect_field(with_line("q_body_lvlh = [0.2, 0.3, 0.6, 0.8]", "q_body_lvlh = [0.0, 0.0, 0.0, 0.0]"), "initial.q_body_lvlh");
+    expect_field(with_line("q_body_lvlh = [0.2, 0.3, 0.6, 0.8]", "q_body_lvlh = [nan, 0.3, 0.6, 0.8]"), "initial.q_body_lvlh");
+    expect_field(with_line("q_desired_lvlh = [1.0, 0.0, 0.0, 0.0]", "q_desired_lvlh = [0.0, 0.0, 0.0, 0.0]"), "control.q_desired_lvlh");
+    expect_field(
+        with_line("mount_q_sensor_body = [0.2501, -0.25, 0.067, 0.933]", "mount_q_sensor_body = [inf, 0.0, 0.0, 0.0]"),
+        "star_tracker.heads[0].mount_q_sensor_body",
+    );
+    expect_field(with_line("q_lvlh_eci_initial = [1.0, 0.0, 0.0, 0.0]", "q_lvlh_eci_initial = [0.0, 0.0, 0.0, 0.0]"), "orbit.q_lvlh_eci_initial");
+}
+
+#[test]
+fn bad_inertia_is_rejected() {
+    let j = "inertia_kg_m2 = [[3000.0, 0.0, 0.0], [0.0, 21000.0, 0.0], [0.0, 0.0, 20000.0]]";
+    let m = expect_field(with_line(j, "inertia_kg_m2 = [[3000.0, 5.0, 0.0], [0.0, 21000.0, 0.0], [0.0, 0.0, 20000.0]]"), "spacecraft.inertia_kg_m2");
+    assert!(m.contains("symmetric"), "{m}");
+    let m = expect_field(with_line(j, "inertia_kg_m2 = [[-3000.0, 0.0, 0.0], [0.0, 21000.0, 0.0], [0.0, 0.0, 20000.0]]"), "spacecraft.inertia_kg_m2");
+    assert!(m.contains("positive definite"), "{m}");
+    let m = expect_field(with_line(j, "inertia_kg_m2 = [[500.0, 0.0, 0.0], [0.0, 21000.0, 0.0], [0.0, 0.0, 20000.0]]"), "spacecraft.inertia_kg_m2");
+    assert!(m.contains("triangle"), "{m}");
+}
+
+#[test]
+fn bad_time_steps_are_rejected() {
+    expect_field(with_line("dt_s = 0.1", "dt_s = 0.0"), "dt_s");
+    expect_field(with_line("dt_s = 0.1", "dt_s = -0.1"), "dt_s");
+    expect_field(with_line("dt_s = 0.1", "dt_s = nan"), "dt_s");
+    expect_field(with_line("dt_s = 0.1", "dt_s = inf"), "dt_s");
+    let m = expect_field(with_line("duration_s = 3600.0", "duration_s = 0.05"), "duration_s");
+    assert!(m.contains("shorter than dt"), "{m}");
+    expect_field(with_line("duration_s = 3600.0", "duration_s = 3600.05"), "duration_s");
+    expect_field(with_line("log_interval_s = 1.0", "log_interval_s = 0.25"), "log_interval_s");
+}
+
+#[test]
+fn sensor_rates_must_divide_the_step_rate() {
+    let m = expect_field(with_line("rate_hz = 10.0\narw", "rate_hz = 3.0\narw"), "gyro.rate_hz");
+    assert!(m.contains("whole number of steps"), "{m}");
+    expect_field(with_line("rate_hz = 10.0\n# The thesis", "rate_hz = 20.0\n# The thesis"), "star_tracker.rate_hz");
+    expect_field(with_line("rate_hz = 10.0\narw", "rate_hz = 0.0\narw"), "gyro.rate_hz");
+    // 5 Hz at 10 Hz steps is two steps per sample: fine.
+    let s = with_line("rate_hz = 10.0\narw", "rate_hz = 5.0\narw").unwrap();
+    assert_eq!(s.timing().gyro_period_steps, 2);
+}
+
+#[test]
+fn negative_noise_is_rejected() {
+    expect_field(with_line("arw_rad_per_sqrt_s = 3.1622776601683795e-7", "arw_rad_per_sqrt_s = -1e-7"), "gyro.arw_rad_per_sqrt_s");
+    expect_field(with_line("rrw_rad_per_s_3_2 = 3.1622776601683795e-10", "rrw_rad_per_s_3_2 = -1e-10"), "gyro.rrw_rad_per_s_3_2");
+    expect_field(
+        with_line("noise_x_arcsec_3sigma = [7.5, 10.8, 17.3, 45.0]", "noise_x_arcsec_3sigma = [7.5, -10.8, 17.3, 45.0]"),
+        "star_tracker.noise_x_arcsec_3sigma",
+    );
+    expect_field(
+        with_line("{ dist = \"normal\", mean = 0.0, std = 0.1 },", "{ dist = \"normal\", mean = 0.0, std = -0.1 },"),
+        "gyro.initial_bias_deg_h[0]",
+    );
+    expect_field(
+        with_line("noise_rates_deg_s = [0.1, 0.5, 1.0, 4.0]", "noise_rates_deg_s = [0.1, 1.5, 1.0, 4.0]"),
+        "star_tracker.noise_rates_deg_s",
+    );
+}
+
+#[test]
+fn bad_dispersions_and_physics_are_rejected() {
+    expect_field(with_line("area_m2 = 10.0", "area_m2 = -10.0"), "torques.drag.area_m2");
+    expect_field(
+        with_line("area_m2 = 10.0", "area_m2 = { dist = \"uniform\", min = 12.0, max = 8.0 }"),
+        "torques.drag.area_m2",
+    );
+    expect_field(
+        with_line("area_m2 = 10.0", "area_m2 = { dist = \"normal\", mean = 10.0, std = 5.0 }"),
+        "torques.drag.area_m2",
+    );
+    expect_field(with_line("sun_direction_eci = [1.0, 0.0, 0.0]", "sun_direction_eci = [0.0, 0.0, 0.0]"), "torques.solar_pressure.sun_direction_eci");
+    expect_field(with_line("altitude_km = 400.0", "altitude_km = -5.0"), "orbit.altitude_km");
+}
+
+#[test]
+fn head_count_is_checked() {
+    let text = case1();
+    let first = text.find("[[star_tracker.heads]]").unwrap();
+    let e = Scenario::from_toml_str(&text[..first], "t").unwrap_err();
+    assert!(e.to_string().contains("heads"), "{e}");
+}
+
+#[test]
+fn several_problems_are_reported_together() {
+    let t = case1().replacen("dt_s = 0.1", "dt_s = -1.0", 1).replacen("altitude_km = 400.0", "altitude_km = 0.0", 1);
+    let e = Scenario::from_toml_str(&t, "t").unwrap_err();
+    assert!(e.names("dt_s") && e.names("orbit.altitude_km"), "{e}");
+}
+
+#[test]
+fn attitude_dispersions_parse_and_sample_unit_quaternions() {
+    let s = with_line("q_body_lvlh = [0.2, 0.3, 0.6, 0.8]", "q_body_lvlh = { dist = \"uniform_attitude\" }").unwrap();
+    let (p, d) = s.instance(1, 2).unwrap();
+    assert!((p.initial.q_bl.norm() - 1.0).abs() < 1e-15);
+    assert!(d.iter().any(|(k, _)| k == "initial.q_body_lvlh[0]"));
+    let s = with_line(
+        "q_body_lvlh = [0.2, 0.3, 0.6, 0.8]",
+        "q_body_lvlh = { dist = \"perturbed\", mean = [1.0, 0.0, 0.0, 0.0], std_deg = [1.0, 1.0, 1.0] }",
+    )
+    .unwrap();
+    let (p, _) = s.instance(1, 2).unwrap();
+    assert!(p.initial.q_bl.angle_to(&attmc_reference::Quat::IDENTITY) < 6f64.to_radians());
+    assert_eq!(Scenario::from_toml_str(&s.to_toml(), "rt").unwrap(), s);
+    expect_field(with_line("q_body_lvlh = [0.2, 0.3, 0.6, 0.8]", "q_body_lvlh = { dist = \"perturbed\" }"), "initial.q_body_lvlh");
+}
+
+#[test]
+fn unknown_preset_or_missing_file_is_an_error() {
+    let e = Scenario::load("no-such-preset").unwrap_err();
+    assert!(e.to_string().contains("thesis-case1"), "lists the presets: {e}");
+}
+
+/// Mutations of the preset text that exercise the parser and the validator.
+fn mutate(text: &str, pos: usize, kind: u8, payload: &str) -> String {
+    let mut chars: Vec<char> = text.chars().collect();
+    let pos = pos % (chars.len() + 1);
+    match kind % 4 {
+        0 => chars.splice(pos..pos, payload.chars()).for_each(drop),
+        1 => {
+            let end = (pos + payload.len().max(1)).min(chars.len());
+            chars.drain(pos..end).for_each(drop);
+        }
+        2 => {
+            let end = (pos + payload.chars().count()).min(chars.len());
+            chars.splice(pos..end, payload.chars()).for_each(drop);
+        }
+        _ => chars.truncate(pos),
+    }
+    chars.into_iter().collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    #[test]
+    fn mutated_presets_never_panic(pos in 0usize..6000, kind in 0u8..4,
+                                   payload in prop::sample::select(vec!["0", "-", "nan", "inf", "1e400", "\"", "[", "]", "{", "}", "=", "\n", "0.0, 0.0", "[[star_tracker.heads]]", "dist = \"normal\"", "-1.0e-3", "x = 1"])) {
+        for p in PRESETS {
+            let t = mutate(p.toml, pos, kind, payload);
+            if let Ok(s) = Scenario::from_toml_str(&t, "mutated") {
+                // Whatever validates must also sample and serialise.
+                let _ = s.instance(1, 0);
+                let _ = s.to_toml();
+            }
+        }
+    }
+
+    #[test]
+    fn arbitrary_strings_never_panic(text in "\\PC{0,400}") {
+        let _ = Scenario::from_toml_str(&text, "arbitrary");
+    }
+
+    #[test]
+    fn arbitrary_numbers_in_any_field_never_panic(pos in 0usize..6000, v in prop::num::f64::ANY) {
+        let t = case1();
+        let mut pos = pos % t.len();
+        while !t.is_char_boundary(pos) {
+            pos -= 1;
+        }
+        // Replace the number that starts at or after `pos`.
+        let start = t[pos..].find(|c: char| c.is_ascii_digit()).map(|i| i + pos);
+        if let Some(start) = start {
+            let end = t[start..].find(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e' || c == '-')).map_or(t.len(), |i| i + start);
+            let lit = if v.is_nan() { "nan".to_string() } else if v.is_infinite() { if v > 0.0 { "inf".into() } else { "-inf".into() } } else { format!("{v:?}") };
+            let text = format!("{}{}{}", &t[..start], lit, &t[end..]);
+            if let Ok(s) = Scenario::from_toml_str(&text, "numbers") {
+                let _ = s.instance(3, 1);
+            }
+        }
+    }
+}

@@ -1,0 +1,194 @@
+//! Scenario validation: every rule names the field and says why (never a panic).
+
+use super::{FieldError, Sampler, Scenario, ScenarioError};
+use attmc_reference::constants::MAX_HEADS;
+use attmc_reference::nalgebra::Matrix3;
+
+/// Relative slack allowed when an interval must be a whole number of steps (decimal inputs
+/// such as 0.1 s are not exact in binary).
+const WHOLE_STEPS_REL: f64 = 1e-9;
+
+struct Checker {
+    errors: Vec<FieldError>,
+}
+
+impl Checker {
+    fn err(&mut self, field: &str, reason: impl Into<String>) {
+        self.errors.push(FieldError { field: field.to_string(), reason: reason.into() });
+    }
+
+    fn finite(&mut self, field: &str, v: f64) -> bool {
+        if v.is_finite() {
+            true
+        } else {
+            self.err(field, format!("{v} is not finite"));
+            false
+        }
+    }
+
+    fn positive(&mut self, field: &str, v: f64) {
+        if self.finite(field, v) && v <= 0.0 {
+            self.err(field, format!("{v} must be > 0"));
+        }
+    }
+
+    fn nonneg(&mut self, field: &str, v: f64) {
+        if self.finite(field, v) && v < 0.0 {
+            self.err(field, format!("{v} must be ≥ 0"));
+        }
+    }
+
+    fn quaternion(&mut self, field: &str, q: &[f64; 4]) {
+        if q.iter().any(|c| !c.is_finite()) {
+            self.err(field, format!("quaternion {q:?} is not finite"));
+        } else if q.iter().map(|c| c * c).sum::<f64>().sqrt() < 1e-9 {
+            self.err(field, format!("quaternion {q:?} is zero (no attitude)"));
+        }
+    }
+
+    fn direction(&mut self, field: &str, v: &[f64; 3]) {
+        if v.iter().any(|c| !c.is_finite()) {
+            self.err(field, format!("{v:?} is not finite"));
+        } else if v.iter().map(|c| c * c).sum::<f64>().sqrt() < 1e-12 {
+            self.err(field, format!("{v:?} is a zero vector, not a direction"));
+        }
+    }
+
+    /// `interval_s / dt` must be a whole number ≥ 1 of steps.
+    fn whole_steps(&mut self, field: &str, interval_s: f64, dt: f64, what: &str) {
+        let n = interval_s / dt;
+        let k = n.round();
+        if k < 1.0 || (n - k).abs() > WHOLE_STEPS_REL * n.max(1.0) {
+            self.err(field, format!("{what} {interval_s} s is not a whole number of steps of dt = {dt} s ({n} steps)"));
+        }
+    }
+}
+
+impl Scenario {
+    /// Check every rule; all problems are reported together.
+    pub fn validate(&self, source_name: &str) -> Result<(), ScenarioError> {
+        let mut c = Checker { errors: Vec::new() };
+        if self.name.trim().is_empty() {
+            c.err("name", "must not be empty");
+        }
+        c.positive("dt_s", self.dt_s);
+        let dt_ok = self.dt_s.is_finite() && self.dt_s > 0.0;
+        if c.finite("duration_s", self.duration_s) && dt_ok {
+            if self.duration_s < self.dt_s {
+                c.err("duration_s", format!("{} s is shorter than dt = {} s", self.duration_s, self.dt_s));
+            } else if self.duration_s / self.dt_s > f64::from(u32::MAX - 1) {
+                c.err("duration_s", "more than 2^32 − 2 steps");
+            } else {
+                c.whole_steps("duration_s", self.duration_s, self.dt_s, "duration");
+            }
+        }
+        if c.finite("log_interval_s", self.log_interval_s) && dt_ok {
+            c.positive("log_interval_s", self.log_interval_s);
+            if self.log_interval_s > 0.0 {
+                c.whole_steps("log_interval_s", self.log_interval_s, self.dt_s, "log interval");
+            }
+        }
+
+        let o = &self.orbit;
+        c.positive("orbit.altitude_km", o.altitude_km);
+        c.positive("orbit.earth_mu_m3_s2", o.earth_mu_m3_s2);
+        c.positive("orbit.earth_radius_km", o.earth_radius_km);
+        c.quaternion("orbit.q_lvlh_eci_initial", &o.q_lvlh_eci_initial);
+
+        let j = &self.spacecraft.inertia_kg_m2;
+        if j.iter().flatten().any(|v| !v.is_finite()) {
+            c.err("spacecraft.inertia_kg_m2", "has a non-finite entry");
+        } else {
+            let m = Matrix3::from_fn(|i, k| j[i][k]);
+            let asym = (m - m.transpose()).abs().max();
+            if asym > 1e-9 * m.abs().max() {
+                c.err("spacecraft.inertia_kg_m2", format!("is not symmetric (largest |J − Jᵀ| entry {asym})"));
+            } else if m.cholesky().is_none() {
+                c.err("spacecraft.inertia_kg_m2", "is not positive definite");
+            } else {
+                // A rigid body's principal moments obey the triangle inequality.
+                let e = m.symmetric_eigenvalues();
+                let (a, b, d) = (e[0], e[1], e[2]);
+                if a + b < d || a + d < b || b + d < a {
+                    c.err("spacecraft.inertia_kg_m2", format!("principal moments {e:?} violate the triangle inequality (no rigid body has them)"));
+                }
+            }
+        }
+
+        let ctl = &self.control;
+        c.nonneg("control.natural_frequency_rad_s", ctl.natural_frequency_rad_s);
+        c.nonneg("control.damping_ratio", ctl.damping_ratio);
+        if let Some(kp) = &ctl.kp_n_m {
+            for (i, v) in kp.iter().enumerate() {
+                c.nonneg(&format!("control.kp_n_m[{i}]"), *v);
+            }
+        }
+        if let Some(kd) = &ctl.kd_n_m_s {
+            for (i, v) in kd.iter().enumerate() {
+                c.nonneg(&format!("control.kd_n_m_s[{i}]"), *v);
+            }
+        }
+        if let Some(sat) = &ctl.saturation_n_m {
+            for (i, v) in sat.iter().enumerate() {
+                c.positive(&format!("control.saturation_n_m[{i}]"), *v);
+            }
+        }
+        c.quaternion("control.q_desired_lvlh", &ctl.q_desired_lvlh);
+
+        let sp = &self.torques.solar_pressure;
+        c.direction("torques.solar_pressure.sun_direction_eci", &sp.sun_direction_eci);
+        let mg = &self.torques.magnetic;
+        c.nonneg("torques.magnetic.earth_dipole_t_m3", mg.earth_dipole_t_m3);
+        c.finite("torques.magnetic.latitude_factor", mg.latitude_factor);
+
+        let g = &self.gyro;
+        c.positive("gyro.rate_hz", g.rate_hz);
+        if g.rate_hz.is_finite() && g.rate_hz > 0.0 && dt_ok {
+            c.whole_steps("gyro.rate_hz", 1.0 / g.rate_hz, self.dt_s, "gyro sample period");
+        }
+        c.nonneg("gyro.arw_rad_per_sqrt_s", g.arw_rad_per_sqrt_s);
+        c.nonneg("gyro.rrw_rad_per_s_3_2", g.rrw_rad_per_s_3_2);
+
+        let st = &self.star_tracker;
+        c.positive("star_tracker.rate_hz", st.rate_hz);
+        if st.rate_hz.is_finite() && st.rate_hz > 0.0 && dt_ok {
+            c.whole_steps("star_tracker.rate_hz", 1.0 / st.rate_hz, self.dt_s, "star-tracker sample period");
+        }
+        if let Some(m) = st.max_rate_deg_s {
+            c.positive("star_tracker.max_rate_deg_s", m);
+        }
+        let r = &st.noise_rates_deg_s;
+        if r.iter().any(|v| !v.is_finite() || *v < 0.0) {
+            c.err("star_tracker.noise_rates_deg_s", format!("{r:?} must be finite and ≥ 0"));
+        } else if r.windows(2).any(|w| w[1] <= w[0]) {
+            c.err("star_tracker.noise_rates_deg_s", format!("{r:?} must be strictly increasing"));
+        }
+        for (name, t) in [
+            ("star_tracker.noise_x_arcsec_3sigma", &st.noise_x_arcsec_3sigma),
+            ("star_tracker.noise_y_arcsec_3sigma", &st.noise_y_arcsec_3sigma),
+            ("star_tracker.noise_z_arcsec_3sigma", &st.noise_z_arcsec_3sigma),
+        ] {
+            if t.iter().any(|v| !v.is_finite() || *v < 0.0) {
+                c.err(name, format!("{t:?}: noise must be finite and ≥ 0"));
+            }
+        }
+        if st.heads.is_empty() || st.heads.len() > MAX_HEADS as usize {
+            c.err("star_tracker.heads", format!("{} heads given; 1 to {MAX_HEADS} are supported", st.heads.len()));
+        }
+        for (h, head) in st.heads.iter().enumerate().take(MAX_HEADS as usize) {
+            c.quaternion(&format!("star_tracker.heads[{h}].mount_q_sensor_body"), &head.mount_q_sensor_body);
+        }
+
+        // Every dispersible parameter's declaration, through the same walk as sampling.
+        if c.errors.is_empty() {
+            let mut sm = Sampler::new(0, 0);
+            let _ = self.build(&mut sm);
+            c.errors.extend(sm.errors);
+        }
+        if c.errors.is_empty() {
+            Ok(())
+        } else {
+            Err(ScenarioError { source_name: source_name.to_string(), errors: c.errors })
+        }
+    }
+}
