@@ -58,15 +58,15 @@ shared_constants! {
     /// ln 2 − LN2_HI.
     f64 LN2_LO = 1.4286068203094173e-6;
     /// √½, the lower end of the reduced range of `ln`.
-    f64 SQRT_HALF = 0.7071067811865476;
+    f64 SQRT_HALF = std::f64::consts::FRAC_1_SQRT_2;
     /// 2π.
-    f64 TWO_PI = 6.283185307179586;
+    f64 TWO_PI = std::f64::consts::TAU;
     /// π/2.
-    f64 HALF_PI = 1.5707963267948966;
+    f64 HALF_PI = std::f64::consts::FRAC_PI_2;
     /// π/4.
-    f64 QUARTER_PI = 0.7853981633974483;
+    f64 QUARTER_PI = std::f64::consts::FRAC_PI_4;
     /// 2/π, to pick the quadrant of an angle in radians.
-    f64 TWO_OVER_PI = 0.6366197723675814;
+    f64 TWO_OVER_PI = std::f64::consts::FRAC_2_PI;
     /// π/2 split in three for Cody–Waite reduction; each part has at most 17 significant bits
     /// so that k·part is exact for |k| < 2^7 in f32 and |k| < 2^36 in f64.
     f64 HALF_PI_A = 1.5707855224609375;

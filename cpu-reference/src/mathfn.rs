@@ -16,20 +16,62 @@ use crate::constants::*;
 pub fn ln(x: f64) -> f64 {
     let mut m = x;
     let mut e = 0.0;
-    if m >= 4294967296.0 { m *= 2.3283064365386963e-10; e += 32.0; }
-    if m >= 65536.0 { m *= 1.52587890625e-5; e += 16.0; }
-    if m >= 256.0 { m *= 0.00390625; e += 8.0; }
-    if m >= 16.0 { m *= 0.0625; e += 4.0; }
-    if m >= 4.0 { m *= 0.25; e += 2.0; }
-    if m >= 2.0 { m *= 0.5; e += 1.0; }
-    if m < 2.3283064365386963e-10 { m *= 4294967296.0; e -= 32.0; }
-    if m < 1.52587890625e-5 { m *= 65536.0; e -= 16.0; }
-    if m < 0.00390625 { m *= 256.0; e -= 8.0; }
-    if m < 0.0625 { m *= 16.0; e -= 4.0; }
-    if m < 0.25 { m *= 4.0; e -= 2.0; }
-    if m < 0.5 { m *= 2.0; e -= 1.0; }
+    if m >= 4294967296.0 {
+        m *= 2.3283064365386963e-10;
+        e += 32.0;
+    }
+    if m >= 65536.0 {
+        m *= 1.52587890625e-5;
+        e += 16.0;
+    }
+    if m >= 256.0 {
+        m *= 0.00390625;
+        e += 8.0;
+    }
+    if m >= 16.0 {
+        m *= 0.0625;
+        e += 4.0;
+    }
+    if m >= 4.0 {
+        m *= 0.25;
+        e += 2.0;
+    }
+    if m >= 2.0 {
+        m *= 0.5;
+        e += 1.0;
+    }
+    if m < 2.3283064365386963e-10 {
+        m *= 4294967296.0;
+        e -= 32.0;
+    }
+    if m < 1.52587890625e-5 {
+        m *= 65536.0;
+        e -= 16.0;
+    }
+    if m < 0.00390625 {
+        m *= 256.0;
+        e -= 8.0;
+    }
+    if m < 0.0625 {
+        m *= 16.0;
+        e -= 4.0;
+    }
+    if m < 0.25 {
+        m *= 4.0;
+        e -= 2.0;
+    }
+    if m < 0.5 {
+        m *= 2.0;
+        e -= 1.0;
+    }
     // m ∈ [0.5, 2): centre it on 1.
-    if m < SQRT_HALF { m *= 2.0; e -= 1.0; } else if m >= 2.0 * SQRT_HALF { m *= 0.5; e += 1.0; }
+    if m < SQRT_HALF {
+        m *= 2.0;
+        e -= 1.0;
+    } else if m >= 2.0 * SQRT_HALF {
+        m *= 0.5;
+        e += 1.0;
+    }
     let s = (m - 1.0) / (m + 1.0);
     let z = s * s;
     let mut p = INV_25;
@@ -132,11 +174,7 @@ fn atan_unit(t: f64) -> f64 {
 /// atan2(y, x) for y ≥ 0, x ≥ 0 (first quadrant), the only case the models need: half-angles
 /// of rotations with the quaternion in its q0 ≥ 0 hemisphere. Returns 0 for (0, 0).
 pub fn atan2_pos(y: f64, x: f64) -> f64 {
-    if y <= x {
-        if x == 0.0 { 0.0 } else { atan_unit(y / x) }
-    } else {
-        HALF_PI - atan_unit(x / y)
-    }
+    if y <= x { if x == 0.0 { 0.0 } else { atan_unit(y / x) } } else { HALF_PI - atan_unit(x / y) }
 }
 
 #[cfg(test)]

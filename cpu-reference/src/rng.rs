@@ -5,9 +5,7 @@
 //! (seed, run, stream, step) and never on batch size, device, workgroup size or shard.
 //! `shaders/shader/shared/rng.wgsl` is the bit-identical twin.
 
-use crate::constants::{
-    PHILOX_M0, PHILOX_M1, PHILOX_ROUNDS, PHILOX_W0, PHILOX_W1, TWO_POW_M24,
-};
+use crate::constants::{PHILOX_M0, PHILOX_M1, PHILOX_ROUNDS, PHILOX_W0, PHILOX_W1, TWO_POW_M24};
 use crate::mathfn;
 
 /// One Philox4x32-10 block: 4 random u32 from a 128-bit counter and a 64-bit key
@@ -92,10 +90,7 @@ mod tests {
     #[test]
     fn philox_known_answers() {
         // Random123 kat_vectors for philox4x32_10 (SPEC §7).
-        assert_eq!(
-            philox4x32_10([0, 0, 0, 0], [0, 0]),
-            [0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8]
-        );
+        assert_eq!(philox4x32_10([0, 0, 0, 0], [0, 0]), [0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8]);
         assert_eq!(
             philox4x32_10([u32::MAX; 4], [u32::MAX; 2]),
             [0x408f276d, 0x41c83b0e, 0xa20bc7c6, 0x6d5451fd]

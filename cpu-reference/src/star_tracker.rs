@@ -64,10 +64,5 @@ pub fn measure(
     let noise = Vector3::new(n[0], n[1], n[2]).component_mul(&sigma);
     let q_noise = Quat::from_rotvec(&noise);
     let q_lf = Quat::from_rotvec(&low_frequency_error(st, head, t_s));
-    q_noise
-        .mul(&q_lf)
-        .mul(&head.q_bias)
-        .mul(&head.q_mis)
-        .mul(&head.q_s0b)
-        .mul(q_bi)
+    q_noise.mul(&q_lf).mul(&head.q_bias).mul(&head.q_mis).mul(&head.q_s0b).mul(q_bi)
 }

@@ -79,7 +79,11 @@ pub fn relative_to_lvlh(p: &InstanceParams, s: &TruthState) -> (Quat, Vector3<f6
 
 /// The control torque the controller commands at the state's time from the attitude and rate
 /// it is fed (`feedback` = (q_BL, ω_BL) of an estimator, or `None` for the true state).
-pub fn control_torque(p: &InstanceParams, s: &TruthState, feedback: Option<(Quat, Vector3<f64>)>) -> Vector3<f64> {
+pub fn control_torque(
+    p: &InstanceParams,
+    s: &TruthState,
+    feedback: Option<(Quat, Vector3<f64>)>,
+) -> Vector3<f64> {
     let (q_bl, w_bl) = feedback.unwrap_or_else(|| relative_to_lvlh(p, s));
     control::pd_torque(&p.control, &q_bl, &w_bl)
 }
@@ -101,7 +105,7 @@ pub fn step(
     let t_new = time_of(p, k);
     let mut out = Measurements { gyro: None, heads: [None; MAX_HEADS as usize] };
 
-    if k % p.gyro.period_steps == 0 {
+    if k.is_multiple_of(p.gyro.period_steps) {
         let interval = f64::from(p.gyro.period_steps) * p.dt_s;
         let w_mean = gyro::mean_rate(&s.q_bi, &s.q_bi_gyro, interval);
         let (w_m, bias) = gyro::sample(&p.gyro, interval, &w_mean, &s.gyro_bias, &rng.gyro, k);
@@ -111,7 +115,7 @@ pub fn step(
     }
 
     let st = &p.star_tracker;
-    if k % st.period_steps == 0 {
+    if k.is_multiple_of(st.period_steps) {
         let rate = s.w_bi.norm();
         if star_tracker::available(st, rate) {
             for h in 0..st.n_heads as usize {

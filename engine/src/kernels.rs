@@ -33,7 +33,11 @@ pub struct RngFillOutput {
 }
 
 /// Run the `rng_fill` kernel.
-pub fn rng_fill(gpu: &GpuContext, p: &RngFillParams, precision: Precision) -> Result<RngFillOutput, GpuError> {
+pub fn rng_fill(
+    gpu: &GpuContext,
+    p: &RngFillParams,
+    precision: Precision,
+) -> Result<RngFillOutput, GpuError> {
     let pipeline = gpu.pipeline(&RNG_FILL, precision)?;
     let n = u64::from(p.count);
     let uniform = gpu.uniform("rng_fill.params", bytemuck::bytes_of(p));
@@ -57,7 +61,9 @@ pub fn rng_fill(gpu: &GpuContext, p: &RngFillParams, precision: Precision) -> Re
     } else {
         let raw = gpu.read(&out_normals, normal_bytes)?;
         match precision {
-            Precision::F32 => bytemuck::cast_slice::<u8, [f32; 4]>(&raw).iter().map(|v| v.map(f64::from)).collect(),
+            Precision::F32 => {
+                bytemuck::cast_slice::<u8, [f32; 4]>(&raw).iter().map(|v| v.map(f64::from)).collect()
+            }
             Precision::F64 => bytemuck::cast_slice::<u8, [f64; 4]>(&raw).to_vec(),
         }
     };
@@ -83,7 +89,8 @@ mod tests {
                 ("count", std::mem::offset_of!(RngFillParams, count)),
                 ("normals", std::mem::offset_of!(RngFillParams, normals)),
             ];
-            let wgsl: Vec<(String, usize)> = l.members.iter().map(|(n, o)| (n.clone(), *o as usize)).collect();
+            let wgsl: Vec<(String, usize)> =
+                l.members.iter().map(|(n, o)| (n.clone(), *o as usize)).collect();
             let host: Vec<(String, usize)> = host.iter().map(|(n, o)| (n.to_string(), *o)).collect();
             assert_eq!(wgsl, host);
         }

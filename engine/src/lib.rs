@@ -3,6 +3,9 @@
 //! The host side: scenarios, adapters and dispatch, the campaign API and the `attmc` CLI.
 //! The models live in `attmc-reference` (f64 oracle) and `attmc-shaders` (WGSL twins).
 
+pub mod cli;
+pub mod cpu;
 pub mod gpu;
 pub mod kernels;
+pub mod output;
 pub mod scenario;

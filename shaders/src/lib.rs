@@ -103,19 +103,12 @@ pub enum ShaderError {
     },
 }
 
-fn shared_source(name: &str) -> Option<&'static str> {
-    SHARED.iter().find(|(n, _)| *n == name).map(|(_, s)| *s)
-}
-
 fn imports(src: &str) -> impl Iterator<Item = &str> {
     src.lines().filter_map(|l| l.trim().strip_prefix("#import ")).map(str::trim)
 }
 
 fn strip_imports(src: &str) -> String {
-    src.lines()
-        .map(|l| if l.trim().starts_with("#import ") { "" } else { l })
-        .collect::<Vec<_>>()
-        .join("\n")
+    src.lines().map(|l| if l.trim().starts_with("#import ") { "" } else { l }).collect::<Vec<_>>().join("\n")
 }
 
 fn visit(
@@ -211,22 +204,15 @@ impl Validated {
         layouter.update(self.module.to_ctx()).ok()?;
         let (handle, ty) = self.module.types.iter().find(|(_, t)| t.name.as_deref() == Some(name))?;
         let naga::TypeInner::Struct { members, span } = &ty.inner else { return None };
-        let members = members
-            .iter()
-            .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
-            .collect();
-        Some(StructLayout { size: *span, align: layouter[handle].alignment * 1, members })
+        let members = members.iter().map(|m| (m.name.clone().unwrap_or_default(), m.offset)).collect();
+        // `round_up(1)` is the alignment itself as a u32.
+        Some(StructLayout { size: *span, align: layouter[handle].alignment.round_up(1), members })
     }
 }
 
 /// Look a stage up by name.
 pub fn stage(name: &str) -> Option<&'static Stage> {
     STAGES.iter().find(|s| s.name == name)
-}
-
-#[doc(hidden)]
-pub fn shared_module(name: &str) -> Option<&'static str> {
-    shared_source(name)
 }
 
 #[cfg(test)]
@@ -247,7 +233,9 @@ mod tests {
     #[test]
     fn every_shared_module_is_used_by_some_stage() {
         for (name, _) in SHARED {
-            let used = STAGES.iter().any(|s| compose(s, Precision::F32).unwrap().contains(&format!("shared/{name}.wgsl")));
+            let used = STAGES
+                .iter()
+                .any(|s| compose(s, Precision::F32).unwrap().contains(&format!("shared/{name}.wgsl")));
             assert!(used, "shared module {name} is imported by no stage");
         }
     }
@@ -274,7 +262,9 @@ mod tests {
         for stage in STAGES {
             let src = compose(stage, Precision::F64).unwrap();
             assert!(src.contains("alias real = f64;"));
-            for banned in ["sin(", "cos(", "tan(", "exp(", "log(", "pow(", "exp2(", "log2(", "acos(", "asin(", "atan("] {
+            for banned in
+                ["sin(", "cos(", "tan(", "exp(", "log(", "pow(", "exp2(", "log2(", "acos(", "asin(", "atan("]
+            {
                 for (i, _) in src.match_indices(banned) {
                     let prev = src[..i].chars().last().unwrap_or(' ');
                     assert!(

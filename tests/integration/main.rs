@@ -1,6 +1,8 @@
 //! attmc integration tests: one binary, one module per concern.
 
-/// Tier 1 (SPEC §9): Philox blocks and normals, GPU vs reference.
-mod rng_gpu;
+/// End-to-end: the `attmc` command line.
+mod cli;
 /// Physics sanity of the reference truth model and sensors (SPEC §9 tier 5).
 mod physics;
+/// Tier 1 (SPEC §9): Philox blocks and normals, GPU vs reference.
+mod rng_gpu;

@@ -153,7 +153,10 @@ fn closed_loop_converges_to_lvlh_in_cases_1_and_2() {
                 worst_rate = worst_rate.max(w_bl.norm());
             }
         }
-        eprintln!("{preset}: last 20 %: attitude error ≤ {:.3e} deg, |ω_BL| ≤ {worst_rate:.3e} rad/s", worst_att.to_degrees());
+        eprintln!(
+            "{preset}: last 20 %: attitude error ≤ {:.3e} deg, |ω_BL| ≤ {worst_rate:.3e} rad/s",
+            worst_att.to_degrees()
+        );
         // The disturbances leave a small steady offset; 0.01° is the SPEC §5 convergence threshold.
         assert!(worst_att.to_degrees() < 0.01, "{preset}");
         assert!(worst_rate < 1e-5, "{preset}");
@@ -190,7 +193,9 @@ fn slew_integration_errors(noise: bool) -> (f64, f64) {
 #[test]
 fn gyro_samples_are_mean_rates_that_integrate_to_the_truth() {
     let (mean_err, end_err) = slew_integration_errors(false);
-    eprintln!("noise-free slew, 60 s: mean-rate samples {mean_err:e} rad, end-of-interval rates {end_err:e} rad");
+    eprintln!(
+        "noise-free slew, 60 s: mean-rate samples {mean_err:e} rad, end-of-interval rates {end_err:e} rad"
+    );
     assert!(mean_err < 1e-10, "{mean_err}");
     // With noise: the angle random walk over 60 s is σv √60 ≈ 2.4e-6 rad per axis.
     let (mean_err, end_err) = slew_integration_errors(true);
@@ -239,7 +244,10 @@ fn gyro_allan_deviation_matches_sigma_v_and_sigma_u() {
         let avar = (0..3).map(|a| allan_variance(&err[a], tau0, m)).sum::<f64>() / 3.0;
         let want = (p.sigma_v * p.sigma_v / tau + p.sigma_u * p.sigma_u * tau / 3.0).sqrt();
         let got = avar.sqrt();
-        eprintln!("Allan deviation at τ = {tau} s: {got:e} vs {want:e} ({:+.1} %)", 100.0 * (got / want - 1.0));
+        eprintln!(
+            "Allan deviation at τ = {tau} s: {got:e} vs {want:e} ({:+.1} %)",
+            100.0 * (got / want - 1.0)
+        );
         assert!((got / want - 1.0).abs() < tol, "τ = {tau}");
     }
 }

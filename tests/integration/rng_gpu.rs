@@ -13,7 +13,15 @@ const NORMAL_F32_REL: f64 = 1e-6;
 /// f64 normals: the same operations in the same order, rounding only; ~1e-12 per SPEC §9.
 const NORMAL_F64_REL: f64 = 1e-12;
 
-fn params(seed: u64, run: u32, stream: u32, step: u32, block_base: u32, count: u32, normals: bool) -> RngFillParams {
+fn params(
+    seed: u64,
+    run: u32,
+    stream: u32,
+    step: u32,
+    block_base: u32,
+    count: u32,
+    normals: bool,
+) -> RngFillParams {
     RngFillParams { key: seed_key(seed), run, stream, step, block_base, count, normals: u32::from(normals) }
 }
 
@@ -31,7 +39,15 @@ fn philox_known_answers_on_the_gpu() {
         ),
     ];
     for (ctr, key, want) in cases {
-        let p = RngFillParams { key, run: ctr[2], stream: ctr[3], step: ctr[1], block_base: ctr[0], count: 1, normals: 0 };
+        let p = RngFillParams {
+            key,
+            run: ctr[2],
+            stream: ctr[3],
+            step: ctr[1],
+            block_base: ctr[0],
+            count: 1,
+            normals: 0,
+        };
         let got = rng_fill(&gpu, &p, Precision::F32).unwrap();
         assert_eq!(got.blocks[0], want, "ctr {ctr:08x?} key {key:08x?}");
     }

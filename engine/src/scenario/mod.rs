@@ -312,8 +312,9 @@ pub type Draws = Vec<(String, f64)>;
 impl Scenario {
     /// Parse and validate a TOML scenario; `source_name` is used in error messages.
     pub fn from_toml_str(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
-        let de = toml::Deserializer::parse(text)
-            .map_err(|e| ScenarioError::one(source_name, "", format!("TOML syntax: {}", e.to_string().trim())))?;
+        let de = toml::Deserializer::parse(text).map_err(|e| {
+            ScenarioError::one(source_name, "", format!("TOML syntax: {}", e.to_string().trim()))
+        })?;
         let s: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
             let field = e.path().to_string();
             let field = if field == "." { String::new() } else { field };
@@ -373,7 +374,10 @@ impl Scenario {
         let mut sampler = Sampler::new(seed, run);
         let p = self.build(&mut sampler);
         if !sampler.errors.is_empty() {
-            return Err(ScenarioError { source_name: format!("{} (run {run})", self.name), errors: sampler.errors });
+            return Err(ScenarioError {
+                source_name: format!("{} (run {run})", self.name),
+                errors: sampler.errors,
+            });
         }
         Ok((p, sampler.draws))
     }
@@ -386,13 +390,21 @@ impl Scenario {
         // Orbit.
         let o = &self.orbit;
         let (w0, v, r) = lvlh::circular_orbit(o.earth_mu_m3_s2, o.earth_radius_km * 1e3, o.altitude_km * 1e3);
-        let orbit = OrbitParams { omega0_rad_s: w0, radius_m: r, speed_m_s: v, q_li0: Quat(o.q_lvlh_eci_initial).normalized() };
+        let orbit = OrbitParams {
+            omega0_rad_s: w0,
+            radius_m: r,
+            speed_m_s: v,
+            q_li0: Quat(o.q_lvlh_eci_initial).normalized(),
+        };
 
         // Body.
         let scale = sm.vec3("spacecraft.inertia_scale", &self.spacecraft.inertia_scale, 1.0);
         for i in 0..3 {
-            if !(scale[i] > 0.0) {
-                sm.error(format!("spacecraft.inertia_scale[{i}]"), format!("drew {} (must be > 0)", scale[i]));
+            if scale[i].is_nan() || scale[i] <= 0.0 {
+                sm.error(
+                    format!("spacecraft.inertia_scale[{i}]"),
+                    format!("drew {} (must be > 0)", scale[i]),
+                );
             }
         }
         let j0 = Matrix3::from_fn(|i, k| self.spacecraft.inertia_kg_m2[i][k]);
@@ -407,7 +419,8 @@ impl Scenario {
         // Torques.
         let t = &self.torques;
         let on = |e: bool| if e { 1.0 } else { 0.0 };
-        let gg = on(t.gravity_gradient.enabled) * sm.nonneg("torques.gravity_gradient.scale", &t.gravity_gradient.scale);
+        let gg = on(t.gravity_gradient.enabled)
+            * sm.nonneg("torques.gravity_gradient.scale", &t.gravity_gradient.scale);
         let dr = &t.drag;
         let drag_force_n = on(dr.enabled)
             * sm.nonneg("torques.drag.scale", &dr.scale)
@@ -427,7 +440,12 @@ impl Scenario {
         let srp_cp_m = sm.vec3("torques.solar_pressure.cp_offset_m", &sp.cp_offset_m, 1.0);
         let sun = Vector3::from(sp.sun_direction_eci);
         let mg = &t.magnetic;
-        let mag_field_t = on(mg.enabled) * sm.nonneg("torques.magnetic.scale", &mg.scale) * 2.0 * mg.earth_dipole_t_m3 * mg.latitude_factor / (r * r * r);
+        let mag_field_t = on(mg.enabled)
+            * sm.nonneg("torques.magnetic.scale", &mg.scale)
+            * 2.0
+            * mg.earth_dipole_t_m3
+            * mg.latitude_factor
+            / (r * r * r);
         let mag_dipole_am2 = sm.vec3("torques.magnetic.residual_dipole_a_m2", &mg.residual_dipole_a_m2, 1.0);
         let torques = TorqueParams {
             gravity_gradient_scale: gg,
@@ -442,7 +460,8 @@ impl Scenario {
 
         // Control (gains from the dispersed inertia's diagonal).
         let c = &self.control;
-        let (kp, kd) = control::default_gains(&inertia.diagonal(), c.natural_frequency_rad_s, c.damping_ratio);
+        let (kp, kd) =
+            control::default_gains(&inertia.diagonal(), c.natural_frequency_rad_s, c.damping_ratio);
         let control = ControlParams {
             kp: c.kp_n_m.map(Vector3::from).unwrap_or(kp),
             kd: c.kd_n_m_s.map(Vector3::from).unwrap_or(kd),
@@ -479,15 +498,24 @@ impl Scenario {
             let b = format!("star_tracker.heads[{h}]");
             let mis = sm.vec3(&format!("{b}.misalignment_arcsec"), &head.misalignment_arcsec, as_rad);
             let bias = sm.vec3(&format!("{b}.bias_arcsec"), &head.bias_arcsec, as_rad);
-            let lf_sigma = sm.vec3(&format!("{b}.low_frequency_arcsec_3sigma"), &head.low_frequency_arcsec_3sigma, as_rad / 3.0);
-            let lf_phase = sm.vec3(&format!("{b}.low_frequency_phase_rad"), &head.low_frequency_phase_rad, 1.0);
+            let lf_sigma = sm.vec3(
+                &format!("{b}.low_frequency_arcsec_3sigma"),
+                &head.low_frequency_arcsec_3sigma,
+                as_rad / 3.0,
+            );
+            let lf_phase =
+                sm.vec3(&format!("{b}.low_frequency_phase_rad"), &head.low_frequency_phase_rad, 1.0);
             heads[h] = HeadParams {
                 q_s0b: Quat(head.mount_q_sensor_body).normalized(),
                 q_mis: Quat::from_rotvec(&mis),
                 q_bias: Quat::from_rotvec(&bias),
                 lf_amplitude_rad: lf_sigma * std::f64::consts::SQRT_2,
                 lf_phase_rad: lf_phase,
-                noise_sigma_rad: [sigma(&st.noise_x_arcsec_3sigma), sigma(&st.noise_y_arcsec_3sigma), sigma(&st.noise_z_arcsec_3sigma)],
+                noise_sigma_rad: [
+                    sigma(&st.noise_x_arcsec_3sigma),
+                    sigma(&st.noise_y_arcsec_3sigma),
+                    sigma(&st.noise_z_arcsec_3sigma),
+                ],
             };
         }
         let star_tracker = StarTrackerParams {

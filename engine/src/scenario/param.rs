@@ -6,8 +6,8 @@
 //! quaternion `[q0, q1, q2, q3]`, `{ dist = "uniform_attitude" }` (uniform on SO(3)), or
 //! `{ dist = "perturbed", mean = [..], std_deg = [x, y, z] }` (a small rotation about the mean).
 
-use attmc_reference::rng::StreamCtx;
 use attmc_reference::Quat;
+use attmc_reference::rng::StreamCtx;
 use serde::de::{self, MapAccess, Visitor};
 use serde::ser::SerializeMap;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -139,22 +139,27 @@ impl<'de> Visitor<'de> for ParamVisitor {
             if key == "dist" {
                 dist = Some(map.next_value()?);
             } else {
-                let v: f64 = map.next_value().map_err(|_| de::Error::custom(format!("`{key}` must be a number")))?;
+                let v: f64 =
+                    map.next_value().map_err(|_| de::Error::custom(format!("`{key}` must be a number")))?;
                 if fields.iter().any(|(k, _)| *k == key) {
                     return Err(de::Error::custom(format!("duplicate key `{key}`")));
                 }
                 fields.push((key, v));
             }
         }
-        let dist = dist.ok_or_else(|| de::Error::custom("missing `dist` (\"normal\", \"uniform\" or \"fixed\")"))?;
+        let dist =
+            dist.ok_or_else(|| de::Error::custom("missing `dist` (\"normal\", \"uniform\" or \"fixed\")"))?;
         let take = |fields: &mut Vec<(String, f64)>, k: &str| -> Option<f64> {
             let i = fields.iter().position(|(n, _)| n == k)?;
             Some(fields.remove(i).1)
         };
         let p = match dist.as_str() {
-            "fixed" => Param::Fixed(take(&mut fields, "value").ok_or_else(|| de::Error::custom("fixed needs `value`"))?),
+            "fixed" => Param::Fixed(
+                take(&mut fields, "value").ok_or_else(|| de::Error::custom("fixed needs `value`"))?,
+            ),
             "normal" => {
-                let mean = take(&mut fields, "mean").ok_or_else(|| de::Error::custom("normal needs `mean`"))?;
+                let mean =
+                    take(&mut fields, "mean").ok_or_else(|| de::Error::custom("normal needs `mean`"))?;
                 let std = match (take(&mut fields, "std"), take(&mut fields, "three_sigma")) {
                     (Some(s), None) => s,
                     (None, Some(t)) => t / 3.0,
@@ -323,7 +328,8 @@ impl Serialize for AttitudeParam {
                 AttitudeTable { dist: "uniform_attitude".into(), mean: None, std_deg: None }.serialize(s)
             }
             AttitudeParam::Perturbed { mean, std_deg } => {
-                AttitudeTable { dist: "perturbed".into(), mean: Some(mean), std_deg: Some(std_deg) }.serialize(s)
+                AttitudeTable { dist: "perturbed".into(), mean: Some(mean), std_deg: Some(std_deg) }
+                    .serialize(s)
             }
         }
     }

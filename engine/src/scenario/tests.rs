@@ -91,7 +91,8 @@ fn sampled_values_have_the_declared_distribution() {
 
 #[test]
 fn unknown_keys_are_named() {
-    let msg = expect_field(with_line("rate_hz = 10.0\narw", "rate_hz = 10.0\nrate_hzz = 3\narw"), "gyro.rate_hzz");
+    let msg =
+        expect_field(with_line("rate_hz = 10.0\narw", "rate_hz = 10.0\nrate_hzz = 3\narw"), "gyro.rate_hzz");
     assert!(msg.contains("rate_hzz"), "{msg}");
     let err = with_line("[orbit]\n", "bogus = 1\n[orbit]\n").unwrap_err();
     assert!(err.to_string().contains("bogus"), "{err}");
@@ -108,24 +109,48 @@ fn missing_and_mistyped_fields_are_named() {
 
 #[test]
 fn bad_quaternions_are_rejected() {
-    expect_field(with_line("q_body_lvlh = [0.2, 0.3, 0.6, 0.8]", "q_body_lvlh = [0.0, 0.0, 0.0, 0.0]"), "initial.q_body_lvlh");
-    expect_field(with_line("q_body_lvlh = [0.2, 0.3, 0.6, 0.8]", "q_body_lvlh = [nan, 0.3, 0.6, 0.8]"), "initial.q_body_lvlh");
-    expect_field(with_line("q_desired_lvlh = [1.0, 0.0, 0.0, 0.0]", "q_desired_lvlh = [0.0, 0.0, 0.0, 0.0]"), "control.q_desired_lvlh");
     expect_field(
-        with_line("mount_q_sensor_body = [0.2501, -0.25, 0.067, 0.933]", "mount_q_sensor_body = [inf, 0.0, 0.0, 0.0]"),
+        with_line("q_body_lvlh = [0.2, 0.3, 0.6, 0.8]", "q_body_lvlh = [0.0, 0.0, 0.0, 0.0]"),
+        "initial.q_body_lvlh",
+    );
+    expect_field(
+        with_line("q_body_lvlh = [0.2, 0.3, 0.6, 0.8]", "q_body_lvlh = [nan, 0.3, 0.6, 0.8]"),
+        "initial.q_body_lvlh",
+    );
+    expect_field(
+        with_line("q_desired_lvlh = [1.0, 0.0, 0.0, 0.0]", "q_desired_lvlh = [0.0, 0.0, 0.0, 0.0]"),
+        "control.q_desired_lvlh",
+    );
+    expect_field(
+        with_line(
+            "mount_q_sensor_body = [0.2501, -0.25, 0.067, 0.933]",
+            "mount_q_sensor_body = [inf, 0.0, 0.0, 0.0]",
+        ),
         "star_tracker.heads[0].mount_q_sensor_body",
     );
-    expect_field(with_line("q_lvlh_eci_initial = [1.0, 0.0, 0.0, 0.0]", "q_lvlh_eci_initial = [0.0, 0.0, 0.0, 0.0]"), "orbit.q_lvlh_eci_initial");
+    expect_field(
+        with_line("q_lvlh_eci_initial = [1.0, 0.0, 0.0, 0.0]", "q_lvlh_eci_initial = [0.0, 0.0, 0.0, 0.0]"),
+        "orbit.q_lvlh_eci_initial",
+    );
 }
 
 #[test]
 fn bad_inertia_is_rejected() {
     let j = "inertia_kg_m2 = [[3000.0, 0.0, 0.0], [0.0, 21000.0, 0.0], [0.0, 0.0, 20000.0]]";
-    let m = expect_field(with_line(j, "inertia_kg_m2 = [[3000.0, 5.0, 0.0], [0.0, 21000.0, 0.0], [0.0, 0.0, 20000.0]]"), "spacecraft.inertia_kg_m2");
+    let m = expect_field(
+        with_line(j, "inertia_kg_m2 = [[3000.0, 5.0, 0.0], [0.0, 21000.0, 0.0], [0.0, 0.0, 20000.0]]"),
+        "spacecraft.inertia_kg_m2",
+    );
     assert!(m.contains("symmetric"), "{m}");
-    let m = expect_field(with_line(j, "inertia_kg_m2 = [[-3000.0, 0.0, 0.0], [0.0, 21000.0, 0.0], [0.0, 0.0, 20000.0]]"), "spacecraft.inertia_kg_m2");
+    let m = expect_field(
+        with_line(j, "inertia_kg_m2 = [[-3000.0, 0.0, 0.0], [0.0, 21000.0, 0.0], [0.0, 0.0, 20000.0]]"),
+        "spacecraft.inertia_kg_m2",
+    );
     assert!(m.contains("positive definite"), "{m}");
-    let m = expect_field(with_line(j, "inertia_kg_m2 = [[500.0, 0.0, 0.0], [0.0, 21000.0, 0.0], [0.0, 0.0, 20000.0]]"), "spacecraft.inertia_kg_m2");
+    let m = expect_field(
+        with_line(j, "inertia_kg_m2 = [[500.0, 0.0, 0.0], [0.0, 21000.0, 0.0], [0.0, 0.0, 20000.0]]"),
+        "spacecraft.inertia_kg_m2",
+    );
     assert!(m.contains("triangle"), "{m}");
 }
 
@@ -145,7 +170,10 @@ fn bad_time_steps_are_rejected() {
 fn sensor_rates_must_divide_the_step_rate() {
     let m = expect_field(with_line("rate_hz = 10.0\narw", "rate_hz = 3.0\narw"), "gyro.rate_hz");
     assert!(m.contains("whole number of steps"), "{m}");
-    expect_field(with_line("rate_hz = 10.0\n# The thesis", "rate_hz = 20.0\n# The thesis"), "star_tracker.rate_hz");
+    expect_field(
+        with_line("rate_hz = 10.0\n# The thesis", "rate_hz = 20.0\n# The thesis"),
+        "star_tracker.rate_hz",
+    );
     expect_field(with_line("rate_hz = 10.0\narw", "rate_hz = 0.0\narw"), "gyro.rate_hz");
     // 5 Hz at 10 Hz steps is two steps per sample: fine.
     let s = with_line("rate_hz = 10.0\narw", "rate_hz = 5.0\narw").unwrap();
@@ -154,14 +182,26 @@ fn sensor_rates_must_divide_the_step_rate() {
 
 #[test]
 fn negative_noise_is_rejected() {
-    expect_field(with_line("arw_rad_per_sqrt_s = 3.1622776601683795e-7", "arw_rad_per_sqrt_s = -1e-7"), "gyro.arw_rad_per_sqrt_s");
-    expect_field(with_line("rrw_rad_per_s_3_2 = 3.1622776601683795e-10", "rrw_rad_per_s_3_2 = -1e-10"), "gyro.rrw_rad_per_s_3_2");
     expect_field(
-        with_line("noise_x_arcsec_3sigma = [7.5, 10.8, 17.3, 45.0]", "noise_x_arcsec_3sigma = [7.5, -10.8, 17.3, 45.0]"),
+        with_line("arw_rad_per_sqrt_s = 3.1622776601683795e-7", "arw_rad_per_sqrt_s = -1e-7"),
+        "gyro.arw_rad_per_sqrt_s",
+    );
+    expect_field(
+        with_line("rrw_rad_per_s_3_2 = 3.1622776601683795e-10", "rrw_rad_per_s_3_2 = -1e-10"),
+        "gyro.rrw_rad_per_s_3_2",
+    );
+    expect_field(
+        with_line(
+            "noise_x_arcsec_3sigma = [7.5, 10.8, 17.3, 45.0]",
+            "noise_x_arcsec_3sigma = [7.5, -10.8, 17.3, 45.0]",
+        ),
         "star_tracker.noise_x_arcsec_3sigma",
     );
     expect_field(
-        with_line("{ dist = \"normal\", mean = 0.0, std = 0.1 },", "{ dist = \"normal\", mean = 0.0, std = -0.1 },"),
+        with_line(
+            "{ dist = \"normal\", mean = 0.0, std = 0.1 },",
+            "{ dist = \"normal\", mean = 0.0, std = -0.1 },",
+        ),
         "gyro.initial_bias_deg_h[0]",
     );
     expect_field(
@@ -181,7 +221,10 @@ fn bad_dispersions_and_physics_are_rejected() {
         with_line("area_m2 = 10.0", "area_m2 = { dist = \"normal\", mean = 10.0, std = 5.0 }"),
         "torques.drag.area_m2",
     );
-    expect_field(with_line("sun_direction_eci = [1.0, 0.0, 0.0]", "sun_direction_eci = [0.0, 0.0, 0.0]"), "torques.solar_pressure.sun_direction_eci");
+    expect_field(
+        with_line("sun_direction_eci = [1.0, 0.0, 0.0]", "sun_direction_eci = [0.0, 0.0, 0.0]"),
+        "torques.solar_pressure.sun_direction_eci",
+    );
     expect_field(with_line("altitude_km = 400.0", "altitude_km = -5.0"), "orbit.altitude_km");
 }
 
@@ -195,14 +238,19 @@ fn head_count_is_checked() {
 
 #[test]
 fn several_problems_are_reported_together() {
-    let t = case1().replacen("dt_s = 0.1", "dt_s = -1.0", 1).replacen("altitude_km = 400.0", "altitude_km = 0.0", 1);
+    let t = case1().replacen("dt_s = 0.1", "dt_s = -1.0", 1).replacen(
+        "altitude_km = 400.0",
+        "altitude_km = 0.0",
+        1,
+    );
     let e = Scenario::from_toml_str(&t, "t").unwrap_err();
     assert!(e.names("dt_s") && e.names("orbit.altitude_km"), "{e}");
 }
 
 #[test]
 fn attitude_dispersions_parse_and_sample_unit_quaternions() {
-    let s = with_line("q_body_lvlh = [0.2, 0.3, 0.6, 0.8]", "q_body_lvlh = { dist = \"uniform_attitude\" }").unwrap();
+    let s = with_line("q_body_lvlh = [0.2, 0.3, 0.6, 0.8]", "q_body_lvlh = { dist = \"uniform_attitude\" }")
+        .unwrap();
     let (p, d) = s.instance(1, 2).unwrap();
     assert!((p.initial.q_bl.norm() - 1.0).abs() < 1e-15);
     assert!(d.iter().any(|(k, _)| k == "initial.q_body_lvlh[0]"));
@@ -214,7 +262,10 @@ fn attitude_dispersions_parse_and_sample_unit_quaternions() {
     let (p, _) = s.instance(1, 2).unwrap();
     assert!(p.initial.q_bl.angle_to(&attmc_reference::Quat::IDENTITY) < 6f64.to_radians());
     assert_eq!(Scenario::from_toml_str(&s.to_toml(), "rt").unwrap(), s);
-    expect_field(with_line("q_body_lvlh = [0.2, 0.3, 0.6, 0.8]", "q_body_lvlh = { dist = \"perturbed\" }"), "initial.q_body_lvlh");
+    expect_field(
+        with_line("q_body_lvlh = [0.2, 0.3, 0.6, 0.8]", "q_body_lvlh = { dist = \"perturbed\" }"),
+        "initial.q_body_lvlh",
+    );
 }
 
 #[test]

@@ -59,7 +59,10 @@ impl Checker {
         let n = interval_s / dt;
         let k = n.round();
         if k < 1.0 || (n - k).abs() > WHOLE_STEPS_REL * n.max(1.0) {
-            self.err(field, format!("{what} {interval_s} s is not a whole number of steps of dt = {dt} s ({n} steps)"));
+            self.err(
+                field,
+                format!("{what} {interval_s} s is not a whole number of steps of dt = {dt} s ({n} steps)"),
+            );
         }
     }
 }
@@ -102,7 +105,10 @@ impl Scenario {
             let m = Matrix3::from_fn(|i, k| j[i][k]);
             let asym = (m - m.transpose()).abs().max();
             if asym > 1e-9 * m.abs().max() {
-                c.err("spacecraft.inertia_kg_m2", format!("is not symmetric (largest |J − Jᵀ| entry {asym})"));
+                c.err(
+                    "spacecraft.inertia_kg_m2",
+                    format!("is not symmetric (largest |J − Jᵀ| entry {asym})"),
+                );
             } else if m.cholesky().is_none() {
                 c.err("spacecraft.inertia_kg_m2", "is not positive definite");
             } else {
@@ -110,7 +116,12 @@ impl Scenario {
                 let e = m.symmetric_eigenvalues();
                 let (a, b, d) = (e[0], e[1], e[2]);
                 if a + b < d || a + d < b || b + d < a {
-                    c.err("spacecraft.inertia_kg_m2", format!("principal moments {e:?} violate the triangle inequality (no rigid body has them)"));
+                    c.err(
+                        "spacecraft.inertia_kg_m2",
+                        format!(
+                            "principal moments {e:?} violate the triangle inequality (no rigid body has them)"
+                        ),
+                    );
                 }
             }
         }
@@ -173,7 +184,10 @@ impl Scenario {
             }
         }
         if st.heads.is_empty() || st.heads.len() > MAX_HEADS as usize {
-            c.err("star_tracker.heads", format!("{} heads given; 1 to {MAX_HEADS} are supported", st.heads.len()));
+            c.err(
+                "star_tracker.heads",
+                format!("{} heads given; 1 to {MAX_HEADS} are supported", st.heads.len()),
+            );
         }
         for (h, head) in st.heads.iter().enumerate().take(MAX_HEADS as usize) {
             c.quaternion(&format!("star_tracker.heads[{h}].mount_q_sensor_body"), &head.mount_q_sensor_body);
