@@ -57,6 +57,8 @@ shared_constants! {
     f64 LN2_HI = 0.693145751953125;
     /// ln 2 − LN2_HI.
     f64 LN2_LO = 1.4286068203094173e-6;
+    /// 1/ln 2, to pick the exponent of exp.
+    f64 INV_LN2 = std::f64::consts::LOG2_E;
     /// √½, the lower end of the reduced range of `ln`.
     f64 SQRT_HALF = std::f64::consts::FRAC_1_SQRT_2;
     /// 2π.
@@ -108,6 +110,38 @@ shared_constants! {
     f64 COS_C16 = 4.779477332387385e-14;
     /// sin Taylor coefficient of x^17: (−1)^8/17!.
     f64 SIN_C17 = 2.8114572543455206e-15;
+
+    // ---- exp: Taylor coefficients 1/n! ----
+    /// exp Taylor coefficient 1/2!.
+    f64 EXP_C2 = 0.5;
+    /// exp Taylor coefficient 1/3!.
+    f64 EXP_C3 = 0.16666666666666666;
+    /// exp Taylor coefficient 1/4!.
+    f64 EXP_C4 = 0.041666666666666664;
+    /// exp Taylor coefficient 1/5!.
+    f64 EXP_C5 = 0.008333333333333333;
+    /// exp Taylor coefficient 1/6!.
+    f64 EXP_C6 = 0.001388888888888889;
+    /// exp Taylor coefficient 1/7!.
+    f64 EXP_C7 = 0.0001984126984126984;
+    /// exp Taylor coefficient 1/8!.
+    f64 EXP_C8 = 2.48015873015873e-05;
+    /// exp Taylor coefficient 1/9!.
+    f64 EXP_C9 = 2.7557319223985893e-06;
+    /// exp Taylor coefficient 1/10!.
+    f64 EXP_C10 = 2.755731922398589e-07;
+    /// exp Taylor coefficient 1/11!.
+    f64 EXP_C11 = 2.505210838544172e-08;
+    /// exp Taylor coefficient 1/12!.
+    f64 EXP_C12 = 2.08767569878681e-09;
+    /// exp Taylor coefficient 1/13!.
+    f64 EXP_C13 = 1.6059043836821613e-10;
+    /// exp Taylor coefficient 1/14!.
+    f64 EXP_C14 = 1.1470745597729725e-11;
+    /// exp Taylor coefficient 1/15!.
+    f64 EXP_C15 = 7.647163731819816e-13;
+    /// exp Taylor coefficient 1/16!.
+    f64 EXP_C16 = 4.779477332387385e-14;
     /// 1/3: atanh series coefficient of s^2 in ln m = 2s·Σ s^2k/(2k+1).
     f64 INV_3 = 0.3333333333333333;
     /// 1/5: atanh series coefficient of s^4 in ln m = 2s·Σ s^2k/(2k+1).

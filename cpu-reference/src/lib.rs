@@ -5,15 +5,23 @@
 //! section of `SPEC.md` (and the thesis equation) its doc comments cite. Conventions (SPEC §1):
 //! scalar-first quaternions, passive attitude matrices, `A(q ⊗ p) = A(q) A(p)`.
 
+pub mod bank;
 pub mod constants;
 pub mod control;
 pub mod dynamics;
+pub mod ekf;
+pub mod estimator;
 pub mod gyro;
+pub mod kf;
 pub mod lvlh;
 pub mod mathfn;
+pub mod mekf;
+pub mod metrics;
 pub mod params;
 pub mod quaternion;
 pub mod rng;
+pub mod run;
+pub mod smo;
 pub mod star_tracker;
 #[cfg(any(test, feature = "strategies"))]
 pub mod strategies;

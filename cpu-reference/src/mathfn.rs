@@ -177,6 +177,49 @@ pub fn atan2_pos(y: f64, x: f64) -> f64 {
     if y <= x { if x == 0.0 { 0.0 } else { atan_unit(y / x) } } else { HALF_PI - atan_unit(x / y) }
 }
 
+/// exp(−x) for x ≥ 0 (decay factors of the sliding-mode observer's exact discretisation).
+///
+/// x = k ln 2 + r with |r| ≤ ln2/2 (Cody–Waite), e^−r by Taylor to r^16, then the exact
+/// scaling by 2^−k as products of powers of two. Returns 0 beyond x = 1000 and 1 for x ≤ 0.
+pub fn exp_neg(x: f64) -> f64 {
+    if x <= 0.0 {
+        return 1.0;
+    }
+    if x > 1000.0 {
+        return 0.0;
+    }
+    let k = (x * INV_LN2 + 0.5).floor();
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    let mut p = EXP_C16;
+    p = EXP_C15 - r * p;
+    p = EXP_C14 - r * p;
+    p = EXP_C13 - r * p;
+    p = EXP_C12 - r * p;
+    p = EXP_C11 - r * p;
+    p = EXP_C10 - r * p;
+    p = EXP_C9 - r * p;
+    p = EXP_C8 - r * p;
+    p = EXP_C7 - r * p;
+    p = EXP_C6 - r * p;
+    p = EXP_C5 - r * p;
+    p = EXP_C4 - r * p;
+    p = EXP_C3 - r * p;
+    p = EXP_C2 - r * p;
+    p = 1.0 - r * p;
+    let mut v = 1.0 - r * p;
+    // Multiply by 2^−k, k ≤ 1443, by binary decomposition (each factor exact).
+    let mut kk = k as i32;
+    let mut f = 0.5;
+    while kk > 0 {
+        if kk & 1 == 1 {
+            v *= f;
+        }
+        f *= f;
+        kk >>= 1;
+    }
+    v
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -233,6 +276,20 @@ mod tests {
         fn atan2_matches_libm(y in 0.0f64..10.0, x in 0.0f64..10.0) {
             prop_assert!((atan2_pos(y, x) - y.atan2(x)).abs() < ATAN_ABS);
         }
+    }
+
+    #[test]
+    fn exp_neg_matches_libm() {
+        for i in 0..20000 {
+            let x = f64::from(i) * 0.037;
+            let want = (-x).exp();
+            if want > 1e-300 {
+                assert!(ulp_err(exp_neg(x), want) < 4.0, "x={x}: {} vs {want}", exp_neg(x));
+            }
+        }
+        assert_eq!(exp_neg(0.0), 1.0);
+        assert_eq!(exp_neg(-1.0), 1.0);
+        assert_eq!(exp_neg(2000.0), 0.0);
     }
 
     #[test]

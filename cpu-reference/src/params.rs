@@ -127,6 +127,68 @@ pub struct InitialState {
     pub rate_bl_rad_s: Vector3<f64>,
 }
 
+/// Tuning of a 7-state KF/EKF (SPEC §4; the thesis gives only P0 of eq 4.2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FilterTuning {
+    /// Initial covariance on every state (eq 4.2: 1e-6).
+    pub p0: f64,
+    /// Process-noise density on each quaternion component, 1/s.
+    pub q_quat: f64,
+    /// Process-noise density on each rate component (unmodelled torques), rad²/s³.
+    pub q_rate: f64,
+    /// Gyro measurement variance per axis, (rad/s)².
+    pub r_gyro: f64,
+    /// Star-tracker measurement variance per quaternion component.
+    pub r_quat: f64,
+}
+
+/// Sliding-mode observer gains, state order [ω (3); q (4)] (eq 3.55, 4.3).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SmoGains {
+    /// Luenberger gains H, 1/s.
+    pub luenberger: [f64; 7],
+    /// Switching gains K (per unit of the state's rate of change).
+    pub switching: [f64; 7],
+    /// Boundary layer φ of the saturation (eq 3.56).
+    pub boundary_layer: f64,
+}
+
+/// MEKF tuning (Markley & Crassidis 2014 ch. 6–7).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MekfTuning {
+    /// Prior 1σ of the attitude at initialisation (first star-tracker measurement), rad.
+    pub p0_attitude_rad: f64,
+    /// Prior 1σ of each gyro-bias component, rad/s.
+    pub p0_bias_rad_s: f64,
+    /// Prior 1σ of each scale-factor component.
+    pub p0_scale_factor: f64,
+    /// Prior 1σ of each misalignment component of each head (sensor axes), rad.
+    pub p0_misalignment_rad: [f64; MAX_HEADS as usize],
+    /// Random-walk density on the misalignment states (absorbs the slow low-frequency error), rad²/s.
+    pub q_misalignment: f64,
+    /// Variance of the low-frequency error per sensor axis of each head, treated as white, rad².
+    pub r_low_frequency: [[f64; 3]; MAX_HEADS as usize],
+}
+
+/// The estimators' configuration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EstimatorParams {
+    /// Initial q_BL of KF, EKF and SMO (thesis presets: identity; SPEC §4).
+    pub initial_q_bl: Quat,
+    /// Initial rate of KF, EKF and SMO, rad/s.
+    pub initial_rate_rad_s: Vector3<f64>,
+    /// Linear KF.
+    pub kf: FilterTuning,
+    /// EKF.
+    pub ekf: FilterTuning,
+    /// SMO.
+    pub smo: SmoGains,
+    /// Sub-steps of the SMO's model propagation per step.
+    pub smo_substeps: u32,
+    /// MEKF.
+    pub mekf: MekfTuning,
+}
+
 /// Everything one instance needs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct InstanceParams {
@@ -146,4 +208,6 @@ pub struct InstanceParams {
     pub star_tracker: StarTrackerParams,
     /// Initial state.
     pub initial: InitialState,
+    /// Estimators.
+    pub estimators: EstimatorParams,
 }

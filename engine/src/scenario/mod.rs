@@ -46,6 +46,52 @@ pub struct Scenario {
     pub gyro: Gyro,
     /// Star trackers.
     pub star_tracker: StarTracker,
+    /// The four estimators.
+    pub estimators: Estimators,
+}
+
+/// Estimator settings (SPEC §4). Measurement and prior covariances are derived from the sensor
+/// and dispersion declarations above; what is left here is what no sensor sheet gives.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Estimators {
+    /// Initial q_BL of KF, EKF and SMO (the thesis's [0, 0, 0, 0] is no attitude: SPEC §4).
+    pub initial_q_body_lvlh: [f64; 4],
+    /// Initial rate of KF, EKF and SMO, rad/s.
+    pub initial_rate_rad_s: [f64; 3],
+    /// Initial covariance on every KF/EKF state (eq 4.2).
+    pub initial_covariance: f64,
+    /// 1σ of the torques the KF/EKF models leave out (disturbances), N m: their rate process noise.
+    pub unmodelled_torque_n_m: f64,
+    /// Process-noise density on each KF/EKF quaternion component, 1/s.
+    pub quaternion_process_noise_per_s: f64,
+    /// Sliding-mode observer.
+    pub smo: SmoSettings,
+    /// MEKF.
+    pub mekf: MekfSettings,
+}
+
+/// SMO gains (eq 3.55, 4.3), state order [ω (3); q (4)].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SmoSettings {
+    /// Luenberger gains H, 1/s.
+    pub luenberger_gain: [f64; 7],
+    /// Switching gains K.
+    pub switching_gain: [f64; 7],
+    /// Boundary layer φ of the saturation (eq 3.56).
+    pub boundary_layer: f64,
+    /// RK4 sub-steps of the observer model per truth step.
+    pub substeps: u32,
+}
+
+/// MEKF settings beyond the derived priors.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MekfSettings {
+    /// Random walk of the misalignment states, arcsec/√h (lets them follow the slow
+    /// low-frequency error).
+    pub misalignment_random_walk_arcsec_per_sqrt_h: f64,
 }
 
 /// Circular orbit (SPEC §2).
@@ -532,7 +578,78 @@ impl Scenario {
         let q_bl = sm.attitude("initial.q_body_lvlh", &self.initial.q_body_lvlh);
         let initial = InitialState { q_bl, rate_bl_rad_s: rate };
 
-        InstanceParams { dt_s: self.dt_s, orbit, body, torques, control, gyro, star_tracker, initial }
+        let estimators = self.estimator_params(&gyro, &star_tracker, &inertia);
+        InstanceParams { dt_s: self.dt_s, orbit, body, torques, control, gyro, star_tracker, initial, estimators }
+    }
+
+    /// Estimator tuning: R from the sensor models, priors from the dispersion declarations.
+    fn estimator_params(
+        &self,
+        gyro: &GyroParams,
+        st: &StarTrackerParams,
+        inertia: &Matrix3<f64>,
+    ) -> EstimatorParams {
+        let e = &self.estimators;
+        let as_rad = 1.0 / ARCSEC_PER_RAD;
+        let deg_h = std::f64::consts::PI / 180.0 / 3600.0;
+        let gdt = f64::from(gyro.period_steps) * self.dt_s;
+        let spread3 = |a: &[Param; 3], scale: f64| -> [f64; 3] { std::array::from_fn(|i| a[i].spread() * scale) };
+        let bias_sigma = spread3(&self.gyro.initial_bias_deg_h, deg_h).into_iter().fold(0.0, f64::max);
+        let sf_sigma = spread3(&self.gyro.scale_factor_ppm, 1e-6).into_iter().fold(0.0, f64::max);
+        let r_gyro = gyro.sigma_v * gyro.sigma_v / gdt + gyro.sigma_u * gyro.sigma_u * gdt / 12.0 + bias_sigma * bias_sigma;
+        // Per head and sensor axis: misalignment, bias, low-frequency error (σ = 3σ/3) and the
+        // high-frequency noise at the table's lowest rate.
+        let mut r_angle_sum = 0.0;
+        let mut n = 0.0;
+        let mut p0_mis = [0.0; MAX_HEADS as usize];
+        let mut r_lf = [[0.0; 3]; MAX_HEADS as usize];
+        let mut p0_att: f64 = 0.0;
+        for (h, head) in self.star_tracker.heads.iter().enumerate() {
+            let mis = spread3(&head.misalignment_arcsec, as_rad);
+            let bias = spread3(&head.bias_arcsec, as_rad);
+            let lf = spread3(&head.low_frequency_arcsec_3sigma, as_rad / 3.0);
+            for a in 0..3 {
+                let hf = st.heads[h].noise_sigma_rad[a][0];
+                let cal = mis[a] * mis[a] + bias[a] * bias[a];
+                r_angle_sum += cal + lf[a] * lf[a] + hf * hf;
+                n += 1.0;
+                p0_mis[h] = f64::max(p0_mis[h], cal.sqrt());
+                r_lf[h][a] = lf[a] * lf[a];
+                if h == 0 {
+                    p0_att = p0_att.max((cal + lf[a] * lf[a] + hf * hf).sqrt());
+                }
+            }
+        }
+        let r_quat = 0.25 * r_angle_sum / f64::max(n, 1.0);
+        let j_min = inertia.diagonal().min();
+        let tuning = FilterTuning {
+            p0: e.initial_covariance,
+            q_quat: e.quaternion_process_noise_per_s,
+            q_rate: (e.unmodelled_torque_n_m / j_min).powi(2),
+            r_gyro,
+            r_quat,
+        };
+        let rw = e.mekf.misalignment_random_walk_arcsec_per_sqrt_h * as_rad / 60.0;
+        EstimatorParams {
+            initial_q_bl: Quat(e.initial_q_body_lvlh).normalized(),
+            initial_rate_rad_s: Vector3::from(e.initial_rate_rad_s),
+            kf: tuning,
+            ekf: tuning,
+            smo: SmoGains {
+                luenberger: e.smo.luenberger_gain,
+                switching: e.smo.switching_gain,
+                boundary_layer: e.smo.boundary_layer,
+            },
+            smo_substeps: e.smo.substeps,
+            mekf: MekfTuning {
+                p0_attitude_rad: p0_att,
+                p0_bias_rad_s: bias_sigma,
+                p0_scale_factor: sf_sigma,
+                p0_misalignment_rad: p0_mis,
+                q_misalignment: rw * rw,
+                r_low_frequency: r_lf,
+            },
+        }
     }
 }
 

@@ -55,6 +55,16 @@ impl Param {
         }
     }
 
+    /// Its spread: the normal's std, a uniform's (max − min)/√12, or |value| when fixed (a
+    /// filter prior for a quantity it does not know).
+    pub fn spread(&self) -> f64 {
+        match *self {
+            Param::Fixed(v) => v.abs(),
+            Param::Normal { mean, std } => (std * std + mean * mean).sqrt(),
+            Param::Uniform { min, max } => (max - min) / 12f64.sqrt() + 0.5 * (min + max).abs(),
+        }
+    }
+
     /// Whether the parameter varies between runs.
     pub fn is_dispersed(&self) -> bool {
         match *self {

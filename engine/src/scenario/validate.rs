@@ -193,6 +193,29 @@ impl Scenario {
             c.quaternion(&format!("star_tracker.heads[{h}].mount_q_sensor_body"), &head.mount_q_sensor_body);
         }
 
+        let e = &self.estimators;
+        c.quaternion("estimators.initial_q_body_lvlh", &e.initial_q_body_lvlh);
+        for (i, w) in e.initial_rate_rad_s.iter().enumerate() {
+            c.finite(&format!("estimators.initial_rate_rad_s[{i}]"), *w);
+        }
+        c.positive("estimators.initial_covariance", e.initial_covariance);
+        c.nonneg("estimators.unmodelled_torque_n_m", e.unmodelled_torque_n_m);
+        c.nonneg("estimators.quaternion_process_noise_per_s", e.quaternion_process_noise_per_s);
+        for (i, v) in e.smo.luenberger_gain.iter().enumerate() {
+            c.nonneg(&format!("estimators.smo.luenberger_gain[{i}]"), *v);
+        }
+        for (i, v) in e.smo.switching_gain.iter().enumerate() {
+            c.nonneg(&format!("estimators.smo.switching_gain[{i}]"), *v);
+        }
+        c.positive("estimators.smo.boundary_layer", e.smo.boundary_layer);
+        if e.smo.substeps == 0 || e.smo.substeps > 1000 {
+            c.err("estimators.smo.substeps", format!("{} must be 1 to 1000", e.smo.substeps));
+        }
+        c.nonneg(
+            "estimators.mekf.misalignment_random_walk_arcsec_per_sqrt_h",
+            e.mekf.misalignment_random_walk_arcsec_per_sqrt_h,
+        );
+
         // Every dispersible parameter's declaration, through the same walk as sampling.
         if c.errors.is_empty() {
             let mut sm = Sampler::new(0, 0);

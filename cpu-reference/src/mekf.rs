@@ -1,0 +1,189 @@
+//! Multiplicative extended Kalman filter with star-tracker calibration (Markley & Crassidis 2014
+//! ch. 6–7; beyond the thesis, SPEC §4). Twin: `shaders/shader/mekf.wgsl` (GPU engine issue).
+//!
+//! Error state (15): δθ (attitude, body axes), δβ (gyro bias), δk (gyro scale factors), and the
+//! misalignment m_h of heads 0 and 1 (rotation vectors in sensor axes; a third head is used with
+//! its nominal mount and not calibrated). The gyro is the propagation model:
+//! ω̂ = (ω_m − β̂) ⊘ (1 + k̂), q̂ ← δq(ω̂ Δt) ⊗ q̂, with the sample taken as the mean rate over the
+//! step (SPEC §3). δθ̇ = −[ω̂×] δθ − δβ − diag(ω̂) δk − η_v, δβ̇ = η_u.
+//! Each head gives a 3-component update: z = rotvec(q_SI,m ⊗ (δq(m̂_h) ⊗ q_S0←B ⊗ q̂_BI)⁻¹)
+//! ≈ A(q_S0←B) δθ + δm_h + noise, with R from the rate-dependent noise table plus the
+//! low-frequency error (as white noise); the misalignment states carry a small random walk so
+//! they follow that slow error instead of being made overconfident by it.
+//! A constant head bias cannot be told from a misalignment: m_h estimates their composition.
+
+use crate::constants::MAX_HEADS;
+use crate::estimator::{StepInputs, all_finite, body_attitude};
+use crate::params::InstanceParams;
+use crate::quaternion::{Quat, skew};
+use crate::star_tracker;
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+
+/// Number of error states.
+pub const N: usize = 15;
+/// Heads whose misalignment is estimated.
+pub const CALIBRATED_HEADS: usize = 2;
+/// 15×15.
+pub type M15 = SMatrix<f64, N, N>;
+/// 15-vector.
+pub type V15 = SVector<f64, N>;
+
+/// MEKF state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Mekf {
+    /// Whether it has been initialised (at the first star-tracker measurement).
+    pub initialised: bool,
+    /// q̂_BI.
+    pub q: Quat,
+    /// Gyro bias estimate, rad/s.
+    pub bias: Vector3<f64>,
+    /// Scale-factor estimate.
+    pub scale: Vector3<f64>,
+    /// Misalignment estimate of each calibrated head (sensor axes, rad).
+    pub mis: [Vector3<f64>; CALIBRATED_HEADS],
+    /// Error covariance.
+    pub p: M15,
+    /// Last corrected rate ω̂, rad/s.
+    pub w: Vector3<f64>,
+}
+
+impl Default for Mekf {
+    fn default() -> Self {
+        Self {
+            initialised: false,
+            q: Quat::IDENTITY,
+            bias: Vector3::zeros(),
+            scale: Vector3::zeros(),
+            mis: [Vector3::zeros(); CALIBRATED_HEADS],
+            p: M15::zeros(),
+            w: Vector3::zeros(),
+        }
+    }
+}
+
+impl Mekf {
+    /// Whether state and covariance are finite.
+    pub fn is_finite(&self) -> bool {
+        all_finite(&self.q.0)
+            && all_finite(self.bias.as_slice())
+            && all_finite(self.scale.as_slice())
+            && all_finite(self.p.as_slice())
+    }
+
+    /// Initialise from the first measurement of any head (attitude from its nominal mount).
+    fn initialise(&mut self, p: &InstanceParams, inputs: &StepInputs) {
+        let Some(h) = (0..p.star_tracker.n_heads as usize).find(|&h| inputs.heads[h].is_some()) else {
+            return;
+        };
+        let t = &p.estimators.mekf;
+        self.q = body_attitude(p, h, &inputs.heads[h].unwrap()).normalized();
+        self.p = M15::zeros();
+        for i in 0..3 {
+            self.p[(i, i)] = t.p0_attitude_rad * t.p0_attitude_rad;
+            self.p[(3 + i, 3 + i)] = t.p0_bias_rad_s * t.p0_bias_rad_s;
+            self.p[(6 + i, 6 + i)] = t.p0_scale_factor * t.p0_scale_factor;
+            for hh in 0..CALIBRATED_HEADS {
+                let s = t.p0_misalignment_rad[hh];
+                self.p[(9 + 3 * hh + i, 9 + 3 * hh + i)] = s * s;
+            }
+        }
+        self.initialised = true;
+    }
+}
+
+/// Transition matrix and process noise over dt at the corrected rate ω̂ (second-order Φ).
+pub fn transition(p: &InstanceParams, w: &Vector3<f64>, dt: f64) -> (M15, M15) {
+    let mut f = M15::zeros();
+    f.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew(w)));
+    f.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-Matrix3::identity()));
+    f.fixed_view_mut::<3, 3>(0, 6).copy_from(&(-Matrix3::from_diagonal(w)));
+    let phi = M15::identity() + f * dt + f * f * (0.5 * dt * dt);
+    let g = &p.gyro;
+    let t = &p.estimators.mekf;
+    let (sv2, su2) = (g.sigma_v * g.sigma_v, g.sigma_u * g.sigma_u);
+    let mut q = M15::zeros();
+    for i in 0..3 {
+        q[(i, i)] = sv2 * dt + su2 * dt * dt * dt / 3.0;
+        q[(i, 3 + i)] = -0.5 * su2 * dt * dt;
+        q[(3 + i, i)] = -0.5 * su2 * dt * dt;
+        q[(3 + i, 3 + i)] = su2 * dt;
+        for hh in 0..CALIBRATED_HEADS {
+            q[(9 + 3 * hh + i, 9 + 3 * hh + i)] = t.q_misalignment * dt;
+        }
+    }
+    (phi, q)
+}
+
+/// Predicted q_SI of head h: δq(m̂_h) ⊗ q_S0←B ⊗ q̂_BI.
+pub fn predicted_head(p: &InstanceParams, m: &Mekf, h: usize) -> Quat {
+    let mount = p.star_tracker.heads[h].q_s0b;
+    let cal = if h < CALIBRATED_HEADS { Quat::from_rotvec(&m.mis[h]) } else { Quat::IDENTITY };
+    cal.mul(&mount).mul(&m.q)
+}
+
+/// Apply an error-state correction and reset it.
+fn apply(m: &mut Mekf, dx: &V15) {
+    let dth = Vector3::new(dx[0], dx[1], dx[2]);
+    m.q = Quat::from_rotvec(&dth).mul(&m.q).normalized();
+    m.bias += Vector3::new(dx[3], dx[4], dx[5]);
+    m.scale += Vector3::new(dx[6], dx[7], dx[8]);
+    for hh in 0..CALIBRATED_HEADS {
+        m.mis[hh] += Vector3::new(dx[9 + 3 * hh], dx[10 + 3 * hh], dx[11 + 3 * hh]);
+    }
+}
+
+/// The residual, measurement matrix and noise of head h's measurement `q_si`.
+pub fn head_update_terms(
+    p: &InstanceParams,
+    m: &Mekf,
+    h: usize,
+    q_si: &Quat,
+    rate_rad_s: f64,
+) -> (Vector3<f64>, SMatrix<f64, 3, N>, Matrix3<f64>) {
+    let z = q_si.mul(&predicted_head(p, m, h).conj()).to_rotvec();
+    let mut hm = SMatrix::<f64, 3, N>::zeros();
+    let mount = p.star_tracker.heads[h].q_s0b;
+    let cal = if h < CALIBRATED_HEADS { Quat::from_rotvec(&m.mis[h]) } else { Quat::IDENTITY };
+    hm.fixed_view_mut::<3, 3>(0, 0).copy_from(&cal.mul(&mount).to_matrix());
+    if h < CALIBRATED_HEADS {
+        hm.fixed_view_mut::<3, 3>(0, 9 + 3 * h).copy_from(&Matrix3::identity());
+    }
+    let st = &p.star_tracker;
+    let sigma = star_tracker::noise_sigma(st, &st.heads[h], rate_rad_s);
+    let lf = &p.estimators.mekf.r_low_frequency[h];
+    let r = Matrix3::from_diagonal(&Vector3::new(
+        sigma.x * sigma.x + lf[0],
+        sigma.y * sigma.y + lf[1],
+        sigma.z * sigma.z + lf[2],
+    ));
+    (z, hm, r)
+}
+
+/// One MEKF step k → k+1: propagate with the gyro sample, then one update per head.
+pub fn step(p: &InstanceParams, m: &mut Mekf, inputs: &StepInputs) {
+    if !m.initialised {
+        m.initialise(p, inputs);
+        return;
+    }
+    let dt = p.dt_s * f64::from(p.gyro.period_steps);
+    if let Some(w_m) = inputs.gyro {
+        let w = (w_m - m.bias).component_div(&(Vector3::repeat(1.0) + m.scale));
+        m.w = w;
+        m.q = Quat::from_rotvec(&(w * dt)).mul(&m.q).normalized();
+        let (phi, q) = transition(p, &w, dt);
+        m.p = phi * m.p * phi.transpose() + q;
+    }
+    let rate = m.w.norm();
+    for h in 0..(p.star_tracker.n_heads as usize).min(MAX_HEADS as usize) {
+        let Some(q_si) = inputs.heads[h] else { continue };
+        let (z, hm, r) = head_update_terms(p, m, h, &q_si, rate);
+        let s = hm * m.p * hm.transpose() + r;
+        let Some(s_inv) = s.try_inverse() else { continue };
+        let k = m.p * hm.transpose() * s_inv;
+        let dx = k * z;
+        let i_kh = M15::identity() - k * hm;
+        m.p = i_kh * m.p * i_kh.transpose() + k * r * k.transpose();
+        m.p = 0.5 * (m.p + m.p.transpose());
+        apply(m, &dx);
+    }
+}

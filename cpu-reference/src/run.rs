@@ -1,0 +1,241 @@
+//! One Monte Carlo run on the reference: truth, sensors and the four estimators side by side,
+//! with the SPEC §5 metrics at every logged time and the run's summary. The CPU engine runs this
+//! per instance; `attmc replay` uses it for a full trace.
+
+use crate::bank::{self, Bank, EKF, KF, MEKF, SMO};
+use crate::constants::{ARCSEC_PER_RAD, DEG_PER_RAD};
+use crate::ekf::{self, Filter7};
+use crate::estimator::{StepInputs, match_hemisphere};
+use crate::lvlh;
+use crate::mekf::CALIBRATED_HEADS;
+use crate::params::InstanceParams;
+use crate::quaternion::Quat;
+use crate::truth::{self, RunStreams, TruthState};
+use nalgebra::{SMatrix, SVector, Vector3};
+
+/// Metrics logged per estimator, in column order.
+pub const PER_ESTIMATOR: [&str; 3] = ["att_err_arcsec", "rate_err_deg_h", "nees"];
+/// Extra MEKF metrics.
+pub const MEKF_EXTRA: [&str; 5] =
+    ["bias_err_deg_h", "scale_err_ppm", "mis1_err_arcsec", "mis2_err_arcsec", "nees_att"];
+/// Number of metrics per logged time.
+pub const N_METRICS: usize = 4 * PER_ESTIMATOR.len() + MEKF_EXTRA.len();
+
+/// (estimator, metric) of metric column i.
+pub fn metric_name(i: usize) -> (&'static str, &'static str) {
+    let n = PER_ESTIMATOR.len();
+    if i < 4 * n { (bank::NAMES[i / n], PER_ESTIMATOR[i % n]) } else { ("mekf", MEKF_EXTRA[i - 4 * n]) }
+}
+
+/// Column of `metric` of estimator `est`.
+pub fn metric_index(est: usize, metric: usize) -> usize {
+    est * PER_ESTIMATOR.len() + metric
+}
+
+/// Settings of a run beyond its parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RunSettings {
+    /// Truth steps.
+    pub steps: u32,
+    /// Steps between logged samples.
+    pub log_period_steps: u32,
+    /// Steady-state window: the last `steady_fraction` of the run (SPEC §5: 0.2).
+    pub steady_fraction: f64,
+    /// Convergence threshold on the attitude error, rad (SPEC §5: 0.01°).
+    pub convergence_rad: f64,
+    /// Divergence threshold on the attitude error in the window, rad (SPEC §5: 10°).
+    pub divergence_rad: f64,
+}
+
+/// Per-estimator summary of one run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EstimatorSummary {
+    /// RMS attitude error over the steady window, arcsec.
+    pub att_rms_arcsec: f64,
+    /// Largest attitude error over the steady window, arcsec.
+    pub att_max_arcsec: f64,
+    /// First time after which the attitude error stays below the threshold, s (NaN: never).
+    pub convergence_s: f64,
+    /// Non-finite state, or attitude error above the divergence threshold in the window.
+    pub diverged: bool,
+    /// Thesis misalignment residual (eq 4.6) averaged over the window, minus the truth, per
+    /// head and sensor axis, arcsec.
+    pub thesis_mis_err_arcsec: [[f64; 3]; CALIBRATED_HEADS],
+}
+
+/// A run's outputs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunOutput {
+    /// Metric values at each logged time (t = 0 excluded), NaN where not defined.
+    pub metrics: Vec<[f64; N_METRICS]>,
+    /// Times of the logged samples, s.
+    pub times_s: Vec<f64>,
+    /// Per estimator.
+    pub summary: [EstimatorSummary; 4],
+    /// MEKF misalignment estimate minus truth at the end, per head and axis, arcsec.
+    pub mekf_mis_err_arcsec: [[f64; 3]; CALIBRATED_HEADS],
+}
+
+/// The truth misalignment a head's estimate should match: the composition of its bias and
+/// misalignment (they cannot be told apart), as a rotation vector in sensor axes.
+pub fn true_misalignment(p: &InstanceParams, h: usize) -> Vector3<f64> {
+    let head = &p.star_tracker.heads[h];
+    head.q_bias.mul(&head.q_mis).to_rotvec()
+}
+
+/// NEES of a 7-state filter on [δθ; δω].
+fn nees7(f: &Filter7, q_true: &Quat, w_true: &Vector3<f64>) -> f64 {
+    let q_hat = f.q();
+    let q_t = match_hemisphere(q_true, &q_hat);
+    let dq = SVector::<f64, 4>::from_column_slice(&q_t.0) - SVector::<f64, 4>::from_column_slice(&q_hat.0);
+    let dth = 2.0 * ekf::xi(&q_hat).transpose() * dq;
+    let dw = w_true - f.w();
+    let e = SVector::<f64, 6>::from_column_slice(&[dth.x, dth.y, dth.z, dw.x, dw.y, dw.z]);
+    match f.angle_rate_covariance().try_inverse() {
+        Some(pi) => (e.transpose() * pi * e)[0],
+        None => f64::NAN,
+    }
+}
+
+/// Metric values at one logged time.
+fn metrics_at(p: &InstanceParams, s: &TruthState, b: &Bank) -> [f64; N_METRICS] {
+    let mut m = [f64::NAN; N_METRICS];
+    let (q_bl, _) = truth::relative_to_lvlh(p, s);
+    let to_deg_h = DEG_PER_RAD * 3600.0;
+    for (i, f) in [(KF, &b.kf), (EKF, &b.ekf)] {
+        m[metric_index(i, 0)] = f.q().normalized().angle_to(&q_bl) * ARCSEC_PER_RAD;
+        m[metric_index(i, 1)] = (f.w() - s.w_bi).norm() * to_deg_h;
+        m[metric_index(i, 2)] = nees7(f, &q_bl, &s.w_bi);
+    }
+    m[metric_index(SMO, 0)] = b.smo.q.angle_to(&q_bl) * ARCSEC_PER_RAD;
+    m[metric_index(SMO, 1)] = (b.smo.w - s.w_bi).norm() * to_deg_h;
+    let k = &b.mekf;
+    if k.initialised {
+        m[metric_index(MEKF, 0)] = k.q.angle_to(&s.q_bi) * ARCSEC_PER_RAD;
+        m[metric_index(MEKF, 1)] = (k.w - s.w_bi).norm() * to_deg_h;
+        let dth = s.q_bi.mul(&k.q.conj()).to_rotvec();
+        let db = s.gyro_bias - k.bias;
+        let dk = p.gyro.scale_factor - k.scale;
+        let mut e = SVector::<f64, 15>::zeros();
+        e.fixed_rows_mut::<3>(0).copy_from(&dth);
+        e.fixed_rows_mut::<3>(3).copy_from(&db);
+        e.fixed_rows_mut::<3>(6).copy_from(&dk);
+        let mut mis_err = [f64::NAN; CALIBRATED_HEADS];
+        for h in 0..CALIBRATED_HEADS.min(p.star_tracker.n_heads as usize) {
+            let dm = true_misalignment(p, h) - k.mis[h];
+            e.fixed_rows_mut::<3>(9 + 3 * h).copy_from(&dm);
+            mis_err[h] = dm.norm() * ARCSEC_PER_RAD;
+        }
+        m[metric_index(MEKF, 2)] = k.p.try_inverse().map_or(f64::NAN, |pi| (e.transpose() * pi * e)[0]);
+        let base = 4 * PER_ESTIMATOR.len();
+        m[base] = db.norm() * to_deg_h;
+        m[base + 1] = dk.norm() * 1e6;
+        m[base + 2] = mis_err[0];
+        m[base + 3] = mis_err[1];
+        let p3: SMatrix<f64, 3, 3> = k.p.fixed_view::<3, 3>(0, 0).into();
+        m[base + 4] = p3.try_inverse().map_or(f64::NAN, |pi| (dth.transpose() * pi * dth)[0]);
+    }
+    m
+}
+
+/// q̂_BI of estimator i (KF/EKF/SMO estimate q_BL).
+fn estimate_bi(p: &InstanceParams, b: &Bank, i: usize, t_s: f64) -> Option<Quat> {
+    let q_li = lvlh::q_li(&p.orbit, t_s);
+    match i {
+        KF => Some(b.kf.q().normalized().mul(&q_li)),
+        EKF => Some(b.ekf.q().normalized().mul(&q_li)),
+        SMO => Some(b.smo.q.mul(&q_li)),
+        _ => b.mekf.initialised.then_some(b.mekf.q),
+    }
+}
+
+/// Run one instance: truth (controller fed the true state), sensors and all four estimators.
+pub fn simulate(p: &InstanceParams, seed: u64, run: u32, set: &RunSettings) -> RunOutput {
+    let rng = RunStreams::new(seed, run);
+    let mut s = truth::initial_state(p);
+    let mut bank = Bank::new(p);
+    let n_log = (set.steps / set.log_period_steps) as usize;
+    let mut out = RunOutput {
+        metrics: Vec::with_capacity(n_log),
+        times_s: Vec::with_capacity(n_log),
+        summary: [EstimatorSummary {
+            att_rms_arcsec: f64::NAN,
+            att_max_arcsec: f64::NAN,
+            convergence_s: f64::NAN,
+            diverged: false,
+            thesis_mis_err_arcsec: [[f64::NAN; 3]; CALIBRATED_HEADS],
+        }; 4],
+        mekf_mis_err_arcsec: [[f64::NAN; 3]; CALIBRATED_HEADS],
+    };
+    let window_start = ((1.0 - set.steady_fraction) * f64::from(set.steps)).round() as u32;
+    let mut sum_sq = [0.0f64; 4];
+    let mut n_win = [0u32; 4];
+    let mut max_err = [0.0f64; 4];
+    // Time of the last logged sample at or above the convergence threshold, and whether the
+    // most recent sample was one.
+    let mut last_above = [0.0f64; 4];
+    let mut above_now = [false; 4];
+    let mut non_finite = [false; 4];
+    let mut mis_sum = [[Vector3::<f64>::zeros(); CALIBRATED_HEADS]; 4];
+    let mut mis_n = [[0u32; CALIBRATED_HEADS]; 4];
+    let n_heads = (p.star_tracker.n_heads as usize).min(CALIBRATED_HEADS);
+
+    for _ in 0..set.steps {
+        let u = truth::control_torque(p, &s, None);
+        let meas = truth::step(p, &mut s, &u, &rng);
+        let t = truth::time_of(p, s.step);
+        let inputs = StepInputs { t_s: t, control_nm: u, gyro: meas.gyro, heads: meas.heads };
+        bank.step(p, &inputs);
+        for i in 0..4 {
+            non_finite[i] |= !bank.is_finite(i);
+        }
+        if s.step >= window_start {
+            // Thesis misalignment residual (eq 4.6): q_SI,m ⊗ (q_S0←B ⊗ q̂_BI)⁻¹.
+            for i in 0..4 {
+                let Some(q_hat) = estimate_bi(p, &bank, i, t) else { continue };
+                for h in 0..n_heads {
+                    if let Some(q_si) = meas.heads[h] {
+                        let pred = p.star_tracker.heads[h].q_s0b.mul(&q_hat);
+                        mis_sum[i][h] += q_si.mul(&pred.conj()).canonical().vector() * 2.0;
+                        mis_n[i][h] += 1;
+                    }
+                }
+            }
+        }
+        if s.step.is_multiple_of(set.log_period_steps) {
+            let m = metrics_at(p, &s, &bank);
+            for i in 0..4 {
+                let e = m[metric_index(i, 0)] / ARCSEC_PER_RAD;
+                above_now[i] = e.is_nan() || e >= set.convergence_rad;
+                if above_now[i] {
+                    last_above[i] = t;
+                }
+                if s.step >= window_start {
+                    sum_sq[i] += e * e;
+                    n_win[i] += 1;
+                    max_err[i] = if e.is_nan() { f64::NAN } else { max_err[i].max(e) };
+                }
+            }
+            out.metrics.push(m);
+            out.times_s.push(t);
+        }
+    }
+    for i in 0..4 {
+        let sm = &mut out.summary[i];
+        sm.att_rms_arcsec = (sum_sq[i] / f64::from(n_win[i].max(1))).sqrt() * ARCSEC_PER_RAD;
+        sm.att_max_arcsec = max_err[i] * ARCSEC_PER_RAD;
+        sm.convergence_s = if above_now[i] { f64::NAN } else { last_above[i] };
+        sm.diverged = non_finite[i] || !(max_err[i] <= set.divergence_rad);
+        for h in 0..n_heads {
+            let truth_m = true_misalignment(p, h);
+            let mean = mis_sum[i][h] / f64::from(mis_n[i][h].max(1));
+            let d = (mean - truth_m) * ARCSEC_PER_RAD;
+            sm.thesis_mis_err_arcsec[h] = [d.x, d.y, d.z];
+        }
+    }
+    for h in 0..n_heads {
+        let d = (bank.mekf.mis[h] - true_misalignment(p, h)) * ARCSEC_PER_RAD;
+        out.mekf_mis_err_arcsec[h] = [d.x, d.y, d.z];
+    }
+    out
+}
