@@ -166,8 +166,9 @@ pub struct MekfTuning {
     pub p0_misalignment_rad: [f64; MAX_HEADS as usize],
     /// Random-walk density on the misalignment states (absorbs the slow low-frequency error), rad²/s.
     pub q_misalignment: f64,
-    /// Variance of the low-frequency error per sensor axis of each head, treated as white, rad².
-    pub r_low_frequency: [[f64; 3]; MAX_HEADS as usize],
+    /// Variance σ² of the low-frequency error per sensor axis of each head (the prior of its
+    /// oscillator states), rad².
+    pub lf_variance: [[f64; 3]; MAX_HEADS as usize],
 }
 
 /// The estimators' configuration.

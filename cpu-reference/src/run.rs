@@ -116,7 +116,7 @@ fn metrics_at(p: &InstanceParams, s: &TruthState, b: &Bank) -> [f64; N_METRICS] 
         let dth = s.q_bi.mul(&k.q.conj()).to_rotvec();
         let db = s.gyro_bias - k.bias;
         let dk = p.gyro.scale_factor - k.scale;
-        let mut e = SVector::<f64, 15>::zeros();
+        let mut e = SVector::<f64, { crate::mekf::N }>::zeros();
         e.fixed_rows_mut::<3>(0).copy_from(&dth);
         e.fixed_rows_mut::<3>(3).copy_from(&db);
         e.fixed_rows_mut::<3>(6).copy_from(&dk);
@@ -125,6 +125,15 @@ fn metrics_at(p: &InstanceParams, s: &TruthState, b: &Bank) -> [f64; N_METRICS] 
             let dm = true_misalignment(p, h) - k.mis[h];
             e.fixed_rows_mut::<3>(9 + 3 * h).copy_from(&dm);
             mis_err[h] = dm.norm() * ARCSEC_PER_RAD;
+            // The true low-frequency oscillator (a, b) = A (sin, cos)(ω0 t + φ).
+            let head = &p.star_tracker.heads[h];
+            let t = truth::time_of(p, s.step);
+            for i in 0..3 {
+                let (sn, cs) = crate::mathfn::sincos(p.star_tracker.lf_omega_rad_s * t + head.lf_phase_rad[i]);
+                let amp = head.lf_amplitude_rad[i];
+                e[crate::mekf::LF0 + 6 * h + i] = amp * sn - k.lf[h].0[i];
+                e[crate::mekf::LF0 + 6 * h + 3 + i] = amp * cs - k.lf[h].1[i];
+            }
         }
         m[metric_index(MEKF, 2)] = k.p.try_inverse().map_or(f64::NAN, |pi| (e.transpose() * pi * e)[0]);
         let base = 4 * PER_ESTIMATOR.len();

@@ -6,3 +6,5 @@ mod cli;
 mod physics;
 /// Tier 1 (SPEC §9): Philox blocks and normals, GPU vs reference.
 mod rng_gpu;
+/// The reference estimators (SPEC §4–§5).
+mod estimators;

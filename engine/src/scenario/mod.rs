@@ -647,7 +647,7 @@ impl Scenario {
                 p0_scale_factor: sf_sigma,
                 p0_misalignment_rad: p0_mis,
                 q_misalignment: rw * rw,
-                r_low_frequency: r_lf,
+                lf_variance: r_lf,
             },
         }
     }
