@@ -1,9 +1,13 @@
 //! attmc's reference models in f64: the oracle the WGSL shaders are checked against, the CPU
 //! fallback engine and the single-run replay.
 //!
-//! Every module has a WGSL twin of the same name under `shaders/shader/` and implements the
+//! Every model module gets a WGSL twin of the same name under `shaders/shader/` (`rng` and
+//! `mathfn` have theirs today; the rest come with the GPU engine) and implements the
 //! section of `SPEC.md` (and the thesis equation) its doc comments cite. Conventions (SPEC §1):
 //! scalar-first quaternions, passive attitude matrices, `A(q ⊗ p) = A(q) A(p)`.
+
+// Index loops mirror the WGSL twins line for line; iterator rewrites would hide that.
+#![allow(clippy::needless_range_loop)]
 
 pub mod bank;
 pub mod constants;

@@ -234,8 +234,9 @@ mod tests {
     /// Absolute error of sin/cos against libm: one ulp of an argument up to π (the libm side
     /// rounds 2πt once) plus one ulp of the result.
     const TRIG_ABS: f64 = 1e-15;
-    /// Absolute error of atan against libm.
-    const ATAN_ABS: f64 = 4e-16;
+    /// Absolute error of atan2 against libm: π/2 − atan(x/y) rounds at ulp(π/2) = 2.2e-16, plus
+    /// the series' own rounding.
+    const ATAN_ABS: f64 = 1e-15;
 
     #[test]
     fn ln_of_uniform_extremes() {

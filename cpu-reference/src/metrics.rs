@@ -169,6 +169,14 @@ impl MetricStats {
         self.moments.merge(&o.moments);
         self.hist.merge(&o.hist);
     }
+
+    /// Quantile from the histogram, clamped to the exact [min, max].
+    pub fn quantile(&self, p: f64) -> f64 {
+        if self.moments.count == 0 {
+            return f64::NAN;
+        }
+        self.hist.quantile(p).clamp(self.moments.min, self.moments.max)
+    }
 }
 
 #[cfg(test)]

@@ -27,6 +27,12 @@ pub fn metric_name(i: usize) -> (&'static str, &'static str) {
     if i < 4 * n { (bank::NAMES[i / n], PER_ESTIMATOR[i % n]) } else { ("mekf", MEKF_EXTRA[i - 4 * n]) }
 }
 
+/// Estimator index of metric column i.
+pub fn metric_estimator(i: usize) -> usize {
+    let n = PER_ESTIMATOR.len();
+    if i < 4 * n { i / n } else { MEKF }
+}
+
 /// Column of `metric` of estimator `est`.
 pub fn metric_index(est: usize, metric: usize) -> usize {
     est * PER_ESTIMATOR.len() + metric
@@ -129,7 +135,8 @@ fn metrics_at(p: &InstanceParams, s: &TruthState, b: &Bank) -> [f64; N_METRICS] 
             let head = &p.star_tracker.heads[h];
             let t = truth::time_of(p, s.step);
             for i in 0..3 {
-                let (sn, cs) = crate::mathfn::sincos(p.star_tracker.lf_omega_rad_s * t + head.lf_phase_rad[i]);
+                let (sn, cs) =
+                    crate::mathfn::sincos(p.star_tracker.lf_omega_rad_s * t + head.lf_phase_rad[i]);
                 let amp = head.lf_amplitude_rad[i];
                 e[crate::mekf::LF0 + 6 * h + i] = amp * sn - k.lf[h].0[i];
                 e[crate::mekf::LF0 + 6 * h + 3 + i] = amp * cs - k.lf[h].1[i];
@@ -234,7 +241,7 @@ pub fn simulate(p: &InstanceParams, seed: u64, run: u32, set: &RunSettings) -> R
         sm.att_rms_arcsec = (sum_sq[i] / f64::from(n_win[i].max(1))).sqrt() * ARCSEC_PER_RAD;
         sm.att_max_arcsec = max_err[i] * ARCSEC_PER_RAD;
         sm.convergence_s = if above_now[i] { f64::NAN } else { last_above[i] };
-        sm.diverged = non_finite[i] || !(max_err[i] <= set.divergence_rad);
+        sm.diverged = non_finite[i] || max_err[i].is_nan() || max_err[i] > set.divergence_rad;
         for h in 0..n_heads {
             let truth_m = true_misalignment(p, h);
             let mean = mis_sum[i][h] / f64::from(mis_n[i][h].max(1));

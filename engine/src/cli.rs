@@ -53,6 +53,15 @@ enum ScenarioCmd {
     },
 }
 
+/// Where a campaign runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Backend {
+    /// The f64 reference models on all CPU cores.
+    Cpu,
+    /// The WGSL pipeline on a GPU adapter (arrives with the GPU engine).
+    Gpu,
+}
+
 #[derive(clap::Args, Debug)]
 struct RunArgs {
     /// Preset name or TOML scenario file.
@@ -70,6 +79,16 @@ struct RunArgs {
     /// Output directory (created if missing).
     #[arg(long, default_value = "attmc-out")]
     out: PathBuf,
+    /// Where to run.
+    #[arg(long, value_enum, default_value_t = Backend::Cpu)]
+    backend: Backend,
+    /// Runs whose truth and sensor outputs are written in full to timeseries.csv
+    /// (comma-separated indices; empty for none).
+    #[arg(long, default_value = "0")]
+    trace_runs: String,
+    /// No progress or summary on stderr.
+    #[arg(long)]
+    quiet: bool,
 }
 
 /// A CLI failure and its exit code.
@@ -178,9 +197,36 @@ pub fn prepare_out_dir(dir: &Path) -> Result<(), CliError> {
     Ok(())
 }
 
+fn parse_trace_runs(text: &str, runs: u32) -> Result<Vec<u32>, CliError> {
+    let mut v = Vec::new();
+    for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let r: u32 = part
+            .parse()
+            .map_err(|_| CliError::Input(format!("--trace-runs: `{part}` is not a run index")))?;
+        if r >= runs {
+            return Err(CliError::Input(format!("--trace-runs: run {r} is not in 0..{runs}")));
+        }
+        if !v.contains(&r) {
+            v.push(r);
+        }
+    }
+    v.sort_unstable();
+    Ok(v)
+}
+
+fn io_err(path: &Path) -> impl Fn(std::io::Error) -> CliError + '_ {
+    move |e| CliError::Other(anyhow::anyhow!("{}: {e}", path.display()))
+}
+
 fn run(a: RunArgs) -> Result<(), CliError> {
     if a.runs == 0 {
         return Err(CliError::Input("--runs must be at least 1".into()));
+    }
+    if a.backend == Backend::Gpu {
+        return Err(CliError::Input(
+            "--backend gpu: the GPU pipeline is not built yet (it comes with the GPU engine); use --backend cpu"
+                .into(),
+        ));
     }
     let mut scenario = Scenario::load(&a.scenario)?;
     if let Some(d) = a.duration {
@@ -189,33 +235,94 @@ fn run(a: RunArgs) -> Result<(), CliError> {
             CliError::Input(e.to_string().replace("`duration_s`", "`duration_s` (--duration)"))
         })?;
     }
+    let traced = parse_trace_runs(&a.trace_runs, a.runs)?;
+    // Every run's parameters must be drawable before any work starts.
+    for r in 0..a.runs {
+        scenario.instance(a.seed, r)?;
+    }
     prepare_out_dir(&a.out)?;
-    let n_heads = scenario.star_tracker.heads.len();
-    eprintln!(
-        "attmc: {} — {} run(s) of {} s on the CPU reference (truth and sensors; estimators and GPU come next), seed {}",
-        scenario.name, a.runs, scenario.duration_s, a.seed
-    );
-    let dest = a.out.join("timeseries.csv");
-    let mut file =
-        AtomicFile::create(&dest).map_err(|e| CliError::Input(format!("{}: {e}", dest.display())))?;
-    {
-        let mut w = csv::Writer::from_writer(file.writer());
-        w.write_record(output::timeseries_header(n_heads)).map_err(anyhow::Error::from)?;
-        // Bounded memory: simulate a batch of runs in parallel, write it in run order.
-        let batch = (rayon::current_num_threads() as u32 * 4).max(1);
-        let mut start = 0;
-        while start < a.runs {
-            let end = (start + batch).min(a.runs);
-            for (run, samples) in cpu::truth_runs(&scenario, a.seed, start..end)? {
-                for s in &samples {
-                    w.write_record(output::timeseries_row(run, s, n_heads)).map_err(anyhow::Error::from)?;
+    if !a.quiet {
+        eprintln!(
+            "attmc: {} — {} run(s) of {} s, seed {}, backend cpu ({} threads)",
+            scenario.name,
+            a.runs,
+            scenario.duration_s,
+            a.seed,
+            rayon::current_num_threads()
+        );
+    }
+    let t0 = std::time::Instant::now();
+    let quiet = a.quiet;
+    let total = a.runs;
+    let (stats, records) = crate::campaign::run_cpu(&scenario, a.seed, 0..a.runs, |done| {
+        if !quiet && total > 1 {
+            eprint!("\r  {done}/{total} runs");
+        }
+    })?;
+    if !a.quiet && a.runs > 1 {
+        eprintln!();
+    }
+
+    // Everything is written under temporary names and renamed only once all succeeded.
+    let mut files = Vec::new();
+    let stats_path = a.out.join("stats.csv");
+    let mut f = AtomicFile::create(&stats_path).map_err(io_err(&stats_path))?;
+    output::write_stats(f.writer(), &stats).map_err(anyhow::Error::from)?;
+    files.push(f);
+    let runs_path = a.out.join("runs.csv");
+    let mut f = AtomicFile::create(&runs_path).map_err(io_err(&runs_path))?;
+    output::write_runs(f.writer(), &records, &scenario.dispersed_paths()).map_err(anyhow::Error::from)?;
+    files.push(f);
+    if !traced.is_empty() {
+        let ts_path = a.out.join("timeseries.csv");
+        let mut f = AtomicFile::create(&ts_path).map_err(io_err(&ts_path))?;
+        {
+            let n_heads = scenario.star_tracker.heads.len();
+            let mut w = csv::Writer::from_writer(f.writer());
+            w.write_record(output::timeseries_header(n_heads)).map_err(anyhow::Error::from)?;
+            for &r in &traced {
+                for (run, samples) in cpu::truth_runs(&scenario, a.seed, r..r + 1)? {
+                    for s in &samples {
+                        w.write_record(output::timeseries_row(run, s, n_heads))
+                            .map_err(anyhow::Error::from)?;
+                    }
                 }
             }
-            start = end;
+            w.flush().map_err(anyhow::Error::from)?;
         }
-        w.flush().map_err(anyhow::Error::from)?;
+        files.push(f);
     }
-    file.commit().map_err(|e| anyhow::anyhow!("{}: {e}", dest.display()))?;
-    eprintln!("attmc: wrote {}", dest.display());
+    for f in files {
+        f.commit().map_err(|e| anyhow::anyhow!("{}: {e}", a.out.display()))?;
+    }
+    if !a.quiet {
+        let secs = t0.elapsed().as_secs_f64();
+        let steps = f64::from(a.runs) * f64::from(scenario.timing().steps);
+        eprintln!(
+            "  {secs:.2} s, {:.3e} instance-steps/s (truth, sensors and four estimators)",
+            steps / secs
+        );
+        eprintln!(
+            "  {:<5} {:>8} {:>14} {:>14} {:>12} {:>14} {:>14}",
+            "", "diverged", "att rms mean\"", "att rms p95\"", "conv med s", "thesis mis\"", "mekf mis\""
+        );
+        for h in crate::campaign::headline(&records) {
+            eprintln!(
+                "  {:<5} {:>8} {:>14.3} {:>14.3} {:>12.1} {:>14.3} {:>14.3}",
+                h.estimator,
+                h.diverged,
+                h.att_rms_mean_arcsec,
+                h.att_rms_p95_arcsec,
+                h.convergence_median_s,
+                h.thesis_mis_rms_arcsec,
+                h.mekf_mis_rms_arcsec
+            );
+        }
+        eprintln!(
+            "attmc: wrote stats.csv, runs.csv{} in {}",
+            if traced.is_empty() { "" } else { ", timeseries.csv" },
+            a.out.display()
+        );
+    }
     Ok(())
 }

@@ -3,6 +3,7 @@
 //! The host side: scenarios, adapters and dispatch, the campaign API and the `attmc` CLI.
 //! The models live in `attmc-reference` (f64 oracle) and `attmc-shaders` (WGSL twins).
 
+pub mod campaign;
 pub mod cli;
 pub mod cpu;
 pub mod gpu;

@@ -1,7 +1,11 @@
 //! Output files: written to a temporary name in the target directory, then renamed, so that a
 //! failed or killed run never leaves a half-written file under a final name.
 
+use crate::campaign::{EnsembleStats, RunRecord};
 use crate::cpu::TruthSample;
+use attmc_reference::bank::NAMES;
+use attmc_reference::mekf::CALIBRATED_HEADS;
+use attmc_reference::run;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -84,4 +88,96 @@ pub fn timeseries_row(run: u32, s: &TruthSample, n_heads: usize) -> Vec<String> 
         }
     }
     r
+}
+
+/// Header of `stats.csv`.
+pub const STATS_HEADER: [&str; 13] = [
+    "t_s",
+    "estimator",
+    "metric",
+    "count",
+    "excluded",
+    "mean",
+    "std",
+    "rms",
+    "min",
+    "max",
+    "p50",
+    "p95",
+    "p99",
+];
+
+/// Write `stats.csv`: one row per logged time × estimator × metric.
+pub fn write_stats<W: Write>(w: W, st: &EnsembleStats) -> csv::Result<()> {
+    let mut w = csv::Writer::from_writer(w);
+    w.write_record(STATS_HEADER)?;
+    let f = |v: f64| format!("{v:e}");
+    for (t, row) in st.times_s.iter().zip(&st.stats) {
+        for (k, ms) in row.iter().enumerate() {
+            let (est, metric) = run::metric_name(k);
+            let m = &ms.moments;
+            let (min, max) = if m.count == 0 { (f64::NAN, f64::NAN) } else { (m.min, m.max) };
+            w.write_record([
+                format!("{t}"),
+                est.to_string(),
+                metric.to_string(),
+                m.count.to_string(),
+                st.excluded[run::metric_estimator(k)].to_string(),
+                f(if m.count == 0 { f64::NAN } else { m.mean }),
+                f(m.std()),
+                f(m.rms()),
+                f(min),
+                f(max),
+                f(ms.quantile(0.5)),
+                f(ms.quantile(0.95)),
+                f(ms.quantile(0.99)),
+            ])?;
+        }
+    }
+    w.flush()?;
+    Ok(())
+}
+
+/// Write `runs.csv`: one row per run, its drawn values and per-estimator summary.
+pub fn write_runs<W: Write>(w: W, records: &[RunRecord], draw_paths: &[String]) -> csv::Result<()> {
+    let mut w = csv::Writer::from_writer(w);
+    let mut h: Vec<String> = vec!["run".into()];
+    h.extend(draw_paths.iter().cloned());
+    for e in NAMES {
+        for c in ["att_rms_arcsec", "att_max_arcsec", "convergence_s", "diverged"] {
+            h.push(format!("{e}_{c}"));
+        }
+        for hd in 0..CALIBRATED_HEADS {
+            for a in ["x", "y", "z"] {
+                h.push(format!("{e}_thesis_mis{}_{a}_err_arcsec", hd + 1));
+            }
+        }
+    }
+    for hd in 0..CALIBRATED_HEADS {
+        for a in ["x", "y", "z"] {
+            h.push(format!("mekf_mis{}_{a}_err_arcsec", hd + 1));
+        }
+    }
+    w.write_record(&h)?;
+    let f = |v: f64| format!("{v:e}");
+    for r in records {
+        let mut row = vec![r.run.to_string()];
+        for p in draw_paths {
+            let v = r.draws.iter().find(|(k, _)| k == p).map_or(f64::NAN, |(_, v)| *v);
+            row.push(f(v));
+        }
+        for s in &r.summary {
+            row.extend([
+                f(s.att_rms_arcsec),
+                f(s.att_max_arcsec),
+                f(s.convergence_s),
+                u8::from(s.diverged).to_string(),
+            ]);
+            row.extend(s.thesis_mis_err_arcsec.iter().flatten().map(|v| f(*v)));
+        }
+        row.extend(r.mekf_mis_err_arcsec.iter().flatten().map(|v| f(*v)));
+        w.write_record(&row)?;
+    }
+    w.flush()?;
+    Ok(())
 }

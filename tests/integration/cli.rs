@@ -19,13 +19,38 @@ fn files_in(dir: &Path) -> Vec<String> {
 }
 
 #[test]
-fn run_writes_a_timeseries_csv() {
+fn run_writes_stats_runs_and_timeseries() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
-    let code =
-        attmc(&["run", "--runs", "3", "--duration", "20", "--seed", "9", "--out", out.to_str().unwrap()]);
+    let o = out.to_str().unwrap();
+    let code = attmc(&[
+        "run",
+        "--runs",
+        "3",
+        "--duration",
+        "20",
+        "--seed",
+        "9",
+        "--trace-runs",
+        "0,1,2",
+        "--out",
+        o,
+    ]);
     assert_eq!(code, 0);
-    assert_eq!(files_in(&out), vec!["timeseries.csv".to_string()], "no temporary files left");
+    assert_eq!(files_in(&out), ["runs.csv", "stats.csv", "timeseries.csv"], "no temporary files left");
+    let mut st = csv::Reader::from_path(out.join("stats.csv")).unwrap();
+    assert_eq!(st.headers().unwrap().iter().collect::<Vec<_>>(), attmc::output::STATS_HEADER);
+    let st_rows: Vec<csv::StringRecord> = st.records().map(Result::unwrap).collect();
+    assert_eq!(st_rows.len(), 20 * attmc_reference::run::N_METRICS);
+    assert!(st_rows.iter().all(|r| r[3].parse::<u64>().unwrap() <= 3));
+    let mut rr = csv::Reader::from_path(out.join("runs.csv")).unwrap();
+    let rh = rr.headers().unwrap().clone();
+    assert!(
+        rh.iter().any(|h| h == "star_tracker.heads[1].misalignment_arcsec[2]"),
+        "drawn values are columns"
+    );
+    assert!(rh.iter().any(|h| h == "mekf_mis2_z_err_arcsec"));
+    assert_eq!(rr.records().count(), 3);
     let mut rd = csv::Reader::from_path(out.join("timeseries.csv")).unwrap();
     let header = rd.headers().unwrap().clone();
     assert_eq!(&header[0], "run");
@@ -54,8 +79,10 @@ fn run_defaults_are_the_embedded_default_scenario() {
     // `attmc run` with no arguments: the first preset, one run, seed 1, ./attmc-out.
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("attmc-out");
-    assert_eq!(attmc(&["run", "--duration", "5", "--out", out.to_str().unwrap()]), 0);
-    assert!(out.join("timeseries.csv").exists());
+    assert_eq!(attmc(&["run", "--duration", "5", "--quiet", "--out", out.to_str().unwrap()]), 0);
+    for f in ["stats.csv", "runs.csv", "timeseries.csv"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
     assert_eq!(PRESETS[0].name, "thesis-case1");
 }
 
@@ -69,6 +96,9 @@ fn bad_inputs_exit_2_and_write_nothing() {
     assert_eq!(attmc(&["run", "--duration", "-3", "--out", o]), 2);
     assert_eq!(attmc(&["run", "--seed", "minus-one", "--out", o]), 2);
     assert_eq!(attmc(&["run", "--bogus"]), 2);
+    assert_eq!(attmc(&["run", "--backend", "gpu", "--out", o]), 2);
+    assert_eq!(attmc(&["run", "--runs", "3", "--trace-runs", "3", "--out", o]), 2);
+    assert_eq!(attmc(&["run", "--trace-runs", "first", "--out", o]), 2);
     assert!(!out.exists(), "nothing created for bad input");
     let bad = dir.path().join("bad.toml");
     std::fs::write(&bad, PRESETS[0].toml.replace("dt_s = 0.1", "dt_s = 0.0")).unwrap();

@@ -1,98 +1,231 @@
 //! The reference estimators: convergence, consistency, failure flagging, invariance (SPEC §4–§5).
 
-use attmc::scenario::Scenario;
-use attmc_reference::bank::NAMES;
+use attmc::campaign::{self, EnsembleStats};
+use attmc::scenario::{Scenario, preset};
+use attmc_reference::bank::{EKF, KF, MEKF, NAMES, SMO};
+use attmc_reference::ekf;
+use attmc_reference::mekf::{self, Mekf};
+use attmc_reference::nalgebra::{SVector, Vector3};
 use attmc_reference::params::InstanceParams;
-use attmc_reference::run::{self, RunSettings};
+use attmc_reference::quaternion::Quat;
+use attmc_reference::run::{self, metric_index};
 
-fn settings(s: &Scenario) -> RunSettings {
-    let t = s.timing();
-    RunSettings {
-        steps: t.steps,
-        log_period_steps: t.log_period_steps,
-        steady_fraction: 0.2,
-        convergence_rad: 0.01f64.to_radians(),
-        divergence_rad: 10f64.to_radians(),
+fn scenario(preset_name: &str, duration: f64, edits: &[(&str, &str)]) -> Scenario {
+    let mut text = preset(preset_name).unwrap().toml.to_string();
+    for (a, b) in edits {
+        assert!(text.contains(a), "test bug: {a}");
+        text = text.replace(a, b);
     }
-}
-
-fn case(preset: &str, duration: f64) -> (Scenario, InstanceParams) {
-    let mut s = Scenario::load(preset).unwrap();
+    let mut s = Scenario::from_toml_str(&text, "test").unwrap();
     s.duration_s = duration;
-    let p = s.instance(1, 0).unwrap().0;
-    (s, p)
+    s
 }
 
-#[test]
-fn explore() {
-    for preset in ["thesis-case1", "thesis-case2", "thesis-case3"] {
-        let (s, p) = case(preset, 3600.0);
-        let t0 = std::time::Instant::now();
-        let out = run::simulate(&p, 1, 0, &settings(&s));
-        eprintln!("{preset}: {:.2} s", t0.elapsed().as_secs_f64());
-        for (i, sm) in out.summary.iter().enumerate() {
-            eprintln!("  {:5} rms {:10.3}\" max {:10.3}\" conv {:8.1} s div {} thesis-mis {:?}", NAMES[i], sm.att_rms_arcsec, sm.att_max_arcsec, sm.convergence_s, sm.diverged, sm.thesis_mis_err_arcsec);
-        }
-        eprintln!("  mekf mis err {:?}", out.mekf_mis_err_arcsec);
-        let last = out.metrics.last().unwrap();
-        for (k, v) in last.iter().enumerate() {
-            let (e, m) = run::metric_name(k);
-            eprint!("{e}.{m}={v:.3e} ");
-        }
-        eprintln!();
+/// Sensor errors set to (near) zero: the noise tables to 0.01" (R must stay invertible), no
+/// bias, no misalignment, no low-frequency error, no gyro noise, bias or scale factor.
+fn noise_free(preset_name: &str, duration: f64) -> Scenario {
+    let mut s = scenario(preset_name, duration, &[]);
+    s.gyro.arw_rad_per_sqrt_s = 0.0;
+    s.gyro.rrw_rad_per_s_3_2 = 0.0;
+    s.gyro.initial_bias_deg_h = [0.0.into(); 3];
+    s.gyro.scale_factor_ppm = [0.0.into(); 3];
+    for t in [
+        &mut s.star_tracker.noise_x_arcsec_3sigma,
+        &mut s.star_tracker.noise_y_arcsec_3sigma,
+        &mut s.star_tracker.noise_z_arcsec_3sigma,
+    ] {
+        *t = [0.03; 4];
     }
+    for h in &mut s.star_tracker.heads {
+        h.bias_arcsec = [0.0.into(); 3];
+        h.misalignment_arcsec = [0.0.into(); 3];
+        h.low_frequency_arcsec_3sigma = [0.0.into(); 3];
+    }
+    s.validate("noise-free").unwrap();
+    s
 }
 
+/// A noise-free run's steady-state error is set by the filters' own residual noise (0.01" 1σ
+/// heads) and numerics: 1" is two orders above it and far below the 24" a misalignment makes.
+const NOISE_FREE_ARCSEC: f64 = 1.0;
+
 #[test]
-fn explore_mekf_blocks() {
-    use attmc_reference::bank::Bank;
-    use attmc_reference::estimator::StepInputs;
-    use attmc_reference::truth::{self, RunStreams};
-    for preset in ["thesis-case1", "thesis-case2"] {
-        let (s, p) = case(preset, 3600.0);
-        let rng = RunStreams::new(1, 0);
-        let mut st = truth::initial_state(&p);
-        let mut b = Bank::new(&p);
-        for k in 0..s.timing().steps {
-            let u = truth::control_torque(&p, &st, None);
-            let m = truth::step(&p, &mut st, &u, &rng);
-            let inputs = StepInputs { t_s: truth::time_of(&p, st.step), control_nm: u, gyro: m.gyro, heads: m.heads };
-            b.step(&p, &inputs);
-            if [10, 100, 600, 3000, 35999].contains(&k) {
-                let km = &b.mekf;
-                let dth = st.q_bi.mul(&km.q.conj()).to_rotvec();
-                let db = st.gyro_bias - km.bias;
-                let dk = p.gyro.scale_factor - km.scale;
-                let d1 = run::true_misalignment(&p, 0) - km.mis[0];
-                let d2 = run::true_misalignment(&p, 1) - km.mis[1];
-                let e: Vec<f64> = [dth, db, dk, d1, d2].iter().flat_map(|v| v.iter().copied().collect::<Vec<_>>()).collect();
-                let z: Vec<String> = (0..15).map(|i| format!("{:+.1}", e[i] / km.p[(i, i)].sqrt())).collect();
-                eprintln!("{preset} k={k}: z = {}", z.join(" "));
-            }
+fn each_estimator_converges_on_a_noise_free_run() {
+    for name in ["thesis-case1", "thesis-case2"] {
+        let s = noise_free(name, 1200.0);
+        let p = s.instance(1, 0).unwrap().0;
+        let out = run::simulate(&p, 1, 0, &campaign::settings(&s));
+        for e in [KF, EKF, MEKF, SMO] {
+            let sm = &out.summary[e];
+            eprintln!(
+                "{name} noise-free {}: rms {:.4}\" conv {} s",
+                NAMES[e], sm.att_rms_arcsec, sm.convergence_s
+            );
+            assert!(!sm.diverged && sm.att_rms_arcsec < NOISE_FREE_ARCSEC, "{name} {}", NAMES[e]);
+            assert!(sm.convergence_s.is_finite());
         }
     }
 }
 
 #[test]
-fn explore_nees() {
-    for rw in ["0.0", "1.0"] {
-        let text = attmc::scenario::preset("thesis-case2").unwrap().toml.replace(
-            "misalignment_random_walk_arcsec_per_sqrt_h = 1.0",
-            &format!("misalignment_random_walk_arcsec_per_sqrt_h = {rw}"),
-        );
-        let mut s = Scenario::from_toml_str(&text, "x").unwrap();
-        s.duration_s = 3600.0;
-        let set = settings(&s);
-        let runs = 12;
-        let outs: Vec<_> = (0..runs).map(|r| run::simulate(&s.instance(1, r).unwrap().0, 1, r, &set)).collect();
-        let mut line = format!("rw {rw}:");
-        for t in [10usize, 100, 600, 1200, 2400, 3599] {
-            let full: f64 = outs.iter().map(|o| o.metrics[t][run::metric_index(2, 2)]).sum::<f64>() / f64::from(runs);
-            let att: f64 = outs.iter().map(|o| o.metrics[t][16]).sum::<f64>() / f64::from(runs);
-            line += &format!(" t{t}: {full:.1}/{att:.2}");
+fn ekf_jacobian_matches_finite_differences() {
+    let p = scenario("thesis-case2", 10.0, &[]).instance(1, 0).unwrap().0;
+    let q = Quat([0.3, -0.5, 0.7, 0.2]).normalized();
+    let x = ekf::V7::from_column_slice(&[q.0[0], q.0[1], q.0[2], q.0[3], 0.1, -0.2, 0.05]);
+    let f = ekf::jacobian(&p, &x);
+    let u = Vector3::zeros();
+    let h = 1e-6;
+    for j in 0..7 {
+        let mut xp = x;
+        let mut xm = x;
+        xp[j] += h;
+        xm[j] -= h;
+        let col = (ekf::model(&p, &xp, &u) - ekf::model(&p, &xm, &u)) / (2.0 * h);
+        // Central differences of a quadratic model: error O(h²) ≈ 1e-12.
+        assert!((col - f.column(j)).norm() < 1e-8, "column {j}");
+    }
+}
+
+#[test]
+fn mekf_measurement_matrix_matches_finite_differences() {
+    let p = scenario("thesis-case3", 10.0, &[]).instance(4, 2).unwrap().0;
+    let mut m = Mekf { initialised: true, q: Quat([0.1, 0.7, -0.3, 0.6]).normalized(), ..Default::default() };
+    m.mis = [Vector3::new(1e-4, -2e-4, 5e-5), Vector3::new(-3e-4, 1e-4, 2e-4)];
+    m.lf = [
+        (Vector3::new(5e-6, -3e-6, 1e-6), Vector3::zeros()),
+        (Vector3::new(-2e-6, 4e-6, 1e-6), Vector3::zeros()),
+    ];
+    for h in 0..2 {
+        let q_si = mekf::predicted_head(&p, &m, h);
+        let (_, hm, _) = mekf::head_update_terms(&p, &m, h, &q_si, 0.001);
+        // Perturb each error state and compare the residual's change with H's column.
+        for j in (0..3).chain(9 + 3 * h..12 + 3 * h).chain(mekf::LF0 + 6 * h..mekf::LF0 + 6 * h + 3) {
+            let eps = 1e-7;
+            let mut dx = SVector::<f64, { mekf::N }>::zeros();
+            dx[j] = eps;
+            let mut mp = m;
+            let dth = Vector3::new(dx[0], dx[1], dx[2]);
+            mp.q = Quat::from_rotvec(&dth).mul(&m.q);
+            mp.mis[h] += Vector3::new(dx[9 + 3 * h], dx[10 + 3 * h], dx[11 + 3 * h]);
+            let a = mekf::LF0 + 6 * h;
+            mp.lf[h].0 += Vector3::new(dx[a], dx[a + 1], dx[a + 2]);
+            // The measurement the perturbed truth would give, seen from the unperturbed estimate.
+            let truth_meas = mekf::predicted_head(&p, &mp, h);
+            let (z, _, _) = mekf::head_update_terms(&p, &m, h, &truth_meas, 0.001);
+            let col = z / eps;
+            // Linearisation error O(|state| ε) with |state| ≤ 3e-4: 1e-3 relative.
+            assert!((col - hm.column(j)).norm() < 2e-3, "head {h} state {j}: {col} vs {}", hm.column(j));
         }
-        let mis: f64 = outs.iter().map(|o| o.mekf_mis_err_arcsec[0].iter().map(|v| v * v).sum::<f64>() / 3.0).sum::<f64>() / f64::from(runs);
-        let att: f64 = outs.iter().map(|o| o.summary[2].att_rms_arcsec.powi(2)).sum::<f64>() / f64::from(runs);
-        eprintln!("{line}  mis1 rms/axis {:.2}\" att rms {:.2}\"", mis.sqrt(), att.sqrt());
+        let _ = q_si;
+    }
+}
+
+/// 95 % two-sided χ² band of the mean of `runs` NEES values of `dof` degrees of freedom,
+/// by the Wilson–Hilferty approximation (accurate to < 1 % here).
+fn chi2_band(dof: f64, runs: f64) -> (f64, f64) {
+    let k = dof * runs;
+    let q = |z: f64| k * (1.0 - 2.0 / (9.0 * k) + z * (2.0 / (9.0 * k)).sqrt()).powi(3) / runs;
+    (q(-1.959964), q(1.959964))
+}
+
+#[test]
+fn mekf_is_consistent_with_a_fixed_seed() {
+    let s = scenario("thesis-case2", 900.0, &[]);
+    let runs = 24u32;
+    let (stats, _) = campaign::run_cpu(&s, 2024, 0..runs, |_| {}).unwrap();
+    let col = metric_index(MEKF, 2);
+    let (lo, hi) = chi2_band(mekf::N as f64, f64::from(runs));
+    let mut inside = 0;
+    let mut total = 0;
+    for (t, row) in stats.times_s.iter().zip(&stats.stats) {
+        if *t < 60.0 {
+            continue;
+        }
+        let m = row[col].moments.mean;
+        total += 1;
+        if (lo..=hi).contains(&m) {
+            inside += 1;
+        }
+    }
+    let frac = f64::from(inside) / f64::from(total);
+    eprintln!(
+        "MEKF ensemble NEES ({runs} runs): {:.0} % of logged times in [{lo:.1}, {hi:.1}]",
+        100.0 * frac
+    );
+    // 95 % bands, serially correlated in time: 80 % inside is the consistency criterion.
+    assert!(frac > 0.8, "{frac}");
+}
+
+#[test]
+fn a_diverged_estimator_is_flagged_and_excluded() {
+    let s = scenario("thesis-case1", 300.0, &[]);
+    let set = campaign::settings(&s);
+    let good = run::simulate(&s.instance(1, 0).unwrap().0, 1, 0, &set);
+    let mut p: InstanceParams = s.instance(1, 1).unwrap().0;
+    p.estimators.kf.p0 = f64::NAN; // a poisoned KF
+    let bad = run::simulate(&p, 1, 1, &set);
+    assert!(bad.summary[KF].diverged, "non-finite KF must be flagged");
+    assert!(!bad.summary[EKF].diverged && !bad.summary[MEKF].diverged && !bad.summary[SMO].diverged);
+    let mut st = EnsembleStats { times_s: vec![], stats: vec![], excluded: [0; 4], runs: 0 };
+    st.times_s = (1..=300).map(f64::from).collect();
+    st.stats = vec![vec![Default::default(); run::N_METRICS]; 300];
+    st.add(&good);
+    st.add(&bad);
+    assert_eq!(st.excluded, [1, 0, 0, 0]);
+    let last = st.stats.last().unwrap();
+    assert_eq!(last[metric_index(KF, 0)].moments.count, 1, "the diverged KF is not averaged in");
+    assert_eq!(last[metric_index(EKF, 0)].moments.count, 2);
+    // Divergence by size: an attitude error above 10° in the window is flagged too.
+    let mut p2 = s.instance(1, 2).unwrap().0;
+    p2.estimators.ekf.r_quat = 1e6; // an EKF that ignores its star trackers cannot find the attitude
+    let lost = run::simulate(&p2, 1, 2, &set);
+    assert!(lost.summary[EKF].diverged, "EKF error {}\"", lost.summary[EKF].att_max_arcsec);
+}
+
+#[test]
+fn smo_stays_finite_and_converges_from_a_tenth_to_ten_times_the_gains() {
+    for factor in ["0.1", "1.0", "10.0"] {
+        let f: f64 = factor.parse().unwrap();
+        let mut s = scenario("thesis-case1", 600.0, &[]);
+        s.estimators.smo.luenberger_gain = s.estimators.smo.luenberger_gain.map(|g| g * f);
+        s.estimators.smo.switching_gain = s.estimators.smo.switching_gain.map(|g| g * f);
+        let out = run::simulate(&s.instance(1, 0).unwrap().0, 1, 0, &campaign::settings(&s));
+        let sm = &out.summary[SMO];
+        eprintln!("SMO ×{factor}: rms {:.2}\", converged at {} s", sm.att_rms_arcsec, sm.convergence_s);
+        assert!(!sm.diverged && sm.att_max_arcsec.is_finite());
+        assert!(sm.convergence_s.is_finite(), "×{factor} did not converge");
+    }
+}
+
+#[test]
+fn a_run_alone_equals_the_same_run_inside_a_campaign() {
+    let s = scenario("thesis-case1", 120.0, &[]);
+    let (_, all) = campaign::run_cpu(&s, 77, 0..6, |_| {}).unwrap();
+    let (_, one) = campaign::run_cpu(&s, 77, 3..4, |_| {}).unwrap();
+    // Bit-for-bit (Debug prints every f64 exactly; NaN ≠ NaN defeats PartialEq).
+    assert_eq!(format!("{:?}", one[0]), format!("{:?}", all[3]));
+}
+
+/// Chan's merge and sequential accumulation differ only by rounding.
+const MERGE_REL: f64 = 1e-12;
+
+#[test]
+fn merged_statistics_of_two_halves_equal_the_whole() {
+    let s = scenario("thesis-case2", 60.0, &[]);
+    let (whole, _) = campaign::run_cpu(&s, 5, 0..8, |_| {}).unwrap();
+    let (mut a, _) = campaign::run_cpu(&s, 5, 0..3, |_| {}).unwrap();
+    let (b, _) = campaign::run_cpu(&s, 5, 3..8, |_| {}).unwrap();
+    a.merge(&b);
+    assert_eq!(a.runs, whole.runs);
+    assert_eq!(a.excluded, whole.excluded);
+    for (ra, rw) in a.stats.iter().zip(&whole.stats) {
+        for (x, y) in ra.iter().zip(rw) {
+            assert_eq!(x.moments.count, y.moments.count);
+            assert_eq!(x.hist, y.hist);
+            assert_eq!((x.moments.min, x.moments.max), (y.moments.min, y.moments.max));
+            let rel = |u: f64, v: f64| if u == v { 0.0 } else { ((u - v) / v.abs().max(1e-300)).abs() };
+            assert!(rel(x.moments.mean, y.moments.mean) < MERGE_REL);
+            assert!(rel(x.moments.m2, y.moments.m2) < MERGE_REL * 10.0);
+        }
     }
 }

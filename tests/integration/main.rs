@@ -2,9 +2,9 @@
 
 /// End-to-end: the `attmc` command line.
 mod cli;
+/// The reference estimators (SPEC §4–§5).
+mod estimators;
 /// Physics sanity of the reference truth model and sensors (SPEC §9 tier 5).
 mod physics;
 /// Tier 1 (SPEC §9): Philox blocks and normals, GPU vs reference.
 mod rng_gpu;
-/// The reference estimators (SPEC §4–§5).
-mod estimators;

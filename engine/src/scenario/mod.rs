@@ -579,7 +579,17 @@ impl Scenario {
         let initial = InitialState { q_bl, rate_bl_rad_s: rate };
 
         let estimators = self.estimator_params(&gyro, &star_tracker, &inertia);
-        InstanceParams { dt_s: self.dt_s, orbit, body, torques, control, gyro, star_tracker, initial, estimators }
+        InstanceParams {
+            dt_s: self.dt_s,
+            orbit,
+            body,
+            torques,
+            control,
+            gyro,
+            star_tracker,
+            initial,
+            estimators,
+        }
     }
 
     /// Estimator tuning: R from the sensor models, priors from the dispersion declarations.
@@ -593,10 +603,13 @@ impl Scenario {
         let as_rad = 1.0 / ARCSEC_PER_RAD;
         let deg_h = std::f64::consts::PI / 180.0 / 3600.0;
         let gdt = f64::from(gyro.period_steps) * self.dt_s;
-        let spread3 = |a: &[Param; 3], scale: f64| -> [f64; 3] { std::array::from_fn(|i| a[i].spread() * scale) };
+        let spread3 =
+            |a: &[Param; 3], scale: f64| -> [f64; 3] { std::array::from_fn(|i| a[i].spread() * scale) };
         let bias_sigma = spread3(&self.gyro.initial_bias_deg_h, deg_h).into_iter().fold(0.0, f64::max);
         let sf_sigma = spread3(&self.gyro.scale_factor_ppm, 1e-6).into_iter().fold(0.0, f64::max);
-        let r_gyro = gyro.sigma_v * gyro.sigma_v / gdt + gyro.sigma_u * gyro.sigma_u * gdt / 12.0 + bias_sigma * bias_sigma;
+        let r_gyro = gyro.sigma_v * gyro.sigma_v / gdt
+            + gyro.sigma_u * gyro.sigma_u * gdt / 12.0
+            + bias_sigma * bias_sigma;
         // Per head and sensor axis: misalignment, bias, low-frequency error (σ = 3σ/3) and the
         // high-frequency noise at the table's lowest rate.
         let mut r_angle_sum = 0.0;

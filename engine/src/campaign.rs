@@ -1,0 +1,200 @@
+//! Campaigns on the CPU reference: N runs of a scenario in parallel (rayon), their per-run
+//! summaries, and the ensemble statistics per logged time × estimator × metric (SPEC §5).
+//! Statistics are accumulated in run order, so a campaign's numbers do not depend on threads.
+
+use crate::scenario::{Draws, Scenario, ScenarioError};
+use attmc_reference::bank::NAMES;
+use attmc_reference::mekf::CALIBRATED_HEADS;
+use attmc_reference::metrics::MetricStats;
+use attmc_reference::run::{self, EstimatorSummary, N_METRICS, RunOutput, RunSettings};
+use rayon::prelude::*;
+
+/// One run's record for `runs.csv`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunRecord {
+    /// Run index.
+    pub run: u32,
+    /// What it drew for each dispersed parameter.
+    pub draws: Draws,
+    /// Per estimator.
+    pub summary: [EstimatorSummary; 4],
+    /// MEKF misalignment error at the end per head and axis, arcsec.
+    pub mekf_mis_err_arcsec: [[f64; 3]; CALIBRATED_HEADS],
+}
+
+/// Ensemble statistics of a campaign (or of a part of one; parts merge exactly).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnsembleStats {
+    /// Logged times, s.
+    pub times_s: Vec<f64>,
+    /// Per logged time, per metric column.
+    pub stats: Vec<Vec<MetricStats>>,
+    /// Runs excluded per estimator because they diverged.
+    pub excluded: [u64; 4],
+    /// Runs accumulated.
+    pub runs: u64,
+}
+
+impl EnsembleStats {
+    fn new(times_s: Vec<f64>) -> Self {
+        let n = times_s.len();
+        Self { times_s, stats: vec![vec![MetricStats::default(); N_METRICS]; n], excluded: [0; 4], runs: 0 }
+    }
+
+    /// Add one run; a diverged estimator's values are counted as excluded, never averaged in.
+    pub fn add(&mut self, out: &RunOutput) {
+        self.runs += 1;
+        for e in 0..4 {
+            if out.summary[e].diverged {
+                self.excluded[e] += 1;
+            }
+        }
+        for (t, row) in out.metrics.iter().enumerate() {
+            for (k, v) in row.iter().enumerate() {
+                if !out.summary[run::metric_estimator(k)].diverged {
+                    self.stats[t][k].push(*v);
+                }
+            }
+        }
+    }
+
+    /// Merge another part (same scenario and times).
+    pub fn merge(&mut self, o: &EnsembleStats) {
+        for (a, b) in self.stats.iter_mut().zip(&o.stats) {
+            for (x, y) in a.iter_mut().zip(b) {
+                x.merge(y);
+            }
+        }
+        for e in 0..4 {
+            self.excluded[e] += o.excluded[e];
+        }
+        self.runs += o.runs;
+    }
+}
+
+/// The SPEC §5 settings of a scenario's runs.
+pub fn settings(s: &Scenario) -> RunSettings {
+    let t = s.timing();
+    RunSettings {
+        steps: t.steps,
+        log_period_steps: t.log_period_steps,
+        steady_fraction: 0.2,
+        convergence_rad: 0.01f64.to_radians(),
+        divergence_rad: 10f64.to_radians(),
+    }
+}
+
+/// Run `runs` of a scenario on the CPU; `progress` is told how many runs are done.
+pub fn run_cpu(
+    scenario: &Scenario,
+    seed: u64,
+    runs: std::ops::Range<u32>,
+    mut progress: impl FnMut(u32),
+) -> Result<(EnsembleStats, Vec<RunRecord>), ScenarioError> {
+    let set = settings(scenario);
+    let times: Vec<f64> = (1..=set.steps / set.log_period_steps)
+        .map(|i| f64::from(i * set.log_period_steps) * scenario.dt_s)
+        .collect();
+    let mut stats = EnsembleStats::new(times);
+    let mut records = Vec::with_capacity(runs.len());
+    // Bounded memory: a batch of runs in parallel, folded in run order.
+    let batch = (rayon::current_num_threads() as u32 * 4).max(1);
+    let mut start = runs.start;
+    while start < runs.end {
+        let end = (start + batch).min(runs.end);
+        let params: Vec<_> = (start..end)
+            .map(|r| scenario.instance(seed, r).map(|(p, d)| (r, p, d)))
+            .collect::<Result<_, _>>()?;
+        let outs: Vec<RunOutput> =
+            params.par_iter().map(|(r, p, _)| run::simulate(p, seed, *r, &set)).collect();
+        for ((r, _, draws), out) in params.into_iter().zip(outs) {
+            stats.add(&out);
+            records.push(RunRecord {
+                run: r,
+                draws,
+                summary: out.summary,
+                mekf_mis_err_arcsec: out.mekf_mis_err_arcsec,
+            });
+        }
+        progress(end - runs.start);
+        start = end;
+    }
+    Ok((stats, records))
+}
+
+/// Headline figures per estimator over a campaign's runs (non-diverged ones).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Headline {
+    /// Estimator name.
+    pub estimator: &'static str,
+    /// Runs.
+    pub runs: usize,
+    /// Diverged runs.
+    pub diverged: usize,
+    /// Mean over runs of the steady-state RMS attitude error, arcsec.
+    pub att_rms_mean_arcsec: f64,
+    /// 95th percentile over runs of the steady-state RMS attitude error, arcsec.
+    pub att_rms_p95_arcsec: f64,
+    /// Median convergence time, s (NaN if fewer than half converged).
+    pub convergence_median_s: f64,
+    /// Runs that never converged below the threshold.
+    pub not_converged: usize,
+    /// RMS per axis over runs and heads of the thesis-method misalignment error, arcsec.
+    pub thesis_mis_rms_arcsec: f64,
+    /// RMS per axis over runs and heads of the MEKF misalignment error, arcsec (MEKF only).
+    pub mekf_mis_rms_arcsec: f64,
+}
+
+fn percentile(v: &mut [f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let i = ((v.len() - 1) as f64 * p).round() as usize;
+    v[i]
+}
+
+/// Headline figures of a campaign.
+pub fn headline(records: &[RunRecord]) -> Vec<Headline> {
+    (0..4)
+        .map(|e| {
+            let ok: Vec<&RunRecord> = records.iter().filter(|r| !r.summary[e].diverged).collect();
+            let mut rms: Vec<f64> = ok.iter().map(|r| r.summary[e].att_rms_arcsec).collect();
+            let mut conv: Vec<f64> = ok.iter().map(|r| r.summary[e].convergence_s).collect();
+            let not_converged = conv.iter().filter(|c| c.is_nan()).count();
+            let conv_median = if not_converged * 2 > conv.len() {
+                f64::NAN
+            } else {
+                conv.iter_mut().for_each(|c| {
+                    if c.is_nan() {
+                        *c = f64::INFINITY
+                    }
+                });
+                percentile(&mut conv, 0.5)
+            };
+            let sq = |vals: &mut dyn Iterator<Item = f64>| {
+                let (s, n) = vals.fold((0.0, 0usize), |(s, n), v| (s + v * v, n + 1));
+                if n == 0 { f64::NAN } else { (s / n as f64).sqrt() }
+            };
+            let thesis =
+                sq(&mut ok.iter().flat_map(|r| r.summary[e].thesis_mis_err_arcsec.iter().flatten().copied()));
+            let mekf = if e == attmc_reference::bank::MEKF {
+                sq(&mut ok.iter().flat_map(|r| r.mekf_mis_err_arcsec.iter().flatten().copied()))
+            } else {
+                f64::NAN
+            };
+            let mean = rms.iter().sum::<f64>() / rms.len().max(1) as f64;
+            Headline {
+                estimator: NAMES[e],
+                runs: records.len(),
+                diverged: records.len() - ok.len(),
+                att_rms_mean_arcsec: mean,
+                att_rms_p95_arcsec: percentile(&mut rms, 0.95),
+                convergence_median_s: conv_median,
+                not_converged,
+                thesis_mis_rms_arcsec: thesis,
+                mekf_mis_rms_arcsec: mekf,
+            }
+        })
+        .collect()
+}
