@@ -1,0 +1,82 @@
+#!/usr/bin/env python3
+"""Summarise an `attmc run` output directory for docs/validation.md (standard library only).
+
+Usage: scripts/validation_summary.py DIR [DIR ...]
+Prints, per directory and estimator: steady-state attitude error (mean and p95 over runs of
+the per-run RMS over the last 20 %), convergence time (median), divergences, misalignment
+error per axis (thesis residual method and MEKF), and the fraction of logged times at which
+the MEKF's ensemble-mean NEES lies inside the 95 % chi-square band.
+"""
+import csv
+import math
+import statistics
+import sys
+
+ESTIMATORS = ["kf", "ekf", "mekf", "smo"]
+MEKF_STATES = 27
+
+
+def chi2_band(dof, runs):
+    """95 % band of the mean of `runs` chi-square(dof) values (Wilson-Hilferty)."""
+    k = dof * runs
+    def q(z):
+        return k * (1 - 2 / (9 * k) + z * math.sqrt(2 / (9 * k))) ** 3 / runs
+    return q(-1.959964), q(1.959964)
+
+
+def pct(values, p):
+    v = sorted(values)
+    return v[round((len(v) - 1) * p)] if v else float("nan")
+
+
+def rms(values):
+    values = [x for x in values if math.isfinite(x)]
+    return math.sqrt(sum(x * x for x in values) / len(values)) if values else float("nan")
+
+
+def summarise(d):
+    with open(f"{d}/runs.csv") as f:
+        runs = list(csv.DictReader(f))
+    n = len(runs)
+    print(f"## {d}: {n} runs")
+    print("| estimator | diverged | att. error mean (\") | att. error p95 (\") | convergence median (s) | not converged | misalignment, thesis method, RMS/axis (\") | misalignment, MEKF, RMS/axis (\") |")
+    print("|---|---|---|---|---|---|---|---|")
+    for e in ESTIMATORS:
+        ok = [r for r in runs if r[f"{e}_diverged"] == "0"]
+        att = [float(r[f"{e}_att_rms_arcsec"]) for r in ok]
+        conv = [float(r[f"{e}_convergence_s"]) for r in ok]
+        not_conv = sum(1 for c in conv if math.isnan(c))
+        conv_med = statistics.median([c if math.isfinite(c) else math.inf for c in conv]) if conv else float("nan")
+        thesis = rms([float(r[f"{e}_thesis_mis{h}_{a}_err_arcsec"]) for r in ok for h in (1, 2) for a in "xyz"])
+        mekf = rms([float(r[f"mekf_mis{h}_{a}_err_arcsec"]) for r in ok for h in (1, 2) for a in "xyz"]) if e == "mekf" else float("nan")
+        mean = sum(att) / len(att) if att else float("nan")
+        print(f"| {e} | {n - len(ok)} | {mean:.3f} | {pct(att, 0.95):.3f} | {conv_med:.1f} | {not_conv} | {thesis:.2f} | {'' if math.isnan(mekf) else f'{mekf:.2f}'} |")
+    lo, hi = chi2_band(MEKF_STATES, n)
+    lo3, hi3 = chi2_band(3, n)
+    inside = inside3 = total = 0
+    last = {}
+    with open(f"{d}/stats.csv") as f:
+        for r in csv.DictReader(f):
+            if r["estimator"] != "mekf" or r["metric"] not in ("nees", "nees_att", "att_err_arcsec"):
+                continue
+            t = float(r["t_s"])
+            if r["metric"] == "att_err_arcsec":
+                last["att_rms"] = float(r["rms"])
+                continue
+            if t < 60:
+                continue
+            m = float(r["mean"])
+            if r["metric"] == "nees":
+                total += 1
+                inside += lo <= m <= hi
+            else:
+                inside3 += lo3 <= m <= hi3
+    print()
+    print(f"MEKF ensemble NEES (27 states) inside [{lo:.2f}, {hi:.2f}] at {100 * inside / max(total, 1):.1f} % of logged times after 60 s; "
+          f"attitude-only NEES inside [{lo3:.2f}, {hi3:.2f}] at {100 * inside3 / max(total, 1):.1f} %. "
+          f"MEKF attitude error RMS over the ensemble at the end: {last.get('att_rms', float('nan')):.3f}\".")
+    print()
+
+
+for d in sys.argv[1:]:
+    summarise(d)
