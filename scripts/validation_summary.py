@@ -39,7 +39,7 @@ def summarise(d):
         runs = list(csv.DictReader(f))
     n = len(runs)
     print(f"## {d}: {n} runs")
-    print("| estimator | diverged | att. error mean (\") | att. error p95 (\") | convergence median (s) | not converged | misalignment, thesis method, RMS/axis (\") | misalignment, MEKF, RMS/axis (\") |")
+    print("| estimator | diverged | att. error mean (\") | att. error p95 (\") | convergence median (s) | not converged | misalignment, thesis method, RMS/axis, head 1 / head 2 (\") | misalignment, MEKF, RMS/axis, head 1 / head 2 (\") |")
     print("|---|---|---|---|---|---|---|---|")
     for e in ESTIMATORS:
         ok = [r for r in runs if r[f"{e}_diverged"] == "0"]
@@ -47,10 +47,11 @@ def summarise(d):
         conv = [float(r[f"{e}_convergence_s"]) for r in ok]
         not_conv = sum(1 for c in conv if math.isnan(c))
         conv_med = statistics.median([c if math.isfinite(c) else math.inf for c in conv]) if conv else float("nan")
-        thesis = rms([float(r[f"{e}_thesis_mis{h}_{a}_err_arcsec"]) for r in ok for h in (1, 2) for a in "xyz"])
-        mekf = rms([float(r[f"mekf_mis{h}_{a}_err_arcsec"]) for r in ok for h in (1, 2) for a in "xyz"]) if e == "mekf" else float("nan")
+        thesis = [rms([float(r[f"{e}_thesis_mis{h}_{a}_err_arcsec"]) for r in ok for a in "xyz"]) for h in (1, 2)]
+        mekf = [rms([float(r[f"mekf_mis{h}_{a}_err_arcsec"]) for r in ok for a in "xyz"]) for h in (1, 2)]
         mean = sum(att) / len(att) if att else float("nan")
-        print(f"| {e} | {n - len(ok)} | {mean:.3f} | {pct(att, 0.95):.3f} | {conv_med:.1f} | {not_conv} | {thesis:.2f} | {'' if math.isnan(mekf) else f'{mekf:.2f}'} |")
+        mekf_txt = f"{mekf[0]:.2f} / {mekf[1]:.2f}" if e == "mekf" else ""
+        print(f"| {e} | {n - len(ok)} | {mean:.3f} | {pct(att, 0.95):.3f} | {conv_med:.1f} | {not_conv} | {thesis[0]:.2f} / {thesis[1]:.2f} | {mekf_txt} |")
     lo, hi = chi2_band(MEKF_STATES, n)
     lo3, hi3 = chi2_band(3, n)
     inside = inside3 = total = 0
