@@ -47,6 +47,14 @@ impl fmt::Display for Precision {
 pub const SHARED: &[(&str, &str)] = &[
     ("mathfn", include_str!("../shader/shared/mathfn.wgsl")),
     ("rng", include_str!("../shader/shared/rng.wgsl")),
+    ("quaternion", include_str!("../shader/shared/quaternion.wgsl")),
+    ("params", include_str!("../shader/shared/params.wgsl")),
+    ("lvlh", include_str!("../shader/shared/lvlh.wgsl")),
+    ("torques", include_str!("../shader/shared/torques.wgsl")),
+    ("control", include_str!("../shader/shared/control.wgsl")),
+    ("dynamics", include_str!("../shader/shared/dynamics.wgsl")),
+    ("gyro", include_str!("../shader/shared/gyro.wgsl")),
+    ("star_tracker", include_str!("../shader/shared/star_tracker.wgsl")),
 ];
 
 /// A pipeline stage: one compute shader file.
@@ -64,8 +72,11 @@ pub struct Stage {
 pub const RNG_FILL: Stage =
     Stage { name: "rng_fill", source: include_str!("../shader/rng_fill.wgsl"), entry: "main" };
 
+/// The truth-and-sensors stage (twin of `attmc_reference::truth`).
+pub const TRUTH: Stage = Stage { name: "truth", source: include_str!("../shader/truth.wgsl"), entry: "main" };
+
 /// Every stage.
-pub const STAGES: &[Stage] = &[RNG_FILL];
+pub const STAGES: &[Stage] = &[RNG_FILL, TRUTH];
 
 /// Errors of composition and validation.
 #[derive(Debug, thiserror::Error)]
@@ -256,24 +267,54 @@ mod tests {
         assert!(matches!(compose(&bad, Precision::F32), Err(ShaderError::UnknownImport { .. })));
     }
 
-    #[test]
-    fn f64_stage_uses_f64_and_no_builtin_transcendentals() {
-        // SPEC §8: only + − × ÷ and sqrt (and exact floor) on reals; no builtin trig/exp/log.
-        for stage in STAGES {
-            let src = compose(stage, Precision::F64).unwrap();
-            assert!(src.contains("alias real = f64;"));
-            for banned in
-                ["sin(", "cos(", "tan(", "exp(", "log(", "pow(", "exp2(", "log2(", "acos(", "asin(", "atan("]
-            {
-                for (i, _) in src.match_indices(banned) {
-                    let prev = src[..i].chars().last().unwrap_or(' ');
-                    assert!(
-                        !(prev.is_whitespace() || "(,=-+*/".contains(prev)),
-                        "{}: builtin {banned} used",
-                        stage.name
-                    );
+    /// Math builtins allowed on reals (SPEC §8: + − × ÷ and sqrt; floor and dot are exact or
+    /// plain products and sums; abs/min/max are comparisons).
+    const ALLOWED_MATH: &[naga::MathFunction] = &[
+        naga::MathFunction::Sqrt,
+        naga::MathFunction::Floor,
+        naga::MathFunction::Dot,
+        naga::MathFunction::Abs,
+        naga::MathFunction::Min,
+        naga::MathFunction::Max,
+    ];
+
+    fn banned_math(v: &Validated) -> Vec<String> {
+        let funcs = v
+            .module
+            .functions
+            .iter()
+            .map(|(_, f)| f)
+            .chain(v.module.entry_points.iter().map(|e| &e.function));
+        let mut out = Vec::new();
+        for f in funcs {
+            for (_, e) in f.expressions.iter() {
+                if let naga::Expression::Math { fun, .. } = e
+                    && !ALLOWED_MATH.contains(fun)
+                {
+                    out.push(format!("{fun:?} in {:?}", f.name));
                 }
             }
+        }
+        out
+    }
+
+    #[test]
+    fn the_builtin_scan_finds_a_sin() {
+        let src = "@compute @workgroup_size(1) fn main() { var x: real = 0.5; x = sin(x); }";
+        let st = Stage { name: "probe", source: src, entry: "main" };
+        let v = validate(&st, Precision::F32).unwrap();
+        assert!(banned_math(&v).iter().any(|m| m.starts_with("Sin")));
+    }
+
+    #[test]
+    fn stages_use_no_builtin_transcendentals() {
+        for stage in STAGES {
+            for p in [Precision::F32, Precision::F64] {
+                let v = validate(stage, p).unwrap();
+                let bad = banned_math(&v);
+                assert!(bad.is_empty(), "{} ({p}): {bad:?}", stage.name);
+            }
+            assert!(compose(stage, Precision::F64).unwrap().contains("alias real = f64;"));
         }
     }
 }

@@ -1,0 +1,25 @@
+// Rate-integrating gyro (SPEC §3, eq 3.63–3.66). Twin of cpu-reference/src/gyro.rs.
+#import rng
+#import quaternion
+#import params
+
+/// Mean rate over the interval from the attitude change.
+fn gyro_mean_rate(q_now: vec4<real>, q_prev: vec4<real>, interval: real) -> vec3<real> {
+    return quat_to_rotvec(quat_mul(q_now, quat_conj(q_prev))) / interval;
+}
+
+/// A gyro sample and the next bias.
+struct GyroSample {
+    w_m: vec3<real>,
+    bias: vec3<real>,
+}
+
+/// One sample: N1 from block 0, N2 from block 1 of the gyro stream at `step`.
+fn gyro_sample(p: TruthParamsGpu, interval: real, w_mean: vec3<real>, bias: vec3<real>, ctx: StreamCtx, step: u32) -> GyroSample {
+    let n1 = stream_normals4(ctx, step, 0u).xyz;
+    let n2 = stream_normals4(ctx, step, 1u).xyz;
+    let bias_next = bias + n2 * (p.sigma_u * sqrt(interval));
+    let white = sqrt(p.sigma_v * p.sigma_v / interval + p.sigma_u * p.sigma_u * interval / 12.0);
+    let scaled = w_mean + v3(p.scale_factor) * w_mean;
+    return GyroSample(scaled + 0.5 * (bias_next + bias) + n1 * white, bias_next);
+}

@@ -1,0 +1,49 @@
+// Star-tracker heads (SPEC §3, eq 3.61). Twin of cpu-reference/src/star_tracker.rs.
+#import rng
+#import quaternion
+#import params
+
+/// Table 3.2 noise 1σ per sensor axis at body rate `rate`, linear between breakpoints, clamped.
+fn str_noise_sigma(p: TruthParamsGpu, h: u32, rate: real) -> vec3<real> {
+    let r = p.noise_rates;
+    var out = vec3<real>(0.0, 0.0, 0.0);
+    for (var axis = 0u; axis < 3u; axis = axis + 1u) {
+        let s0 = p.heads[h].noise_sigma[axis * 4u];
+        let s3 = p.heads[h].noise_sigma[axis * 4u + 3u];
+        var v: real = s3;
+        if (rate <= r[0]) {
+            v = s0;
+        } else if (rate < r[3]) {
+            for (var i = 0u; i < 3u; i = i + 1u) {
+                if (rate >= r[i] && rate < r[i + 1u]) {
+                    let f = (rate - r[i]) / (r[i + 1u] - r[i]);
+                    let a = p.heads[h].noise_sigma[axis * 4u + i];
+                    let b = p.heads[h].noise_sigma[axis * 4u + i + 1u];
+                    v = a + f * (b - a);
+                }
+            }
+        }
+        out[axis] = v;
+    }
+    return out;
+}
+
+/// Low-frequency error rotation vector A sin(ω t + φ) per axis.
+fn str_low_frequency(p: TruthParamsGpu, h: u32, t: real) -> vec3<real> {
+    var v = vec3<real>(0.0, 0.0, 0.0);
+    for (var axis = 0u; axis < 3u; axis = axis + 1u) {
+        let sc = sincos_real(p.lf_omega * t + p.heads[h].lf_phase[axis]);
+        v[axis] = p.heads[h].lf_amplitude[axis] * sc.x;
+    }
+    return v;
+}
+
+/// Measured q_SI (eq 3.61), 3 normals from block 0 of the head's stream at `step`.
+fn str_measure(p: TruthParamsGpu, h: u32, q_bi: vec4<real>, rate: real, t: real, ctx: StreamCtx, step: u32) -> vec4<real> {
+    let n = stream_normals4(ctx, step, 0u).xyz;
+    let noise = n * str_noise_sigma(p, h, rate);
+    let q_noise = quat_from_rotvec(noise);
+    let q_lf = quat_from_rotvec(str_low_frequency(p, h, t));
+    let hd = p.heads[h];
+    return quat_mul(quat_mul(quat_mul(quat_mul(quat_mul(q_noise, q_lf), v4(hd.q_bias)), v4(hd.q_mis)), v4(hd.q_s0b)), q_bi);
+}

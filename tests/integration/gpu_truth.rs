@@ -1,0 +1,143 @@
+//! The truth-and-sensors stage on the GPU against the reference (SPEC §9 tiers 2–4).
+
+use attmc::gpu_truth::{TRACE_WIDTH, TruthRun, run_truth};
+use attmc::scenario::Scenario;
+use attmc_reference::params::InstanceParams;
+use attmc_reference::truth::{self, RunStreams};
+use attmc_tests::gpu_or_skip;
+
+const SEED: u64 = 31;
+const STEPS: u32 = 3000;
+
+fn instances(preset: &str, n: u32) -> Vec<InstanceParams> {
+    let s = Scenario::load(preset).unwrap();
+    (0..n).map(|r| s.instance(SEED, r).unwrap().0).collect()
+}
+
+/// Reference trace in the GPU's layout.
+fn reference_trace(params: &[InstanceParams], steps: u32) -> Vec<f64> {
+    let mut out = vec![0.0; params.len() * steps as usize * TRACE_WIDTH];
+    for (i, p) in params.iter().enumerate() {
+        let rng = RunStreams::new(SEED, i as u32);
+        let mut s = truth::initial_state(p);
+        for j in 0..steps as usize {
+            let u = truth::control_torque(p, &s, None);
+            let m = truth::step(p, &mut s, &u, &rng);
+            let rec = &mut out[(i * steps as usize + j) * TRACE_WIDTH..][..TRACE_WIDTH];
+            rec[..4].copy_from_slice(&s.q_bi.0);
+            rec[4..7].copy_from_slice(s.w_bi.as_slice());
+            if let Some(g) = m.gyro {
+                rec[7] = 1.0;
+                rec[8..11].copy_from_slice(g.as_slice());
+            }
+            for h in 0..3 {
+                if let Some(q) = m.heads[h] {
+                    rec[11 + 5 * h] = 1.0;
+                    rec[12 + 5 * h..16 + 5 * h].copy_from_slice(&q.0);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Largest |gpu − ref| per trace column group: (attitude, rate, gyro, star tracker), and
+/// whether every validity flag agrees.
+fn compare(gpu: &TruthRun, reference: &[f64]) -> ([f64; 4], bool) {
+    let mut worst = [0.0f64; 4];
+    let mut flags = true;
+    for (rec_g, rec_r) in gpu.trace.chunks(TRACE_WIDTH).zip(reference.chunks(TRACE_WIDTH)) {
+        for k in 0..TRACE_WIDTH {
+            let d = (rec_g[k] - rec_r[k]).abs();
+            let group = match k {
+                0..=3 => 0,
+                4..=6 => 1,
+                7..=10 => 2,
+                _ => 3,
+            };
+            if k == 7 || (k >= 11 && (k - 11) % 5 == 0) {
+                flags &= rec_g[k] == rec_r[k];
+            } else {
+                worst[group] = worst[group].max(d);
+            }
+        }
+    }
+    (worst, flags)
+}
+
+/// f64 shaders vs the f64 reference over 300 s: the same operations in the same order. On
+/// lavapipe the states agree bit for bit (measured: 0) and the gyro/star-tracker outputs within
+/// 6e-16; a driver that fuses multiply-adds (allowed by WGSL) perturbs each step by ~1e-16,
+/// which the closed loop keeps bounded: quaternion components within 1e-12.
+const F64_ATT: f64 = 1e-12;
+/// Rates (rad/s, up to 0.35) within 1e-13.
+const F64_RATE: f64 = 1e-13;
+/// Gyro samples (rad/s): the mean rate divides an attitude change by 0.1 s, so a 1e-13
+/// quaternion difference becomes 2e-12 rad/s.
+const F64_GYRO: f64 = 2e-12;
+/// Star-tracker quaternion components: as the attitude.
+const F64_STR: f64 = 1e-12;
+
+#[test]
+fn truth_stage_f64_matches_the_reference() {
+    let Some(gpu) = gpu_or_skip("truth_stage_f64_matches_the_reference") else { return };
+    assert!(gpu.report.shader_f64, "{} lacks SHADER_F64", gpu.report.name);
+    for preset in ["thesis-case1", "thesis-case2"] {
+        let params = instances(preset, 6);
+        let g = run_truth::<f64>(&gpu, &params, SEED, 0, STEPS, 1000, true).unwrap();
+        let r = reference_trace(&params, STEPS);
+        let (worst, flags) = compare(&g, &r);
+        eprintln!(
+            "{preset} f64: |Δq| {:e}, |Δω| {:e}, |Δgyro| {:e}, |Δq_str| {:e}",
+            worst[0], worst[1], worst[2], worst[3]
+        );
+        assert!(flags, "sample availability differs");
+        assert!(
+            worst[0] < F64_ATT && worst[1] < F64_RATE && worst[2] < F64_GYRO && worst[3] < F64_STR,
+            "{worst:?}"
+        );
+    }
+}
+
+/// f32 over 300 s: one step's rounding is ~6e-8 relative; the closed loop damps attitude errors
+/// (time constant ~30 s). Measured on lavapipe (cases 1 and 2, 6 runs each): |Δq| 4.7e-7,
+/// |Δω| 4.2e-8 rad/s, |Δgyro| 1.4e-6 rad/s, |Δq_str| 4.9e-7. Bounds: about 6× those.
+const F32_ATT: f64 = 3e-6;
+/// Rates, rad/s.
+const F32_RATE: f64 = 3e-7;
+/// Gyro samples, rad/s: the mean rate amplifies a quaternion rounding of 6e-8 by 1/0.1 s.
+const F32_GYRO: f64 = 1e-5;
+/// Star-tracker quaternions: as the attitude.
+const F32_STR: f64 = 3e-6;
+
+#[test]
+fn truth_stage_f32_matches_the_reference() {
+    let Some(gpu) = gpu_or_skip("truth_stage_f32_matches_the_reference") else { return };
+    for preset in ["thesis-case1", "thesis-case2"] {
+        let params = instances(preset, 6);
+        let g = run_truth::<f32>(&gpu, &params, SEED, 0, STEPS, 1000, true).unwrap();
+        let r = reference_trace(&params, STEPS);
+        let (worst, flags) = compare(&g, &r);
+        eprintln!(
+            "{preset} f32: |Δq| {:e}, |Δω| {:e}, |Δgyro| {:e}, |Δq_str| {:e}",
+            worst[0], worst[1], worst[2], worst[3]
+        );
+        assert!(flags, "sample availability differs");
+        assert!(
+            worst[0] < F32_ATT && worst[1] < F32_RATE && worst[2] < F32_GYRO && worst[3] < F32_STR,
+            "{worst:?}"
+        );
+    }
+}
+
+#[test]
+fn truth_stage_is_bit_identical_across_chunk_length_and_batch() {
+    let Some(gpu) = gpu_or_skip("truth_stage_is_bit_identical_across_chunk_length_and_batch") else { return };
+    let params = instances("thesis-case2", 8);
+    let a = run_truth::<f32>(&gpu, &params, SEED, 0, 600, 600, false).unwrap();
+    let b = run_truth::<f32>(&gpu, &params, SEED, 0, 600, 37, false).unwrap();
+    assert_eq!(format!("{:?}", a.states), format!("{:?}", b.states), "chunk length changed the result");
+    // Run 5 alone (run_base 5) equals run 5 inside the batch.
+    let alone = run_truth::<f32>(&gpu, &params[5..6], SEED, 5, 600, 600, false).unwrap();
+    assert_eq!(format!("{:?}", alone.states[0]), format!("{:?}", a.states[5]));
+}
