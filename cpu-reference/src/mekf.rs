@@ -103,8 +103,13 @@ impl Mekf {
     }
 }
 
-/// Transition matrix and process noise over dt at the corrected rate ω̂ (second-order Φ).
+/// Transition matrix and process noise over dt at the corrected rate ω̂ (second-order Φ), dense.
 pub fn transition(p: &InstanceParams, w: &Vector3<f64>, dt: f64) -> (MN, MN) {
+    (transition_dense(p, w, dt), process_noise(p, dt))
+}
+
+/// Dense second-order Φ = I + F dt + ½ F² dt² (the definition; tests compare against it).
+pub fn transition_dense(p: &InstanceParams, w: &Vector3<f64>, dt: f64) -> MN {
     let mut f = MN::zeros();
     f.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew(w)));
     f.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-Matrix3::identity()));
@@ -115,7 +120,11 @@ pub fn transition(p: &InstanceParams, w: &Vector3<f64>, dt: f64) -> (MN, MN) {
         f.fixed_view_mut::<3, 3>(a, a + 3).copy_from(&(Matrix3::identity() * w0));
         f.fixed_view_mut::<3, 3>(a + 3, a).copy_from(&(Matrix3::identity() * -w0));
     }
-    let phi = MN::identity() + f * dt + f * f * (0.5 * dt * dt);
+    MN::identity() + f * dt + f * f * (0.5 * dt * dt)
+}
+
+/// Discrete process noise over dt: ARW/RRW on attitude and bias, random walk on misalignments.
+pub fn process_noise(p: &InstanceParams, dt: f64) -> MN {
     let g = &p.gyro;
     let t = &p.estimators.mekf;
     let (sv2, su2) = (g.sigma_v * g.sigma_v, g.sigma_u * g.sigma_u);
@@ -129,7 +138,88 @@ pub fn transition(p: &InstanceParams, w: &Vector3<f64>, dt: f64) -> (MN, MN) {
             q[(9 + 3 * hh + i, 9 + 3 * hh + i)] = t.q_misalignment * dt;
         }
     }
-    (phi, q)
+    q
+}
+
+/// The non-identity parts of Φ: the 3×9 attitude block (rows δθ, columns δθ, δβ, δk) and the
+/// oscillators' 2×2 rotation [[α, β], [−β, α]] (second order, as the dense Φ of [`transition`]).
+pub fn transition_blocks(p: &InstanceParams, w: &Vector3<f64>, dt: f64) -> (SMatrix<f64, 3, 9>, f64, f64) {
+    // F's attitude rows: [−[ω×], −I, −diag(ω)]; (F²) in those rows is −[ω×] times them.
+    let f_tt = -skew(w);
+    let mut f_rows = SMatrix::<f64, 3, 9>::zeros();
+    f_rows.fixed_view_mut::<3, 3>(0, 0).copy_from(&f_tt);
+    f_rows.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-Matrix3::identity()));
+    f_rows.fixed_view_mut::<3, 3>(0, 6).copy_from(&(-Matrix3::from_diagonal(w)));
+    let mut blk = f_tt * f_rows * (0.5 * dt * dt) + f_rows * dt;
+    for i in 0..3 {
+        blk[(i, i)] += 1.0;
+    }
+    let w0 = p.star_tracker.lf_omega_rad_s;
+    (blk, 1.0 - 0.5 * w0 * w0 * dt * dt, w0 * dt)
+}
+
+/// P += Q without forming Q (it is diagonal but for the attitude–bias cross terms).
+pub fn add_process_noise(pm: &mut MN, p: &InstanceParams, dt: f64) {
+    let g = &p.gyro;
+    let (sv2, su2) = (g.sigma_v * g.sigma_v, g.sigma_u * g.sigma_u);
+    let qm = p.estimators.mekf.q_misalignment * dt;
+    for i in 0..3 {
+        pm[(i, i)] += sv2 * dt + su2 * dt * dt * dt / 3.0;
+        pm[(i, 3 + i)] += -0.5 * su2 * dt * dt;
+        pm[(3 + i, i)] += -0.5 * su2 * dt * dt;
+        pm[(3 + i, 3 + i)] += su2 * dt;
+        for hh in 0..CALIBRATED_HEADS {
+            pm[(9 + 3 * hh + i, 9 + 3 * hh + i)] += qm;
+        }
+    }
+}
+
+/// Φ P Φᵀ using Φ's structure: identity outside the attitude rows and the oscillator pairs, so
+/// O(N²) instead of two dense O(N³) products. Same result as the dense product to rounding.
+pub fn propagate_covariance(pm: &MN, blk: &SMatrix<f64, 3, 9>, alpha: f64, beta: f64) -> MN {
+    let mut a = *pm;
+    // Rows: A = Φ P.
+    for r in 0..3 {
+        for j in 0..N {
+            let mut acc = 0.0;
+            for c in 0..9 {
+                acc += blk[(r, c)] * pm[(c, j)];
+            }
+            a[(r, j)] = acc;
+        }
+    }
+    for hh in 0..CALIBRATED_HEADS {
+        for i in 0..3 {
+            let (ra, rb) = (LF0 + 6 * hh + i, LF0 + 6 * hh + 3 + i);
+            for j in 0..N {
+                let (pa, pb) = (pm[(ra, j)], pm[(rb, j)]);
+                a[(ra, j)] = alpha * pa + beta * pb;
+                a[(rb, j)] = alpha * pb - beta * pa;
+            }
+        }
+    }
+    // Columns: B = A Φᵀ.
+    let mut b = a;
+    for r in 0..3 {
+        for i in 0..N {
+            let mut acc = 0.0;
+            for c in 0..9 {
+                acc += a[(i, c)] * blk[(r, c)];
+            }
+            b[(i, r)] = acc;
+        }
+    }
+    for hh in 0..CALIBRATED_HEADS {
+        for k in 0..3 {
+            let (ca, cb) = (LF0 + 6 * hh + k, LF0 + 6 * hh + 3 + k);
+            for i in 0..N {
+                let (xa, xb) = (b[(i, ca)], b[(i, cb)]);
+                b[(i, ca)] = alpha * xa + beta * xb;
+                b[(i, cb)] = alpha * xb - beta * xa;
+            }
+        }
+    }
+    b
 }
 
 /// The estimated head errors δq(â_h) ⊗ δq(m̂_h) (identity for an uncalibrated head).
@@ -197,8 +287,9 @@ pub fn step(p: &InstanceParams, m: &mut Mekf, inputs: &StepInputs) {
         for lf in m.lf.iter_mut() {
             *lf = (lf.0 * c + lf.1 * s, lf.1 * c - lf.0 * s);
         }
-        let (phi, q) = transition(p, &w, dt);
-        m.p = phi * m.p * phi.transpose() + q;
+        let (blk, alpha, beta) = transition_blocks(p, &w, dt);
+        m.p = propagate_covariance(&m.p, &blk, alpha, beta);
+        add_process_noise(&mut m.p, p, dt);
     }
     let rate = m.w.norm();
     for h in 0..(p.star_tracker.n_heads as usize).min(MAX_HEADS as usize) {
@@ -213,5 +304,33 @@ pub fn step(p: &InstanceParams, m: &mut Mekf, inputs: &StepInputs) {
         m.p = m.p - khp - khp.transpose() + k * s * k.transpose();
         m.p = 0.5 * (m.p + m.p.transpose());
         apply(m, &dx);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Structured and dense products sum the same terms in other orders: rounding only.
+    const STRUCTURED_REL: f64 = 1e-13;
+
+    #[test]
+    fn structured_propagation_equals_the_dense_product() {
+        let mut p = crate::params::tests_support::instance();
+        p.star_tracker.lf_omega_rad_s = 1.1e-3;
+        let w = Vector3::new(0.1, -0.2, 0.3);
+        let dt = 0.1;
+        // A full, symmetric positive definite covariance.
+        let l = MN::from_fn(|i, j| {
+            if j <= i { ((i * 7 + j * 3) % 11) as f64 * 0.1 + if i == j { 1.0 } else { 0.0 } } else { 0.0 }
+        });
+        let pm = l * l.transpose();
+        let (phi, q) = transition(&p, &w, dt);
+        let dense = phi * pm * phi.transpose() + q;
+        let (blk, a, b) = transition_blocks(&p, &w, dt);
+        let mut fast = propagate_covariance(&pm, &blk, a, b);
+        add_process_noise(&mut fast, &p, dt);
+        let rel = (dense - fast).abs().max() / dense.abs().max();
+        assert!(rel < STRUCTURED_REL, "{rel}");
     }
 }

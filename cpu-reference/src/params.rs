@@ -212,3 +212,83 @@ pub struct InstanceParams {
     /// Estimators.
     pub estimators: EstimatorParams,
 }
+
+#[cfg(test)]
+pub mod tests_support {
+    //! A plausible instance for unit tests that cannot reach the scenario loader.
+    use super::*;
+    use nalgebra::Matrix3;
+
+    /// Thesis-like values; every estimator setting non-degenerate.
+    pub fn instance() -> InstanceParams {
+        let inertia = Matrix3::from_diagonal(&Vector3::new(3000.0, 21000.0, 20000.0));
+        let head = HeadParams {
+            q_s0b: Quat([0.2501, -0.25, 0.067, 0.933]).normalized(),
+            q_mis: Quat::IDENTITY,
+            q_bias: Quat::IDENTITY,
+            lf_amplitude_rad: Vector3::zeros(),
+            lf_phase_rad: Vector3::zeros(),
+            noise_sigma_rad: [[1.2e-5; 4]; 3],
+        };
+        let tuning = FilterTuning { p0: 1e-6, q_quat: 1e-12, q_rate: 1e-12, r_gyro: 1e-12, r_quat: 1e-9 };
+        InstanceParams {
+            dt_s: 0.1,
+            orbit: OrbitParams {
+                omega0_rad_s: 1.13e-3,
+                radius_m: 6.778e6,
+                speed_m_s: 7668.6,
+                q_li0: Quat::IDENTITY,
+            },
+            body: BodyParams { inertia, inertia_inv: inertia.try_inverse().unwrap() },
+            torques: TorqueParams {
+                gravity_gradient_scale: 1.0,
+                drag_force_n: 2.6e-3,
+                drag_cp_m: Vector3::z(),
+                srp_force_n: 3.6e-5,
+                srp_cp_m: Vector3::z(),
+                sun_eci: Vector3::x(),
+                mag_field_t: 5e-5,
+                mag_dipole_am2: Vector3::z(),
+            },
+            control: ControlParams {
+                kp: Vector3::new(15.0, 105.0, 100.0),
+                kd: Vector3::new(210.0, 1470.0, 1400.0),
+                q_des: Quat::IDENTITY,
+                saturation_nm: Vector3::zeros(),
+                saturate: false,
+            },
+            gyro: GyroParams {
+                period_steps: 1,
+                sigma_v: 3.16e-7,
+                sigma_u: 3.16e-10,
+                scale_factor: Vector3::zeros(),
+                bias0_rad_s: Vector3::zeros(),
+            },
+            star_tracker: StarTrackerParams {
+                period_steps: 1,
+                n_heads: 2,
+                heads: [head; MAX_HEADS as usize],
+                noise_rates_rad_s: [0.0017, 0.0087, 0.0175, 0.07],
+                max_rate_rad_s: None,
+                lf_omega_rad_s: 1.13e-3,
+            },
+            initial: InitialState { q_bl: Quat::IDENTITY, rate_bl_rad_s: Vector3::zeros() },
+            estimators: EstimatorParams {
+                initial_q_bl: Quat::IDENTITY,
+                initial_rate_rad_s: Vector3::zeros(),
+                kf: tuning,
+                ekf: tuning,
+                smo: SmoGains { luenberger: [0.005; 7], switching: [10.0; 7], boundary_layer: 0.003 },
+                smo_substeps: 1,
+                mekf: MekfTuning {
+                    p0_attitude_rad: 1e-4,
+                    p0_bias_rad_s: 5e-7,
+                    p0_scale_factor: 1e-4,
+                    p0_misalignment_rad: [1.5e-4; MAX_HEADS as usize],
+                    q_misalignment: 0.0,
+                    lf_variance: [[1e-11; 3]; MAX_HEADS as usize],
+                },
+            },
+        }
+    }
+}
