@@ -130,6 +130,13 @@ pub fn list_adapters() -> Vec<AdapterReport> {
     adapters().iter().map(AdapterReport::new).collect()
 }
 
+/// Mesa's llvmpipe (lavapipe) ends a shader invocation after 65 535 loop iterations in total
+/// (its guard against infinite loops, counted over every loop of the invocation). The full
+/// pipeline runs about 4 000 per step with two heads (measured: 16 steps per dispatch pass,
+/// the 17th is cut), so on llvmpipe its dispatches are limited to this many steps; 8 leaves
+/// room for a third head. Hardware drivers have no such limit.
+pub const LLVMPIPE_PIPELINE_MAX_STEPS: u32 = 8;
+
 /// An open device on the selected adapter.
 pub struct GpuContext {
     /// The adapter.
@@ -140,6 +147,9 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     /// What it is.
     pub report: AdapterReport,
+    pipelines: std::sync::Mutex<
+        std::collections::HashMap<(&'static str, attmc_shaders::Precision), wgpu::ComputePipeline>,
+    >,
 }
 
 impl GpuContext {
@@ -166,11 +176,31 @@ impl GpuContext {
         };
         let (device, queue) = pollster::block_on(adapter.request_device(&desc))
             .map_err(|e| GpuError::Device { adapter: report.name.clone(), message: e.to_string() })?;
-        Ok(Self { adapter, device, queue, report })
+        Ok(Self { adapter, device, queue, report, pipelines: Default::default() })
     }
 
-    /// Build a compute pipeline for a stage at a precision (automatic bind-group layout).
+    /// Whether this is Mesa's llvmpipe (lavapipe), with its loop-iteration guard.
+    pub fn is_llvmpipe(&self) -> bool {
+        self.report.name.to_lowercase().contains("llvmpipe")
+    }
+
+    /// Build a compute pipeline for a stage at a precision (automatic bind-group layout), once:
+    /// later calls return the cached one (llvmpipe takes ~18 s to compile the full pipeline).
     pub fn pipeline(
+        &self,
+        stage: &attmc_shaders::Stage,
+        precision: attmc_shaders::Precision,
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
+        let key = (stage.name, precision);
+        if let Some(p) = self.pipelines.lock().expect("pipeline cache").get(&key) {
+            return Ok(p.clone());
+        }
+        let p = self.build_pipeline(stage, precision)?;
+        self.pipelines.lock().expect("pipeline cache").insert(key, p.clone());
+        Ok(p)
+    }
+
+    fn build_pipeline(
         &self,
         stage: &attmc_shaders::Stage,
         precision: attmc_shaders::Precision,

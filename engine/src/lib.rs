@@ -7,6 +7,7 @@ pub mod campaign;
 pub mod cli;
 pub mod cpu;
 pub mod gpu;
+pub mod gpu_pipeline;
 pub mod gpu_truth;
 pub mod kernels;
 pub mod output;

@@ -55,6 +55,11 @@ pub const SHARED: &[(&str, &str)] = &[
     ("dynamics", include_str!("../shader/shared/dynamics.wgsl")),
     ("gyro", include_str!("../shader/shared/gyro.wgsl")),
     ("star_tracker", include_str!("../shader/shared/star_tracker.wgsl")),
+    ("estimator", include_str!("../shader/shared/estimator.wgsl")),
+    ("ekf", include_str!("../shader/shared/ekf.wgsl")),
+    ("kf", include_str!("../shader/shared/kf.wgsl")),
+    ("smo", include_str!("../shader/shared/smo.wgsl")),
+    ("mekf", include_str!("../shader/shared/mekf.wgsl")),
 ];
 
 /// A pipeline stage: one compute shader file.
@@ -75,8 +80,12 @@ pub const RNG_FILL: Stage =
 /// The truth-and-sensors stage (twin of `attmc_reference::truth`).
 pub const TRUTH: Stage = Stage { name: "truth", source: include_str!("../shader/truth.wgsl"), entry: "main" };
 
+/// Truth, sensors and the four estimators (twin of `attmc_reference::bank` and `run`).
+pub const PIPELINE: Stage =
+    Stage { name: "pipeline", source: include_str!("../shader/pipeline.wgsl"), entry: "main" };
+
 /// Every stage.
-pub const STAGES: &[Stage] = &[RNG_FILL, TRUTH];
+pub const STAGES: &[Stage] = &[RNG_FILL, TRUTH, PIPELINE];
 
 /// Errors of composition and validation.
 #[derive(Debug, thiserror::Error)]

@@ -4,6 +4,8 @@
 mod cli;
 /// The reference estimators (SPEC §4–§5).
 mod estimators;
+/// Truth, sensors and the four estimators on the GPU against the reference bank.
+mod gpu_pipeline;
 /// The truth-and-sensors stage on the GPU against the reference (SPEC §9 tiers 2–4).
 mod gpu_truth;
 /// Physics sanity of the reference truth model and sensors (SPEC §9 tier 5).

@@ -127,3 +127,42 @@ fn atan2_pos(y: real, x: real) -> real {
     }
     return HALF_PI - atan_unit(x / y);
 }
+
+/// exp(−x) for x ≥ 0: Cody–Waite by ln 2, Taylor to r^16, exact scaling by 2^−k.
+fn exp_neg(x: real) -> real {
+    if (x <= 0.0) {
+        return 1.0;
+    }
+    if (x > 1000.0) {
+        return 0.0;
+    }
+    let k = floor(x * INV_LN2 + 0.5);
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    var p: real = EXP_C16;
+    p = EXP_C15 - r * p;
+    p = EXP_C14 - r * p;
+    p = EXP_C13 - r * p;
+    p = EXP_C12 - r * p;
+    p = EXP_C11 - r * p;
+    p = EXP_C10 - r * p;
+    p = EXP_C9 - r * p;
+    p = EXP_C8 - r * p;
+    p = EXP_C7 - r * p;
+    p = EXP_C6 - r * p;
+    p = EXP_C5 - r * p;
+    p = EXP_C4 - r * p;
+    p = EXP_C3 - r * p;
+    p = EXP_C2 - r * p;
+    p = 1.0 - r * p;
+    var v = 1.0 - r * p;
+    var kk = i32(k);
+    var f: real = 0.5;
+    while (kk > 0) {
+        if ((kk & 1) == 1) {
+            v = v * f;
+        }
+        f = f * f;
+        kk = kk >> 1u;
+    }
+    return v;
+}

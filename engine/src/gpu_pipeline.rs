@@ -1,0 +1,298 @@
+//! Host side of the `pipeline` stage (truth, sensors and the four estimators): `#[repr(C)]`
+//! twins of the WGSL estimator structs, their construction from the reference, and a runner.
+
+use crate::gpu::{GpuContext, GpuError};
+use crate::gpu_truth::{Real, TruthParamsGpu, TruthStateGpu, TruthStepUniform};
+use attmc_reference::bank::Bank;
+use attmc_reference::mekf::{CALIBRATED_HEADS, LF0, Mekf, N};
+use attmc_reference::params::{FilterTuning, InstanceParams};
+use attmc_reference::truth;
+use attmc_shaders::PIPELINE;
+use bytemuck::{Pod, Zeroable};
+
+/// Twin of WGSL `EstimatorParamsGpu`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EstimatorParamsGpu<R> {
+    /// Initial q_BL of KF, EKF, SMO.
+    pub initial_q_bl: [R; 4],
+    /// Initial rate.
+    pub initial_rate: [R; 3],
+    /// KF tuning: p0, q_quat, q_rate, r_gyro, r_quat.
+    pub kf: [R; 5],
+    /// EKF tuning.
+    pub ekf: [R; 5],
+    /// SMO H.
+    pub smo_luenberger: [R; 7],
+    /// SMO K.
+    pub smo_switching: [R; 7],
+    /// SMO φ.
+    pub smo_boundary_layer: R,
+    /// SMO sub-steps.
+    pub smo_substeps: R,
+    /// MEKF attitude prior σ, rad.
+    pub mekf_p0_attitude: R,
+    /// MEKF bias prior σ, rad/s.
+    pub mekf_p0_bias: R,
+    /// MEKF scale-factor prior σ.
+    pub mekf_p0_scale: R,
+    /// MEKF misalignment prior σ per head, rad.
+    pub mekf_p0_mis: [R; 3],
+    /// MEKF misalignment random-walk density.
+    pub mekf_q_mis: R,
+    /// Low-frequency variance, head-major.
+    pub mekf_lf_variance: [R; 9],
+}
+
+/// Twin of WGSL `Filter7Gpu`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Filter7Gpu<R> {
+    /// [q; ω].
+    pub x: [R; 7],
+    /// Covariance, row-major.
+    pub p: [R; 49],
+}
+
+/// Twin of WGSL `SmoGpu`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SmoGpu<R> {
+    /// Rate.
+    pub w: [R; 3],
+    /// q_BL.
+    pub q: [R; 4],
+}
+
+/// Twin of WGSL `MekfGpu`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MekfGpu<R> {
+    /// 1 once initialised.
+    pub initialised: R,
+    /// q̂_BI.
+    pub q: [R; 4],
+    /// Bias.
+    pub bias: [R; 3],
+    /// Scale factors.
+    pub scale: [R; 3],
+    /// Misalignments, head-major.
+    pub mis: [R; 6],
+    /// Oscillator a, head-major.
+    pub lf_a: [R; 6],
+    /// Oscillator b, head-major.
+    pub lf_b: [R; 6],
+    /// Last corrected rate.
+    pub w: [R; 3],
+    /// Covariance, row-major 27×27.
+    pub p: [R; 729],
+}
+
+// SAFETY: repr(C), every field R or [R; n] (f32/f64): no padding, all bit patterns valid.
+unsafe impl<R: Real> Zeroable for EstimatorParamsGpu<R> {}
+unsafe impl<R: Real> Pod for EstimatorParamsGpu<R> {}
+unsafe impl<R: Real> Zeroable for Filter7Gpu<R> {}
+unsafe impl<R: Real> Pod for Filter7Gpu<R> {}
+unsafe impl<R: Real> Zeroable for SmoGpu<R> {}
+unsafe impl<R: Real> Pod for SmoGpu<R> {}
+unsafe impl<R: Real> Zeroable for MekfGpu<R> {}
+unsafe impl<R: Real> Pod for MekfGpu<R> {}
+
+/// Reals per instance-step in the pipeline trace (WGSL `PIPELINE_TRACE_WIDTH`).
+pub const PIPELINE_TRACE_WIDTH: usize = 29;
+
+fn tuning<R: Real>(t: &FilterTuning) -> [R; 5] {
+    [t.p0, t.q_quat, t.q_rate, t.r_gyro, t.r_quat].map(R::from_f64)
+}
+
+impl<R: Real> EstimatorParamsGpu<R> {
+    /// From an instance's estimator settings.
+    pub fn new(p: &InstanceParams) -> Self {
+        let e = &p.estimators;
+        let m = &e.mekf;
+        Self {
+            initial_q_bl: e.initial_q_bl.normalized().0.map(R::from_f64),
+            initial_rate: [e.initial_rate_rad_s.x, e.initial_rate_rad_s.y, e.initial_rate_rad_s.z]
+                .map(R::from_f64),
+            kf: tuning(&e.kf),
+            ekf: tuning(&e.ekf),
+            smo_luenberger: e.smo.luenberger.map(R::from_f64),
+            smo_switching: e.smo.switching.map(R::from_f64),
+            smo_boundary_layer: R::from_f64(e.smo.boundary_layer),
+            smo_substeps: R::from_f64(f64::from(e.smo_substeps)),
+            mekf_p0_attitude: R::from_f64(m.p0_attitude_rad),
+            mekf_p0_bias: R::from_f64(m.p0_bias_rad_s),
+            mekf_p0_scale: R::from_f64(m.p0_scale_factor),
+            mekf_p0_mis: m.p0_misalignment_rad.map(R::from_f64),
+            mekf_q_mis: R::from_f64(m.q_misalignment),
+            mekf_lf_variance: std::array::from_fn(|k| R::from_f64(m.lf_variance[k / 3][k % 3])),
+        }
+    }
+}
+
+fn filter7<R: Real>(f: &attmc_reference::ekf::Filter7) -> Filter7Gpu<R> {
+    Filter7Gpu {
+        x: std::array::from_fn(|i| R::from_f64(f.x[i])),
+        p: std::array::from_fn(|k| R::from_f64(f.p[(k / 7, k % 7)])),
+    }
+}
+
+fn mekf<R: Real>(m: &Mekf) -> MekfGpu<R> {
+    let r = R::from_f64;
+    MekfGpu {
+        initialised: r(if m.initialised { 1.0 } else { 0.0 }),
+        q: m.q.0.map(r),
+        bias: [m.bias.x, m.bias.y, m.bias.z].map(r),
+        scale: [m.scale.x, m.scale.y, m.scale.z].map(r),
+        mis: std::array::from_fn(|k| r(m.mis[k / 3][k % 3])),
+        lf_a: std::array::from_fn(|k| r(m.lf[k / 3].0[k % 3])),
+        lf_b: std::array::from_fn(|k| r(m.lf[k / 3].1[k % 3])),
+        w: [m.w.x, m.w.y, m.w.z].map(r),
+        p: std::array::from_fn(|k| r(m.p[(k / N, k % N)])),
+    }
+}
+
+const _: () = assert!(N == 27 && LF0 == 15 && CALIBRATED_HEADS == 2, "WGSL mekf.wgsl hard-codes this layout");
+
+/// The pipeline's outputs.
+pub struct PipelineRun {
+    /// Per instance, per step, PIPELINE_TRACE_WIDTH reals (f64); empty unless traced.
+    pub trace: Vec<f64>,
+}
+
+/// Run truth and all four estimators for `steps` steps on the GPU at precision `R`.
+pub fn run_pipeline<R: Real>(
+    gpu: &GpuContext,
+    params: &[InstanceParams],
+    seed: u64,
+    run_base: u32,
+    steps: u32,
+    chunk: u32,
+    trace: bool,
+) -> Result<PipelineRun, GpuError> {
+    let pipeline = gpu.pipeline(&PIPELINE, R::PRECISION)?;
+    let n = params.len();
+    let tp: Vec<TruthParamsGpu<R>> = params.iter().map(TruthParamsGpu::new).collect();
+    let ep: Vec<EstimatorParamsGpu<R>> = params.iter().map(EstimatorParamsGpu::new).collect();
+    let ts: Vec<TruthStateGpu<R>> =
+        params.iter().map(|p| TruthStateGpu::new(&truth::initial_state(p))).collect();
+    let banks: Vec<Bank> = params.iter().map(Bank::new).collect();
+    let filters: Vec<Filter7Gpu<R>> = banks.iter().flat_map(|b| [filter7(&b.kf), filter7(&b.ekf)]).collect();
+    let smos: Vec<SmoGpu<R>> = banks
+        .iter()
+        .map(|b| SmoGpu {
+            w: [b.smo.w.x, b.smo.w.y, b.smo.w.z].map(R::from_f64),
+            q: b.smo.q.0.map(R::from_f64),
+        })
+        .collect();
+    let mekfs: Vec<MekfGpu<R>> = banks.iter().map(|b| mekf(&b.mekf)).collect();
+    let bufs = [
+        gpu.storage_init("pipeline.params", bytemuck::cast_slice(&tp)),
+        gpu.storage_init("pipeline.est_params", bytemuck::cast_slice(&ep)),
+        gpu.storage_init("pipeline.states", bytemuck::cast_slice(&ts)),
+        gpu.storage_init("pipeline.filters", bytemuck::cast_slice(&filters)),
+        gpu.storage_init("pipeline.smos", bytemuck::cast_slice(&smos)),
+        gpu.storage_init("pipeline.mekfs", bytemuck::cast_slice(&mekfs)),
+    ];
+    let mut chunk = chunk.max(1).min(steps.max(1));
+    if gpu.is_llvmpipe() {
+        chunk = chunk.min(crate::gpu::LLVMPIPE_PIPELINE_MAX_STEPS);
+    }
+    let width = PIPELINE_TRACE_WIDTH;
+    let trace_len = if trace { n * chunk as usize * width } else { 1 };
+    let trace_buf = gpu.storage("pipeline.trace", (trace_len * std::mem::size_of::<R>()) as u64);
+    let mut out = if trace { vec![0.0; n * steps as usize * width] } else { Vec::new() };
+    let mut step0 = 0;
+    while step0 < steps {
+        let n_steps = chunk.min(steps - step0);
+        let u = TruthStepUniform {
+            key: attmc_reference::rng::seed_key(seed),
+            run_base,
+            step0,
+            n_steps,
+            count: n as u32,
+            trace: u32::from(trace),
+            pad: 0,
+        };
+        let ubuf = gpu.uniform("pipeline.uniform", bytemuck::bytes_of(&u));
+        let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: ubuf.as_entire_binding() }];
+        for (k, b) in bufs.iter().enumerate() {
+            entries.push(wgpu::BindGroupEntry { binding: k as u32 + 1, resource: b.as_entire_binding() });
+        }
+        entries.push(wgpu::BindGroupEntry { binding: 7, resource: trace_buf.as_entire_binding() });
+        let bind = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("pipeline"),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &entries,
+        });
+        gpu.dispatch_1d(&pipeline, &bind, n as u32);
+        if trace {
+            let bytes =
+                gpu.read(&trace_buf, (n * n_steps as usize * width * std::mem::size_of::<R>()) as u64)?;
+            let vals: &[R] = bytemuck::cast_slice(&bytes);
+            for i in 0..n {
+                for j in 0..n_steps as usize {
+                    let src = (i * n_steps as usize + j) * width;
+                    let dst = (i * steps as usize + step0 as usize + j) * width;
+                    for k in 0..width {
+                        out[dst + k] = vals[src + k].to_f64();
+                    }
+                }
+            }
+        }
+        step0 += n_steps;
+    }
+    Ok(PipelineRun { trace: out })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use attmc_shaders::Precision;
+    use std::mem::offset_of;
+
+    macro_rules! check_layout {
+        ($ty:ty, $wgsl:literal, $p:expr, [$($f:ident),* $(,)?]) => {{
+            let l = attmc_shaders::validate(&PIPELINE, $p).unwrap().struct_layout($wgsl).unwrap();
+            assert_eq!(l.size as usize, std::mem::size_of::<$ty>(), "{} size", $wgsl);
+            let host: Vec<(String, usize)> = vec![$((stringify!($f).to_string(), offset_of!($ty, $f))),*];
+            let wgsl: Vec<(String, usize)> = l.members.iter().map(|(n, o)| (n.clone(), *o as usize)).collect();
+            assert_eq!(wgsl, host, "{} members", $wgsl);
+        }};
+    }
+
+    macro_rules! all {
+        ($r:ty, $p:expr) => {
+            check_layout!(
+                EstimatorParamsGpu<$r>,
+                "EstimatorParamsGpu",
+                $p,
+                [
+                    initial_q_bl,
+                    initial_rate,
+                    kf,
+                    ekf,
+                    smo_luenberger,
+                    smo_switching,
+                    smo_boundary_layer,
+                    smo_substeps,
+                    mekf_p0_attitude,
+                    mekf_p0_bias,
+                    mekf_p0_scale,
+                    mekf_p0_mis,
+                    mekf_q_mis,
+                    mekf_lf_variance,
+                ]
+            );
+            check_layout!(Filter7Gpu<$r>, "Filter7Gpu", $p, [x, p]);
+            check_layout!(SmoGpu<$r>, "SmoGpu", $p, [w, q]);
+            check_layout!(MekfGpu<$r>, "MekfGpu", $p, [initialised, q, bias, scale, mis, lf_a, lf_b, w, p]);
+        };
+    }
+
+    #[test]
+    fn host_structs_match_their_wgsl_twins() {
+        all!(f32, Precision::F32);
+        all!(f64, Precision::F64);
+    }
+}

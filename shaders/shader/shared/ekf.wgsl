@@ -1,0 +1,277 @@
+// The 7-state filter core and the EKF (thesis §3.3.2; SPEC §4). Twin of cpu-reference/src/ekf.rs.
+#import estimator
+#import dynamics
+
+/// x = [q (4); ω (3)], P row-major 7×7. Host twin: attmc::gpu_pipeline::Filter7Gpu.
+struct Filter7Gpu {
+    x: array<real, 7>,
+    p: array<real, 49>,
+}
+
+/// 7×7 product a·b (row-major).
+fn mul7(a: ptr<function, array<real, 49>>, b: ptr<function, array<real, 49>>) -> array<real, 49> {
+    var out: array<real, 49>;
+    for (var i = 0u; i < 7u; i = i + 1u) {
+        for (var j = 0u; j < 7u; j = j + 1u) {
+            var acc: real = 0.0;
+            for (var k = 0u; k < 7u; k = k + 1u) {
+                acc = acc + (*a)[i * 7u + k] * (*b)[k * 7u + j];
+            }
+            out[i * 7u + j] = acc;
+        }
+    }
+    return out;
+}
+
+/// a·b·aᵀ.
+fn sandwich7(a: ptr<function, array<real, 49>>, b: ptr<function, array<real, 49>>) -> array<real, 49> {
+    var ab = mul7(a, b);
+    var out: array<real, 49>;
+    for (var i = 0u; i < 7u; i = i + 1u) {
+        for (var j = 0u; j < 7u; j = j + 1u) {
+            var acc: real = 0.0;
+            for (var k = 0u; k < 7u; k = k + 1u) {
+                acc = acc + ab[i * 7u + k] * (*a)[j * 7u + k];
+            }
+            out[i * 7u + j] = acc;
+        }
+    }
+    return out;
+}
+
+/// Inverse of a symmetric positive definite 4×4 by Gauss–Jordan without pivoting.
+fn inverse4(m_in: array<real, 16>) -> array<real, 16> {
+    var m = m_in;
+    var inv = array<real, 16>(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0);
+    for (var c = 0u; c < 4u; c = c + 1u) {
+        let d = 1.0 / m[c * 4u + c];
+        for (var j = 0u; j < 4u; j = j + 1u) {
+            m[c * 4u + j] = m[c * 4u + j] * d;
+            inv[c * 4u + j] = inv[c * 4u + j] * d;
+        }
+        for (var r = 0u; r < 4u; r = r + 1u) {
+            if (r != c) {
+                let f = m[r * 4u + c];
+                for (var j = 0u; j < 4u; j = j + 1u) {
+                    m[r * 4u + j] = m[r * 4u + j] - f * m[c * 4u + j];
+                    inv[r * 4u + j] = inv[r * 4u + j] - f * inv[c * 4u + j];
+                }
+            }
+        }
+    }
+    return inv;
+}
+
+/// Joseph update (eq 3.22/3.31) with H selecting `m` consecutive states from `off` (m = 3 or 4),
+/// R = r·I, y − h = res (first m entries).
+fn filter7_update(f: ptr<function, Filter7Gpu>, off: u32, m: u32, r: real, res: vec4<real>) {
+    // S = H P Hᵀ + R and its inverse.
+    var sinv: array<real, 16>;
+    if (m == 3u) {
+        var s3: array<real, 9>;
+        for (var i = 0u; i < 3u; i = i + 1u) {
+            for (var j = 0u; j < 3u; j = j + 1u) {
+                s3[i * 3u + j] = (*f).p[(off + i) * 7u + off + j] + select(real(0.0), r, i == j);
+            }
+        }
+        let inv = inverse3(s3);
+        for (var i = 0u; i < 3u; i = i + 1u) {
+            for (var j = 0u; j < 3u; j = j + 1u) {
+                sinv[i * 4u + j] = inv[i * 3u + j];
+            }
+        }
+    } else {
+        var s4: array<real, 16>;
+        for (var i = 0u; i < 4u; i = i + 1u) {
+            for (var j = 0u; j < 4u; j = j + 1u) {
+                s4[i * 4u + j] = (*f).p[(off + i) * 7u + off + j] + select(real(0.0), r, i == j);
+            }
+        }
+        sinv = inverse4(s4);
+    }
+    // K = P Hᵀ S⁻¹ (7 × m).
+    var k: array<real, 28>;
+    for (var i = 0u; i < 7u; i = i + 1u) {
+        for (var c = 0u; c < m; c = c + 1u) {
+            var acc: real = 0.0;
+            for (var d = 0u; d < m; d = d + 1u) {
+                acc = acc + (*f).p[i * 7u + off + d] * sinv[d * 4u + c];
+            }
+            k[i * 4u + c] = acc;
+        }
+    }
+    for (var i = 0u; i < 7u; i = i + 1u) {
+        var acc: real = 0.0;
+        for (var c = 0u; c < m; c = c + 1u) {
+            acc = acc + k[i * 4u + c] * res[c];
+        }
+        (*f).x[i] = (*f).x[i] + acc;
+    }
+    // P = (I − KH) P (I − KH)ᵀ + K R Kᵀ, then symmetrised.
+    var a: array<real, 49>;
+    for (var i = 0u; i < 7u; i = i + 1u) {
+        for (var j = 0u; j < 7u; j = j + 1u) {
+            var v: real = select(real(0.0), real(1.0), i == j);
+            if (j >= off && j < off + m) {
+                v = v - k[i * 4u + (j - off)];
+            }
+            a[i * 7u + j] = v;
+        }
+    }
+    var pp = (*f).p;
+    var np = sandwich7(&a, &pp);
+    for (var i = 0u; i < 7u; i = i + 1u) {
+        for (var j = 0u; j < 7u; j = j + 1u) {
+            var acc: real = 0.0;
+            for (var c = 0u; c < m; c = c + 1u) {
+                acc = acc + k[i * 4u + c] * r * k[j * 4u + c];
+            }
+            np[i * 7u + j] = np[i * 7u + j] + acc;
+        }
+    }
+    for (var i = 0u; i < 7u; i = i + 1u) {
+        for (var j = 0u; j < 7u; j = j + 1u) {
+            (*f).p[i * 7u + j] = 0.5 * (np[i * 7u + j] + np[j * 7u + i]);
+        }
+    }
+}
+
+fn filter7_q(f: ptr<function, Filter7Gpu>) -> vec4<real> {
+    return vec4<real>((*f).x[0], (*f).x[1], (*f).x[2], (*f).x[3]);
+}
+
+fn filter7_w(f: ptr<function, Filter7Gpu>) -> vec3<real> {
+    return vec3<real>((*f).x[4], (*f).x[5], (*f).x[6]);
+}
+
+fn filter7_renormalise(f: ptr<function, Filter7Gpu>) {
+    let q = quat_normalize(filter7_q(f));
+    (*f).x[0] = q.x;
+    (*f).x[1] = q.y;
+    (*f).x[2] = q.z;
+    (*f).x[3] = q.w;
+}
+
+/// The H = I7 updates: the gyro on ω, then each head's q_BL on q (tuning: p0, q_quat, q_rate,
+/// r_gyro, r_quat).
+fn filter7_update_all(f: ptr<function, Filter7Gpu>, p: TruthParamsGpu, tuning: array<real, 5>, inp: StepInputs) {
+    if (inp.has_gyro) {
+        let res = inp.gyro - filter7_w(f);
+        filter7_update(f, 4u, 3u, tuning[3], vec4<real>(res, 0.0));
+    }
+    for (var h = 0u; h < u32(p.n_heads); h = h + 1u) {
+        if (inp.has_head[h]) {
+            let q_m = match_hemisphere(body_lvlh_attitude(p, h, inp.heads[h], inp.t), filter7_q(f));
+            filter7_update(f, 0u, 4u, tuning[4], q_m - filter7_q(f));
+            filter7_renormalise(f);
+        }
+    }
+}
+
+/// P += Q: q_quat·dt on q, q_rate·dt on ω.
+fn filter7_add_q(f: ptr<function, Filter7Gpu>, tuning: array<real, 5>, dt: real) {
+    for (var i = 0u; i < 4u; i = i + 1u) {
+        (*f).p[i * 8u] = (*f).p[i * 8u] + tuning[1] * dt;
+    }
+    for (var i = 4u; i < 7u; i = i + 1u) {
+        (*f).p[i * 8u] = (*f).p[i * 8u] + tuning[2] * dt;
+    }
+}
+
+/// The EKF model f(x, u): q̇ = ½[0; ω] ⊗ q − ½ q ⊗ [0; ω_LI], J ω̇ = −ω × Jω + u.
+fn ekf_model(p: TruthParamsGpu, x: array<real, 7>, u: vec3<real>) -> array<real, 7> {
+    let q = vec4<real>(x[0], x[1], x[2], x[3]);
+    let w = vec3<real>(x[4], x[5], x[6]);
+    let w_li = vec4<real>(0.0, omega_li(p));
+    let qd = quat_derivative(q, w) + (-0.5) * quat_mul(q, w_li);
+    let wd = mat_vec(p.inertia_inv, -cross3(w, mat_vec(p.inertia, w)) + u);
+    return array<real, 7>(qd.x, qd.y, qd.z, qd.w, wd.x, wd.y, wd.z);
+}
+
+/// F = ∂f/∂x (eq 3.7 with the orbital-rate term), row-major 7×7.
+fn ekf_jacobian(p: TruthParamsGpu, x: array<real, 7>) -> array<real, 49> {
+    var f: array<real, 49>;
+    for (var i = 0u; i < 49u; i = i + 1u) {
+        f[i] = 0.0;
+    }
+    let q0 = x[0];
+    let v = vec3<real>(x[1], x[2], x[3]);
+    let w = vec3<real>(x[4], x[5], x[6]);
+    let o = omega_li(p);
+    // ½ L([0; ω]) − ½ R([0; ω_LI]) with L(p) = [[p0, −pvᵀ], [pv, p0 I − [pv×]]],
+    // R(p) = [[p0, −pvᵀ], [pv, p0 I + [pv×]]] (p0 = 0 here).
+    let lw = array<real, 16>(0.0, -w.x, -w.y, -w.z, w.x, 0.0, w.z, -w.y, w.y, -w.z, 0.0, w.x, w.z, w.y, -w.x, 0.0);
+    let ro = array<real, 16>(0.0, -o.x, -o.y, -o.z, o.x, 0.0, -o.z, o.y, o.y, o.z, 0.0, -o.x, o.z, -o.y, o.x, 0.0);
+    for (var i = 0u; i < 4u; i = i + 1u) {
+        for (var j = 0u; j < 4u; j = j + 1u) {
+            f[i * 7u + j] = 0.5 * lw[i * 4u + j] - 0.5 * ro[i * 4u + j];
+        }
+    }
+    // ½ Ξ(q), Ξ = [−vᵀ; q0 I + [v×]].
+    let xi = array<real, 12>(-v.x, -v.y, -v.z, q0, -v.z, v.y, v.z, q0, -v.x, -v.y, v.x, q0);
+    for (var i = 0u; i < 4u; i = i + 1u) {
+        for (var j = 0u; j < 3u; j = j + 1u) {
+            f[i * 7u + 4u + j] = 0.5 * xi[i * 3u + j];
+        }
+    }
+    // J⁻¹ ([Jω×] − [ω×] J).
+    let jw = mat_vec(p.inertia, w);
+    let sjw = array<real, 9>(0.0, -jw.z, jw.y, jw.z, 0.0, -jw.x, -jw.y, jw.x, 0.0);
+    let sw = array<real, 9>(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0);
+    var d: array<real, 9>;
+    for (var i = 0u; i < 3u; i = i + 1u) {
+        for (var j = 0u; j < 3u; j = j + 1u) {
+            var acc: real = 0.0;
+            for (var k = 0u; k < 3u; k = k + 1u) {
+                acc = acc + sw[i * 3u + k] * p.inertia[k * 3u + j];
+            }
+            d[i * 3u + j] = sjw[i * 3u + j] - acc;
+        }
+    }
+    for (var i = 0u; i < 3u; i = i + 1u) {
+        for (var j = 0u; j < 3u; j = j + 1u) {
+            var acc: real = 0.0;
+            for (var k = 0u; k < 3u; k = k + 1u) {
+                acc = acc + p.inertia_inv[i * 3u + k] * d[k * 3u + j];
+            }
+            f[(4u + i) * 7u + 4u + j] = acc;
+        }
+    }
+    return f;
+}
+
+fn axpy7(x: array<real, 7>, a: array<real, 7>, s: real) -> array<real, 7> {
+    var out: array<real, 7>;
+    for (var i = 0u; i < 7u; i = i + 1u) {
+        out[i] = x[i] + a[i] * s;
+    }
+    return out;
+}
+
+/// One EKF step k → k+1.
+fn ekf_step(f: ptr<function, Filter7Gpu>, p: TruthParamsGpu, e: EstimatorParamsGpu, inp: StepInputs) {
+    let dt = p.dt;
+    var fj = ekf_jacobian(p, (*f).x);
+    // Φ = I + F dt + ½ F² dt².
+    var f2 = mul7(&fj, &fj);
+    var phi: array<real, 49>;
+    for (var i = 0u; i < 49u; i = i + 1u) {
+        phi[i] = select(real(0.0), real(1.0), i % 8u == 0u) + fj[i] * dt + f2[i] * (0.5 * dt * dt);
+    }
+    let x = (*f).x;
+    let u = inp.control;
+    let k1 = ekf_model(p, x, u);
+    let k2 = ekf_model(p, axpy7(x, k1, 0.5 * dt), u);
+    let k3 = ekf_model(p, axpy7(x, k2, 0.5 * dt), u);
+    let k4 = ekf_model(p, axpy7(x, k3, dt), u);
+    var xn: array<real, 7>;
+    for (var i = 0u; i < 7u; i = i + 1u) {
+        xn[i] = x[i] + (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) * (dt / 6.0);
+    }
+    (*f).x = xn;
+    filter7_renormalise(f);
+    var pp = (*f).p;
+    (*f).p = sandwich7(&phi, &pp);
+    filter7_add_q(f, e.ekf, dt);
+    filter7_update_all(f, p, e.ekf, inp);
+}

@@ -1,0 +1,108 @@
+//! Truth, sensors and the four estimators on the GPU against the reference bank (SPEC §9 tier 2).
+
+use attmc::gpu_pipeline::{PIPELINE_TRACE_WIDTH, run_pipeline};
+use attmc::scenario::Scenario;
+use attmc_reference::bank::Bank;
+use attmc_reference::estimator::StepInputs;
+use attmc_reference::params::InstanceParams;
+use attmc_reference::truth::{self, RunStreams};
+use attmc_tests::gpu_or_skip;
+
+const SEED: u64 = 8;
+
+fn instances(preset: &str, n: u32) -> Vec<InstanceParams> {
+    let s = Scenario::load(preset).unwrap();
+    (0..n).map(|r| s.instance(SEED, r).unwrap().0).collect()
+}
+
+fn reference_trace(params: &[InstanceParams], steps: u32) -> Vec<f64> {
+    let w = PIPELINE_TRACE_WIDTH;
+    let mut out = vec![0.0; params.len() * steps as usize * w];
+    for (i, p) in params.iter().enumerate() {
+        let rng = RunStreams::new(SEED, i as u32);
+        let mut s = truth::initial_state(p);
+        let mut b = Bank::new(p);
+        for j in 0..steps as usize {
+            let u = truth::control_torque(p, &s, None);
+            let m = truth::step(p, &mut s, &u, &rng);
+            let inputs =
+                StepInputs { t_s: truth::time_of(p, s.step), control_nm: u, gyro: m.gyro, heads: m.heads };
+            b.step(p, &inputs);
+            let rec = &mut out[(i * steps as usize + j) * w..][..w];
+            rec[..7].copy_from_slice(b.kf.x.as_slice());
+            rec[7..14].copy_from_slice(b.ekf.x.as_slice());
+            rec[14..18].copy_from_slice(&b.smo.q.0);
+            rec[18..21].copy_from_slice(b.smo.w.as_slice());
+            rec[21..25].copy_from_slice(&b.mekf.q.0);
+            rec[25..28].copy_from_slice(b.mekf.w.as_slice());
+            rec[28] = if b.mekf.initialised { 1.0 } else { 0.0 };
+        }
+    }
+    out
+}
+
+/// Largest |gpu − ref| of each estimator's attitude and rate: [kf q, kf ω, ekf q, ekf ω, smo q,
+/// smo ω, mekf q, mekf ω].
+fn worst(gpu: &[f64], reference: &[f64]) -> [f64; 8] {
+    let groups: [(usize, usize); 8] =
+        [(0, 4), (4, 7), (7, 11), (11, 14), (14, 18), (18, 21), (21, 25), (25, 28)];
+    let mut out = [0.0f64; 8];
+    for (g, r) in gpu.chunks(PIPELINE_TRACE_WIDTH).zip(reference.chunks(PIPELINE_TRACE_WIDTH)) {
+        assert_eq!(g[28], r[28], "MEKF initialisation differs");
+        for (k, (a, b)) in groups.iter().enumerate() {
+            for c in *a..*b {
+                out[k] = out[k].max((g[c] - r[c]).abs());
+            }
+        }
+    }
+    out
+}
+
+/// f64: the estimators repeat the reference's arithmetic with small-matrix inverses written
+/// out (adjugate, Gauss–Jordan) where the reference uses nalgebra's, so each update differs by
+/// rounding (~1e-16 relative); the filters are contractive, so it stays there. Measured on
+/// lavapipe over 60 s: ≤ 4.1e-15 (quaternion components) and 6.7e-16 rad/s; 1e-12 leaves room
+/// for drivers that fuse multiply-adds.
+const F64_EST: f64 = 1e-12;
+/// f32: rounding of 6e-8 per operation through the Kalman gains. Measured on lavapipe over 60 s:
+/// ≤ 5.1e-6 (MEKF quaternion, 1″) and 1.4e-6 rad/s; bound 4× that.
+const F32_EST: f64 = 2e-5;
+
+fn check(preset: &str, tol: f64, f64_path: bool) {
+    let Some(gpu) = gpu_or_skip("gpu pipeline parity") else { return };
+    let params = instances(preset, 4);
+    let steps = 600;
+    let g = if f64_path {
+        assert!(gpu.report.shader_f64, "{} lacks SHADER_F64", gpu.report.name);
+        run_pipeline::<f64>(&gpu, &params, SEED, 0, steps, 250, true).unwrap()
+    } else {
+        run_pipeline::<f32>(&gpu, &params, SEED, 0, steps, 250, true).unwrap()
+    };
+    let r = reference_trace(&params, steps);
+    let w = worst(&g.trace, &r);
+    eprintln!(
+        "{preset} {}: |Δ| kf {:.1e}/{:.1e} ekf {:.1e}/{:.1e} smo {:.1e}/{:.1e} mekf {:.1e}/{:.1e}",
+        if f64_path { "f64" } else { "f32" },
+        w[0],
+        w[1],
+        w[2],
+        w[3],
+        w[4],
+        w[5],
+        w[6],
+        w[7]
+    );
+    assert!(w.iter().all(|x| *x < tol), "{w:?}");
+}
+
+#[test]
+fn pipeline_f64_matches_the_reference_bank() {
+    check("thesis-case1", F64_EST, true);
+    check("thesis-case2", F64_EST, true);
+}
+
+#[test]
+fn pipeline_f32_matches_the_reference_bank() {
+    check("thesis-case1", F32_EST, false);
+    check("thesis-case2", F32_EST, false);
+}
