@@ -1,11 +1,16 @@
-//! attmc throughput harness (first part): reference truth-and-sensor instance-steps per second on
-//! one thread and on all threads, side by side in one run. Writes `benchmarks/results/truth.csv`.
+//! attmc throughput harness (first part): instance-steps per second of the truth-and-sensor
+//! model and of the full pipeline (truth, sensors, KF, EKF, 27-state MEKF, SMO), on the
+//! reference (one thread, all threads) and on the GPU adapter (f32, f64), side by side in one
+//! run. Writes `benchmarks/results/throughput.csv`.
 //!
-//! Usage: `cargo run --release -p attmc-benchmarks -- [--runs N] [--duration S]`.
-//! The GPU pipeline and the estimators join this harness as they land.
+//! Usage: `cargo run --release -p attmc-benchmarks -- [--runs N] [--steps K] [--gpu-instances M] [--gpu-steps S]`.
 
+use attmc::gpu::GpuContext;
+use attmc::gpu_pipeline::run_pipeline;
 use attmc::scenario::Scenario;
-use attmc_reference::nalgebra::Vector3;
+use attmc_reference::InstanceParams;
+use attmc_reference::bank::Bank;
+use attmc_reference::estimator::StepInputs;
 use attmc_reference::truth::{self, RunStreams};
 use rayon::prelude::*;
 use std::io::Write;
@@ -15,53 +20,92 @@ fn arg(args: &[String], name: &str, default: f64) -> f64 {
     args.windows(2).find(|w| w[0] == name).and_then(|w| w[1].parse().ok()).unwrap_or(default)
 }
 
-/// Advance every run for `steps` steps; returns a checksum so the work cannot be optimised away.
-fn work(params: &[attmc_reference::InstanceParams], steps: u32, parallel: bool) -> f64 {
-    let one = |(r, p): (usize, &attmc_reference::InstanceParams)| {
-        let rng = RunStreams::new(1, r as u32);
-        let mut s = truth::initial_state(p);
-        let mut acc = 0.0;
-        for _ in 0..steps {
-            let u = truth::control_torque(p, &s, None);
-            let m = truth::step(p, &mut s, &u, &rng);
-            acc += m.gyro.map_or(0.0, |g: Vector3<f64>| g.x);
+/// Advance one run; the checksum keeps the work from being optimised away.
+fn one_run(r: usize, p: &InstanceParams, steps: u32, estimators: bool) -> f64 {
+    let rng = RunStreams::new(1, r as u32);
+    let mut s = truth::initial_state(p);
+    let mut bank = Bank::new(p);
+    for _ in 0..steps {
+        let u = truth::control_torque(p, &s, None);
+        let m = truth::step(p, &mut s, &u, &rng);
+        if estimators {
+            let inputs =
+                StepInputs { t_s: truth::time_of(p, s.step), control_nm: u, gyro: m.gyro, heads: m.heads };
+            bank.step(p, &inputs);
         }
-        acc + s.q_bi.0[0]
-    };
+    }
+    s.q_bi.0[0] + bank.mekf.q.0[0]
+}
+
+fn reference(params: &[InstanceParams], steps: u32, parallel: bool, estimators: bool) -> f64 {
     if parallel {
-        params.par_iter().enumerate().map(one).sum()
+        params.par_iter().enumerate().map(|(r, p)| one_run(r, p, steps, estimators)).sum()
     } else {
-        params.iter().enumerate().map(one).sum()
+        params.iter().enumerate().map(|(r, p)| one_run(r, p, steps, estimators)).sum()
     }
 }
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    let runs = arg(&args, "--runs", 64.0) as u32;
-    let duration = arg(&args, "--duration", 60.0);
+    let runs = arg(&args, "--runs", 32.0) as u32;
+    let steps = arg(&args, "--steps", 600.0) as u32;
+    let gpu_instances = arg(&args, "--gpu-instances", 64.0) as u32;
     let scenario = Scenario::load("thesis-case1")?;
-    let steps = (duration / scenario.dt_s).round() as u32;
     let params: Vec<_> =
         (0..runs).map(|r| scenario.instance(1, r).map(|(p, _)| p)).collect::<Result<_, _>>()?;
     let threads = rayon::current_num_threads();
     std::fs::create_dir_all("benchmarks/results")?;
-    let mut csv = std::fs::File::create("benchmarks/results/truth.csv")?;
-    writeln!(csv, "backend,threads,instances,steps,seconds,instance_steps_per_s")?;
-    println!("reference truth+sensors, thesis-case1, {runs} instances × {steps} steps");
-    let mut rates = Vec::new();
-    for (label, par, n_threads) in
-        [("reference-1-thread", false, 1), ("reference-all-threads", true, threads)]
-    {
-        let t0 = Instant::now();
-        let chk = work(&params, steps, par);
-        let secs = t0.elapsed().as_secs_f64();
-        let rate = f64::from(runs) * f64::from(steps) / secs;
-        rates.push(rate);
+    let mut csv = std::fs::File::create("benchmarks/results/throughput.csv")?;
+    writeln!(csv, "workload,backend,precision,threads,instances,steps,seconds,instance_steps_per_s")?;
+    println!("thesis-case1, reference: {runs} instances × {steps} steps; GPU: {gpu_instances} instances");
+    let mut line = |w: &str,
+                    b: &str,
+                    prec: &str,
+                    th: usize,
+                    n: u32,
+                    k: u32,
+                    secs: f64|
+     -> anyhow::Result<f64> {
+        let rate = f64::from(n) * f64::from(k) / secs;
         println!(
-            "{label:<24} {n_threads:>2} threads  {secs:8.3} s  {rate:12.4e} instance-steps/s  (checksum {chk:.6})"
+            "{w:<9} {b:<26} {prec:<4} {th:>2} thr {n:>6} × {k:>5}  {secs:8.3} s  {rate:12.4e} instance-steps/s"
         );
-        writeln!(csv, "{label},{n_threads},{runs},{steps},{secs},{rate}")?;
+        writeln!(csv, "{w},{b},{prec},{th},{n},{k},{secs},{rate}")?;
+        Ok(rate)
+    };
+    for (w, est) in [("truth", false), ("pipeline", true)] {
+        for (b, par, th) in [("reference-1-thread", false, 1), ("reference-all-threads", true, threads)] {
+            let t0 = Instant::now();
+            let chk = reference(&params, steps, par, est);
+            let secs = t0.elapsed().as_secs_f64();
+            std::hint::black_box(chk);
+            line(w, b, "f64", th, runs, steps, secs)?;
+        }
     }
-    println!("all-threads / 1-thread: {:.2}×", rates[1] / rates[0]);
+    match GpuContext::new() {
+        Err(e) => println!("GPU: not measured ({e})"),
+        Ok(gpu) => {
+            let name = format!("gpu:{}", gpu.report.name.replace(',', " "));
+            let gparams: Vec<_> = (0..gpu_instances)
+                .map(|r| scenario.instance(1, r).map(|(p, _)| p))
+                .collect::<Result<_, _>>()?;
+            let gsteps = arg(&args, "--gpu-steps", 16.0) as u32;
+            for prec in ["f32", "f64"] {
+                if prec == "f64" && !gpu.report.shader_f64 {
+                    continue;
+                }
+                // Warm up (compiles the pipeline), then time.
+                let run = |k: u32| match prec {
+                    "f32" => run_pipeline::<f32>(&gpu, &gparams, 1, 0, k, 1024, false).map(|_| ()),
+                    _ => run_pipeline::<f64>(&gpu, &gparams, 1, 0, k, 1024, false).map(|_| ()),
+                };
+                run(8)?;
+                let t0 = Instant::now();
+                run(gsteps)?;
+                let secs = t0.elapsed().as_secs_f64();
+                line("pipeline", &name, prec, 0, gpu_instances, gsteps, secs)?;
+            }
+        }
+    }
     Ok(())
 }
