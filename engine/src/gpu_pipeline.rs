@@ -2,7 +2,7 @@
 //! twins of the WGSL estimator structs, their construction from the reference, and a runner.
 
 use crate::gpu::{GpuContext, GpuError};
-use crate::gpu_truth::{Real, TruthParamsGpu, TruthStateGpu, TruthStepUniform};
+use crate::gpu_truth::{Real, TruthParamsGpu, TruthStateGpu, dispatch_steps};
 use attmc_reference::bank::Bank;
 use attmc_reference::mekf::{CALIBRATED_HEADS, LF0, Mekf, N};
 use attmc_reference::params::{FilterTuning, InstanceParams};
@@ -194,54 +194,23 @@ pub fn run_pipeline<R: Real>(
         gpu.storage_init("pipeline.smos", bytemuck::cast_slice(&smos)),
         gpu.storage_init("pipeline.mekfs", bytemuck::cast_slice(&mekfs)),
     ];
-    let mut chunk = chunk.max(1).min(steps.max(1));
+    let mut chunk = chunk;
     if gpu.is_llvmpipe() {
         chunk = chunk.min(crate::gpu::LLVMPIPE_PIPELINE_MAX_STEPS);
     }
-    let width = PIPELINE_TRACE_WIDTH;
-    let trace_len = if trace { n * chunk as usize * width } else { 1 };
-    let trace_buf = gpu.storage("pipeline.trace", (trace_len * std::mem::size_of::<R>()) as u64);
-    let mut out = if trace { vec![0.0; n * steps as usize * width] } else { Vec::new() };
-    let mut step0 = 0;
-    while step0 < steps {
-        let n_steps = chunk.min(steps - step0);
-        let u = TruthStepUniform {
-            key: attmc_reference::rng::seed_key(seed),
-            run_base,
-            step0,
-            n_steps,
-            count: n as u32,
-            trace: u32::from(trace),
-            pad: 0,
-        };
-        let ubuf = gpu.uniform("pipeline.uniform", bytemuck::bytes_of(&u));
-        let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: ubuf.as_entire_binding() }];
-        for (k, b) in bufs.iter().enumerate() {
-            entries.push(wgpu::BindGroupEntry { binding: k as u32 + 1, resource: b.as_entire_binding() });
-        }
-        entries.push(wgpu::BindGroupEntry { binding: 7, resource: trace_buf.as_entire_binding() });
-        let bind = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("pipeline"),
-            layout: &pipeline.get_bind_group_layout(0),
-            entries: &entries,
-        });
-        gpu.dispatch_1d(&pipeline, &bind, n as u32);
-        if trace {
-            let bytes =
-                gpu.read(&trace_buf, (n * n_steps as usize * width * std::mem::size_of::<R>()) as u64)?;
-            let vals: &[R] = bytemuck::cast_slice(&bytes);
-            for i in 0..n {
-                for j in 0..n_steps as usize {
-                    let src = (i * n_steps as usize + j) * width;
-                    let dst = (i * steps as usize + step0 as usize + j) * width;
-                    for k in 0..width {
-                        out[dst + k] = vals[src + k].to_f64();
-                    }
-                }
-            }
-        }
-        step0 += n_steps;
-    }
+    let refs: Vec<&wgpu::Buffer> = bufs.iter().collect();
+    let out = dispatch_steps::<R>(
+        gpu,
+        &pipeline,
+        &refs,
+        n,
+        seed,
+        run_base,
+        steps,
+        chunk,
+        PIPELINE_TRACE_WIDTH,
+        trace,
+    )?;
     Ok(PipelineRun { trace: out })
 }
 
@@ -249,21 +218,11 @@ pub fn run_pipeline<R: Real>(
 mod tests {
     use super::*;
     use attmc_shaders::Precision;
-    use std::mem::offset_of;
-
-    macro_rules! check_layout {
-        ($ty:ty, $wgsl:literal, $p:expr, [$($f:ident),* $(,)?]) => {{
-            let l = attmc_shaders::validate(&PIPELINE, $p).unwrap().struct_layout($wgsl).unwrap();
-            assert_eq!(l.size as usize, std::mem::size_of::<$ty>(), "{} size", $wgsl);
-            let host: Vec<(String, usize)> = vec![$((stringify!($f).to_string(), offset_of!($ty, $f))),*];
-            let wgsl: Vec<(String, usize)> = l.members.iter().map(|(n, o)| (n.clone(), *o as usize)).collect();
-            assert_eq!(wgsl, host, "{} members", $wgsl);
-        }};
-    }
 
     macro_rules! all {
         ($r:ty, $p:expr) => {
             check_layout!(
+                PIPELINE,
                 EstimatorParamsGpu<$r>,
                 "EstimatorParamsGpu",
                 $p,
@@ -284,9 +243,15 @@ mod tests {
                     mekf_lf_variance,
                 ]
             );
-            check_layout!(Filter7Gpu<$r>, "Filter7Gpu", $p, [x, p]);
-            check_layout!(SmoGpu<$r>, "SmoGpu", $p, [w, q]);
-            check_layout!(MekfGpu<$r>, "MekfGpu", $p, [initialised, q, bias, scale, mis, lf_a, lf_b, w, p]);
+            check_layout!(PIPELINE, Filter7Gpu<$r>, "Filter7Gpu", $p, [x, p]);
+            check_layout!(PIPELINE, SmoGpu<$r>, "SmoGpu", $p, [w, q]);
+            check_layout!(
+                PIPELINE,
+                MekfGpu<$r>,
+                "MekfGpu",
+                $p,
+                [initialised, q, bias, scale, mis, lf_a, lf_b, w, p]
+            );
         };
     }
 

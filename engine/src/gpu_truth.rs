@@ -268,32 +268,27 @@ pub struct TruthRun {
     pub trace: Vec<f64>,
 }
 
-/// Advance `params.len()` instances (runs run_base..) from their initial state by `steps` steps,
-/// `chunk` steps per dispatch, on the GPU at precision `R`.
-pub fn run_truth<R: Real>(
+/// Dispatch a stepping stage (truth or pipeline) over `steps` steps, `chunk` per dispatch.
+/// Binding 0 is the per-dispatch [`TruthStepUniform`], then `buffers` in order, then the trace
+/// buffer; returns the trace (per instance, per step, `trace_width` reals, widened to f64) when
+/// `trace` is set.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn dispatch_steps<R: Real>(
     gpu: &GpuContext,
-    params: &[InstanceParams],
+    pipeline: &wgpu::ComputePipeline,
+    buffers: &[&wgpu::Buffer],
+    n: usize,
     seed: u64,
     run_base: u32,
     steps: u32,
     chunk: u32,
+    trace_width: usize,
     trace: bool,
-) -> Result<TruthRun, GpuError> {
-    let pipeline = gpu.pipeline(&TRUTH, R::PRECISION)?;
-    let n = params.len();
-    let gp: Vec<TruthParamsGpu<R>> = params.iter().map(TruthParamsGpu::new).collect();
-    let gs: Vec<TruthStateGpu<R>> =
-        params.iter().map(|p| TruthStateGpu::new(&truth::initial_state(p))).collect();
-    let params_buf = gpu.storage_init("truth.params", bytemuck::cast_slice(&gp));
-    let states_buf = gpu.storage_init("truth.states", bytemuck::cast_slice(&gs));
+) -> Result<Vec<f64>, GpuError> {
     let chunk = chunk.max(1).min(steps.max(1));
-    let trace_len = if trace { n * chunk as usize * TRACE_WIDTH } else { 1 };
-    let trace_bytes = (trace_len * std::mem::size_of::<R>()) as u64;
-    let trace_buf = gpu.storage("truth.trace", trace_bytes);
-    let mut trace_out = Vec::new();
-    if trace {
-        trace_out = vec![0.0; n * steps as usize * TRACE_WIDTH];
-    }
+    let trace_len = if trace { n * chunk as usize * trace_width } else { 1 };
+    let trace_buf = gpu.storage("trace", (trace_len * std::mem::size_of::<R>()) as u64);
+    let mut out = if trace { vec![0.0; n * steps as usize * trace_width] } else { Vec::new() };
     let mut step0 = 0;
     while step0 < steps {
         let n_steps = chunk.min(steps - step0);
@@ -306,68 +301,88 @@ pub fn run_truth<R: Real>(
             trace: u32::from(trace),
             pad: 0,
         };
-        let ubuf = gpu.uniform("truth.uniform", bytemuck::bytes_of(&u));
+        let ubuf = gpu.uniform("step.uniform", bytemuck::bytes_of(&u));
+        let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: ubuf.as_entire_binding() }];
+        for (k, b) in buffers.iter().enumerate() {
+            entries.push(wgpu::BindGroupEntry { binding: k as u32 + 1, resource: b.as_entire_binding() });
+        }
+        let last = buffers.len() as u32 + 1;
+        entries.push(wgpu::BindGroupEntry { binding: last, resource: trace_buf.as_entire_binding() });
         let bind = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("truth"),
+            label: Some("step"),
             layout: &pipeline.get_bind_group_layout(0),
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: ubuf.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: params_buf.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 2, resource: states_buf.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 3, resource: trace_buf.as_entire_binding() },
-            ],
+            entries: &entries,
         });
-        gpu.dispatch_1d(&pipeline, &bind, n as u32);
+        gpu.dispatch_1d(pipeline, &bind, n as u32);
         if trace {
             let bytes =
-                gpu.read(&trace_buf, (n * n_steps as usize * TRACE_WIDTH * std::mem::size_of::<R>()) as u64)?;
+                gpu.read(&trace_buf, (n * n_steps as usize * trace_width * std::mem::size_of::<R>()) as u64)?;
             let vals: &[R] = bytemuck::cast_slice(&bytes);
             for i in 0..n {
                 for j in 0..n_steps as usize {
-                    let src = (i * n_steps as usize + j) * TRACE_WIDTH;
-                    let dst = (i * steps as usize + step0 as usize + j) * TRACE_WIDTH;
-                    for k in 0..TRACE_WIDTH {
-                        trace_out[dst + k] = vals[src + k].to_f64();
+                    let src = (i * n_steps as usize + j) * trace_width;
+                    let dst = (i * steps as usize + step0 as usize + j) * trace_width;
+                    for k in 0..trace_width {
+                        out[dst + k] = vals[src + k].to_f64();
                     }
                 }
             }
         }
         step0 += n_steps;
     }
+    Ok(out)
+}
+
+/// Advance `params.len()` instances (runs run_base..) from their initial state by `steps` steps,
+/// `chunk` steps per dispatch, on the GPU at precision `R`.
+pub fn run_truth<R: Real>(
+    gpu: &GpuContext,
+    params: &[InstanceParams],
+    seed: u64,
+    run_base: u32,
+    steps: u32,
+    chunk: u32,
+    trace: bool,
+) -> Result<TruthRun, GpuError> {
+    let pipeline = gpu.pipeline(&TRUTH, R::PRECISION)?;
+    let gp: Vec<TruthParamsGpu<R>> = params.iter().map(TruthParamsGpu::new).collect();
+    let gs: Vec<TruthStateGpu<R>> =
+        params.iter().map(|p| TruthStateGpu::new(&truth::initial_state(p))).collect();
+    let params_buf = gpu.storage_init("truth.params", bytemuck::cast_slice(&gp));
+    let states_buf = gpu.storage_init("truth.states", bytemuck::cast_slice(&gs));
+    let trace = dispatch_steps::<R>(
+        gpu,
+        &pipeline,
+        &[&params_buf, &states_buf],
+        params.len(),
+        seed,
+        run_base,
+        steps,
+        chunk,
+        TRACE_WIDTH,
+        trace,
+    )?;
     let bytes = gpu.read(&states_buf, std::mem::size_of_val(gs.as_slice()) as u64)?;
     let states =
         bytemuck::cast_slice::<u8, TruthStateGpu<R>>(&bytes).iter().map(|s| s.to_state(steps)).collect();
-    Ok(TruthRun { states, trace: trace_out })
+    Ok(TruthRun { states, trace })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::mem::offset_of;
-
-    fn wgsl_layout(name: &str, p: Precision) -> attmc_shaders::StructLayout {
-        attmc_shaders::validate(&TRUTH, p).unwrap().struct_layout(name).unwrap()
-    }
-
-    macro_rules! check_layout {
-        ($ty:ty, $wgsl:literal, $p:expr, [$($f:ident),* $(,)?]) => {{
-            let l = wgsl_layout($wgsl, $p);
-            assert_eq!(l.size as usize, std::mem::size_of::<$ty>(), "{} size", $wgsl);
-            let host: Vec<(String, usize)> = vec![$((stringify!($f).to_string(), offset_of!($ty, $f))),*];
-            let wgsl: Vec<(String, usize)> = l.members.iter().map(|(n, o)| (n.clone(), *o as usize)).collect();
-            assert_eq!(wgsl, host, "{} members", $wgsl);
-        }};
-    }
 
     #[test]
     fn host_structs_match_their_wgsl_twins() {
         check_layout!(
+            TRUTH,
             HeadGpu<f32>,
             "HeadGpu",
             Precision::F32,
             [q_s0b, q_mis, q_bias, lf_amplitude, lf_phase, noise_sigma]
         );
         check_layout!(
+            TRUTH,
             HeadGpu<f64>,
             "HeadGpu",
             Precision::F64,
@@ -376,6 +391,7 @@ mod tests {
         macro_rules! params {
             ($r:ty, $p:expr) => {
                 check_layout!(
+                    TRUTH,
                     TruthParamsGpu<$r>,
                     "TruthParamsGpu",
                     $p,
@@ -415,12 +431,14 @@ mod tests {
         params!(f32, Precision::F32);
         params!(f64, Precision::F64);
         check_layout!(
+            TRUTH,
             TruthStateGpu<f32>,
             "TruthStateGpu",
             Precision::F32,
             [q_bi, w_bi, gyro_bias, q_bi_gyro]
         );
         check_layout!(
+            TRUTH,
             TruthStateGpu<f64>,
             "TruthStateGpu",
             Precision::F64,
@@ -428,6 +446,7 @@ mod tests {
         );
         for p in [Precision::F32, Precision::F64] {
             check_layout!(
+                TRUTH,
                 TruthStepUniform,
                 "TruthStepUniform",
                 p,

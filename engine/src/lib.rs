@@ -6,6 +6,19 @@
 pub mod campaign;
 pub mod cli;
 pub mod cpu;
+/// Layout check of a host `#[repr(C)]` struct against its WGSL twin as naga lays it out.
+#[cfg(test)]
+#[macro_export]
+macro_rules! check_layout {
+    ($stage:expr, $ty:ty, $wgsl:literal, $p:expr, [$($f:ident),* $(,)?]) => {{
+        let l = attmc_shaders::validate(&$stage, $p).unwrap().struct_layout($wgsl).unwrap();
+        assert_eq!(l.size as usize, std::mem::size_of::<$ty>(), "{} size", $wgsl);
+        let host: Vec<(String, usize)> = vec![$((stringify!($f).to_string(), std::mem::offset_of!($ty, $f))),*];
+        let wgsl: Vec<(String, usize)> = l.members.iter().map(|(n, o)| (n.clone(), *o as usize)).collect();
+        assert_eq!(wgsl, host, "{} members", $wgsl);
+    }};
+}
+
 pub mod gpu;
 pub mod gpu_pipeline;
 pub mod gpu_truth;

@@ -60,6 +60,7 @@ pub const SHARED: &[(&str, &str)] = &[
     ("kf", include_str!("../shader/shared/kf.wgsl")),
     ("smo", include_str!("../shader/shared/smo.wgsl")),
     ("mekf", include_str!("../shader/shared/mekf.wgsl")),
+    ("truth_step", include_str!("../shader/shared/truth_step.wgsl")),
 ];
 
 /// A pipeline stage: one compute shader file.

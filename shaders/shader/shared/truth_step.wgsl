@@ -1,0 +1,84 @@
+// One truth step k → k+1 with its sensor samples, shared by the `truth` and `pipeline` stages.
+// Twin of cpu-reference/src/truth.rs `step` (with the controller fed the true state).
+#import dynamics
+#import control
+#import gyro
+#import star_tracker
+#import estimator
+
+/// Per-dispatch uniform of the truth and pipeline stages. Host twin:
+/// attmc::gpu_truth::TruthStepUniform.
+struct TruthStepUniform {
+    key: vec2<u32>,
+    /// Run index of instance 0 (instance i is run run_base + i).
+    run_base: u32,
+    /// Step index at the start of this dispatch.
+    step0: u32,
+    n_steps: u32,
+    /// Number of instances.
+    count: u32,
+    /// Non-zero: write every step's trace.
+    trace: u32,
+    pad: u32,
+}
+
+/// The truth state carried in registers through a dispatch.
+struct TruthCarry {
+    q: vec4<real>,
+    w: vec3<real>,
+    bias: vec3<real>,
+    q_gyro: vec4<real>,
+}
+
+fn truth_load(s: TruthStateGpu) -> TruthCarry {
+    return TruthCarry(v4(s.q_bi), v3(s.w_bi), v3(s.gyro_bias), v4(s.q_bi_gyro));
+}
+
+fn truth_store(c: TruthCarry) -> TruthStateGpu {
+    return TruthStateGpu(a4(c.q), a3(c.w), a3(c.bias), a4(c.q_gyro));
+}
+
+/// Advance from step k: PD control from the true state held over the step, RK4, then the gyro
+/// and star-tracker samples due at k + 1 (random draws addressed by step k + 1). Returns what
+/// the estimators are fed.
+fn truth_advance(p: TruthParamsGpu, c: ptr<function, TruthCarry>, k: u32, key: vec2<u32>, run: u32) -> StepInputs {
+    let t = real(k) * p.dt;
+    let qli = q_li(p, t);
+    let q_bl = quat_mul((*c).q, quat_conj(qli));
+    let w_bl = (*c).w - quat_rotate(q_bl, omega_li(p));
+    let torque = pd_torque(p, q_bl, w_bl);
+    let next = rk4_step(p, t, p.dt, (*c).q, (*c).w, torque);
+    (*c).q = next.q;
+    (*c).w = next.w;
+    let k1 = k + 1u;
+    var inp: StepInputs;
+    inp.t = real(k1) * p.dt;
+    inp.control = torque;
+    inp.has_gyro = false;
+    inp.gyro = vec3<real>(0.0, 0.0, 0.0);
+    for (var h = 0u; h < 3u; h = h + 1u) {
+        inp.has_head[h] = false;
+        inp.heads[h] = vec4<real>(1.0, 0.0, 0.0, 0.0);
+    }
+    let gyro_period = u32(p.gyro_period_steps);
+    if (k1 % gyro_period == 0u) {
+        let interval = real(gyro_period) * p.dt;
+        let ctx = StreamCtx(key, run, STREAM_GYRO);
+        let gs = gyro_sample(p, interval, gyro_mean_rate((*c).q, (*c).q_gyro, interval), (*c).bias, ctx, k1);
+        (*c).bias = gs.bias;
+        (*c).q_gyro = (*c).q;
+        inp.has_gyro = true;
+        inp.gyro = gs.w_m;
+    }
+    if (k1 % u32(p.str_period_steps) == 0u) {
+        let rate = norm3((*c).w);
+        if (p.max_rate < 0.0 || rate <= p.max_rate) {
+            for (var h = 0u; h < u32(p.n_heads); h = h + 1u) {
+                let ctx = StreamCtx(key, run, STREAM_STR_HEAD0 + h);
+                inp.has_head[h] = true;
+                inp.heads[h] = str_measure(p, h, (*c).q, rate, inp.t, ctx, k1);
+            }
+        }
+    }
+    return inp;
+}
