@@ -65,8 +65,6 @@ shared_constants! {
     f64 TWO_PI = std::f64::consts::TAU;
     /// π/2.
     f64 HALF_PI = std::f64::consts::FRAC_PI_2;
-    /// π/4.
-    f64 QUARTER_PI = std::f64::consts::FRAC_PI_4;
     /// 2/π, to pick the quadrant of an angle in radians.
     f64 TWO_OVER_PI = std::f64::consts::FRAC_2_PI;
     /// π/2 split in three for Cody–Waite reduction; each part has at most 17 significant bits

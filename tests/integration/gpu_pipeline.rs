@@ -74,9 +74,9 @@ fn check(preset: &str, tol: f64, f64_path: bool) {
     let steps = 600;
     let g = if f64_path {
         assert!(gpu.report.shader_f64, "{} lacks SHADER_F64", gpu.report.name);
-        run_pipeline::<f64>(&gpu, &params, SEED, 0, steps, 250, true).unwrap()
+        run_pipeline::<f64>(gpu, &params, SEED, 0, steps, 250, true).unwrap()
     } else {
-        run_pipeline::<f32>(&gpu, &params, SEED, 0, steps, 250, true).unwrap()
+        run_pipeline::<f32>(gpu, &params, SEED, 0, steps, 250, true).unwrap()
     };
     let r = reference_trace(&params, steps);
     let w = worst(&g.trace, &r);
@@ -105,4 +105,23 @@ fn pipeline_f64_matches_the_reference_bank() {
 fn pipeline_f32_matches_the_reference_bank() {
     check("thesis-case1", F32_EST, false);
     check("thesis-case2", F32_EST, false);
+}
+
+#[test]
+fn a_poisoned_instance_leaves_the_others_bit_identical() {
+    let Some(gpu) = gpu_or_skip("a_poisoned_instance_leaves_the_others_bit_identical") else { return };
+    let params = instances("thesis-case1", 4);
+    let steps = 80;
+    let clean = run_pipeline::<f32>(gpu, &params, SEED, 0, steps, 80, true).unwrap();
+    let mut poisoned = params.clone();
+    poisoned[2].control.kp.x = f64::NAN;
+    let dirty = run_pipeline::<f32>(gpu, &poisoned, SEED, 0, steps, 80, true).unwrap();
+    let per = steps as usize * PIPELINE_TRACE_WIDTH;
+    for i in [0usize, 1, 3] {
+        let a: Vec<u64> = clean.trace[i * per..(i + 1) * per].iter().map(|v| v.to_bits()).collect();
+        let b: Vec<u64> = dirty.trace[i * per..(i + 1) * per].iter().map(|v| v.to_bits()).collect();
+        assert_eq!(a, b, "instance {i} changed when instance 2 was poisoned");
+    }
+    // The poisoned instance itself goes non-finite (and would be flagged as diverged).
+    assert!(dirty.trace[2 * per..3 * per].iter().any(|v| !v.is_finite()));
 }

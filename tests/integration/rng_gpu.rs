@@ -48,7 +48,7 @@ fn philox_known_answers_on_the_gpu() {
             count: 1,
             normals: 0,
         };
-        let got = rng_fill(&gpu, &p, Precision::F32).unwrap();
+        let got = rng_fill(gpu, &p, Precision::F32).unwrap();
         assert_eq!(got.blocks[0], want, "ctr {ctr:08x?} key {key:08x?}");
     }
 }
@@ -67,7 +67,7 @@ fn a_million_u32_equal_the_reference_bit_for_bit() {
     let count = 65_536u32;
     let mut total = 0usize;
     for (seed, run, stream, step) in tuples {
-        let got = rng_fill(&gpu, &params(seed, run, stream, step, 0, count, false), Precision::F32).unwrap();
+        let got = rng_fill(gpu, &params(seed, run, stream, step, 0, count, false), Precision::F32).unwrap();
         let ctx = StreamCtx::new(seed, run, stream);
         for (i, blk) in got.blocks.iter().enumerate() {
             let want = ctx.block(step, i as u32);
@@ -77,7 +77,7 @@ fn a_million_u32_equal_the_reference_bit_for_bit() {
     }
     assert!(total >= 1_000_000);
     // The block counter itself wraps like the reference's.
-    let got = rng_fill(&gpu, &params(9, 3, 1, 2, u32::MAX - 1, 4, false), Precision::F32).unwrap();
+    let got = rng_fill(gpu, &params(9, 3, 1, 2, u32::MAX - 1, 4, false), Precision::F32).unwrap();
     for (i, blk) in got.blocks.iter().enumerate() {
         let b = (u32::MAX - 1).wrapping_add(i as u32);
         assert_eq!(*blk, philox4x32_10([b, 2, 3, 1], seed_key(9)));
@@ -90,7 +90,7 @@ fn check_normals(precision: Precision) {
         panic!("{} lacks SHADER_F64; the f64 path cannot be checked here", gpu.report.name);
     }
     let (seed, run, stream, step) = (7u64, 5u32, STREAM_GYRO, 123u32);
-    let got = rng_fill(&gpu, &params(seed, run, stream, step, 0, 65_536, true), precision).unwrap();
+    let got = rng_fill(gpu, &params(seed, run, stream, step, 0, 65_536, true), precision).unwrap();
     let ctx = StreamCtx::new(seed, run, stream);
     let mut worst = 0.0f64;
     for (i, n) in got.normals.iter().enumerate() {
