@@ -2,7 +2,7 @@
 //! twins of the WGSL estimator structs, their construction from the reference, and a runner.
 
 use crate::gpu::{GpuContext, GpuError};
-use crate::gpu_truth::{Real, TruthParamsGpu, TruthStateGpu, dispatch_steps};
+use crate::gpu_truth::{Real, TruthParamsGpu, TruthStateGpu, dispatch_steps, real_pod};
 use attmc_reference::bank::Bank;
 use attmc_reference::mekf::{CALIBRATED_HEADS, LF0, Mekf, N};
 use attmc_reference::params::{FilterTuning, InstanceParams};
@@ -88,15 +88,7 @@ pub struct MekfGpu<R> {
     pub p: [R; 729],
 }
 
-// SAFETY: repr(C), every field R or [R; n] (f32/f64): no padding, all bit patterns valid.
-unsafe impl<R: Real> Zeroable for EstimatorParamsGpu<R> {}
-unsafe impl<R: Real> Pod for EstimatorParamsGpu<R> {}
-unsafe impl<R: Real> Zeroable for Filter7Gpu<R> {}
-unsafe impl<R: Real> Pod for Filter7Gpu<R> {}
-unsafe impl<R: Real> Zeroable for SmoGpu<R> {}
-unsafe impl<R: Real> Pod for SmoGpu<R> {}
-unsafe impl<R: Real> Zeroable for MekfGpu<R> {}
-unsafe impl<R: Real> Pod for MekfGpu<R> {}
+real_pod!(EstimatorParamsGpu, Filter7Gpu, SmoGpu, MekfGpu);
 
 /// Reals per instance-step in the pipeline trace (WGSL `PIPELINE_TRACE_WIDTH`).
 pub const PIPELINE_TRACE_WIDTH: usize = 29;

@@ -134,14 +134,20 @@ pub struct TruthStateGpu<R> {
     pub q_bi_gyro: [R; 4],
 }
 
-// SAFETY: repr(C) structs whose fields are all `R` (f32 or f64) or arrays of them or of such
-// structs: no padding, every bit pattern valid.
-unsafe impl<R: Real> Zeroable for HeadGpu<R> {}
-unsafe impl<R: Real> Pod for HeadGpu<R> {}
-unsafe impl<R: Real> Zeroable for TruthParamsGpu<R> {}
-unsafe impl<R: Real> Pod for TruthParamsGpu<R> {}
-unsafe impl<R: Real> Zeroable for TruthStateGpu<R> {}
-unsafe impl<R: Real> Pod for TruthStateGpu<R> {}
+/// `Pod` for host twins generic over the shader real. Only for `#[repr(C)]` structs whose fields
+/// are all `R` (f32 or f64), arrays of it, or other such structs: no padding, every bit pattern
+/// valid (bytemuck's derive cannot see through the generic).
+macro_rules! real_pod {
+    ($($t:ident),* $(,)?) => {$(
+        // SAFETY: see the macro's contract above; checked per struct by the layout tests.
+        unsafe impl<R: Real> Zeroable for $t<R> {}
+        // SAFETY: as above.
+        unsafe impl<R: Real> Pod for $t<R> {}
+    )*};
+}
+pub(crate) use real_pod;
+
+real_pod!(HeadGpu, TruthParamsGpu, TruthStateGpu);
 
 /// Twin of WGSL `TruthStepUniform`.
 #[repr(C)]
