@@ -96,8 +96,24 @@ fn main() -> anyhow::Result<()> {
                 }
                 // Warm up (compiles the pipeline), then time.
                 let run = |k: u32| match prec {
-                    "f32" => run_pipeline::<f32>(&gpu, &gparams, 1, 0, k, 1024, false).map(|_| ()),
-                    _ => run_pipeline::<f64>(&gpu, &gparams, 1, 0, k, 1024, false).map(|_| ()),
+                    "f32" => run_pipeline::<f32>(
+                        &gpu,
+                        &gparams,
+                        1,
+                        0,
+                        attmc::gpu_truth::Dispatch::new(k, 1024),
+                        false,
+                    )
+                    .map(|_| ()),
+                    _ => run_pipeline::<f64>(
+                        &gpu,
+                        &gparams,
+                        1,
+                        0,
+                        attmc::gpu_truth::Dispatch::new(k, 1024),
+                        false,
+                    )
+                    .map(|_| ()),
                 };
                 run(8)?;
                 let t0 = Instant::now();

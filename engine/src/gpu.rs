@@ -137,6 +137,9 @@ pub fn list_adapters() -> Vec<AdapterReport> {
 /// room for a third head. Hardware drivers have no such limit.
 pub const LLVMPIPE_PIPELINE_MAX_STEPS: u32 = 8;
 
+/// Invocations per workgroup unless a caller asks otherwise.
+pub const DEFAULT_WORKGROUP_SIZE: u32 = 64;
+
 /// An open device on the selected adapter.
 pub struct GpuContext {
     /// The adapter.
@@ -148,7 +151,7 @@ pub struct GpuContext {
     /// What it is.
     pub report: AdapterReport,
     pipelines: std::sync::Mutex<
-        std::collections::HashMap<(&'static str, attmc_shaders::Precision), wgpu::ComputePipeline>,
+        std::collections::HashMap<(&'static str, attmc_shaders::Precision, u32), wgpu::ComputePipeline>,
     >,
 }
 
@@ -191,11 +194,22 @@ impl GpuContext {
         stage: &attmc_shaders::Stage,
         precision: attmc_shaders::Precision,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
-        let key = (stage.name, precision);
+        self.pipeline_wg(stage, precision, DEFAULT_WORKGROUP_SIZE)
+    }
+
+    /// The same with `workgroup_size` invocations per workgroup (the stage's `WORKGROUP_SIZE`
+    /// override).
+    pub fn pipeline_wg(
+        &self,
+        stage: &attmc_shaders::Stage,
+        precision: attmc_shaders::Precision,
+        workgroup_size: u32,
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
+        let key = (stage.name, precision, workgroup_size);
         if let Some(p) = self.pipelines.lock().expect("pipeline cache").get(&key) {
             return Ok(p.clone());
         }
-        let p = self.build_pipeline(stage, precision)?;
+        let p = self.build_pipeline(stage, precision, workgroup_size)?;
         self.pipelines.lock().expect("pipeline cache").insert(key, p.clone());
         Ok(p)
     }
@@ -204,6 +218,7 @@ impl GpuContext {
         &self,
         stage: &attmc_shaders::Stage,
         precision: attmc_shaders::Precision,
+        workgroup_size: u32,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
         if precision == attmc_shaders::Precision::F64 && !self.report.shader_f64 {
             return Err(GpuError::NoF64(self.report.name.clone()));
@@ -218,7 +233,10 @@ impl GpuContext {
             layout: None,
             module: &module,
             entry_point: Some(stage.entry),
-            compilation_options: Default::default(),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &[("WORKGROUP_SIZE", f64::from(workgroup_size))],
+                ..Default::default()
+            },
             cache: None,
         }))
     }
@@ -277,10 +295,21 @@ impl GpuContext {
         Ok(bytes)
     }
 
-    /// Dispatch `pipeline` over `threads` invocations of a 64-wide workgroup, folding the
-    /// workgroup count into two dimensions when it exceeds the per-dimension limit.
+    /// Dispatch `pipeline` over `threads` invocations of the default workgroup size.
     pub fn dispatch_1d(&self, pipeline: &wgpu::ComputePipeline, bind_group: &wgpu::BindGroup, threads: u32) {
-        let groups = threads.div_ceil(64).max(1);
+        self.dispatch_1d_wg(pipeline, bind_group, threads, DEFAULT_WORKGROUP_SIZE);
+    }
+
+    /// Dispatch over `threads` invocations of `workgroup_size`-wide workgroups, folding the
+    /// workgroup count into two dimensions when it exceeds the per-dimension limit.
+    pub fn dispatch_1d_wg(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        bind_group: &wgpu::BindGroup,
+        threads: u32,
+        workgroup_size: u32,
+    ) {
+        let groups = threads.div_ceil(workgroup_size.max(1)).max(1);
         let max = self.report.max_compute_workgroups_per_dimension.max(1);
         let (x, y) = if groups <= max { (groups, 1) } else { (max, groups.div_ceil(max)) };
         let mut enc = self.device.create_command_encoder(&Default::default());

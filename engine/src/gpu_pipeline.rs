@@ -2,7 +2,7 @@
 //! twins of the WGSL estimator structs, their construction from the reference, and a runner.
 
 use crate::gpu::{GpuContext, GpuError};
-use crate::gpu_truth::{Real, TruthParamsGpu, TruthStateGpu, dispatch_steps, real_pod};
+use crate::gpu_truth::{Dispatch, Real, TruthParamsGpu, TruthStateGpu, dispatch_steps, real_pod};
 use attmc_reference::bank::Bank;
 use attmc_reference::mekf::{CALIBRATED_HEADS, LF0, Mekf, N};
 use attmc_reference::params::{FilterTuning, InstanceParams};
@@ -152,17 +152,16 @@ pub struct PipelineRun {
     pub trace: Vec<f64>,
 }
 
-/// Run truth and all four estimators for `steps` steps on the GPU at precision `R`.
+/// Run truth and all four estimators as `d` says on the GPU at precision `R`.
 pub fn run_pipeline<R: Real>(
     gpu: &GpuContext,
     params: &[InstanceParams],
     seed: u64,
     run_base: u32,
-    steps: u32,
-    chunk: u32,
+    d: Dispatch,
     trace: bool,
 ) -> Result<PipelineRun, GpuError> {
-    let pipeline = gpu.pipeline(&PIPELINE, R::PRECISION)?;
+    let pipeline = gpu.pipeline_wg(&PIPELINE, R::PRECISION, d.workgroup_size)?;
     let n = params.len();
     let tp: Vec<TruthParamsGpu<R>> = params.iter().map(TruthParamsGpu::new).collect();
     let ep: Vec<EstimatorParamsGpu<R>> = params.iter().map(EstimatorParamsGpu::new).collect();
@@ -186,23 +185,12 @@ pub fn run_pipeline<R: Real>(
         gpu.storage_init("pipeline.smos", bytemuck::cast_slice(&smos)),
         gpu.storage_init("pipeline.mekfs", bytemuck::cast_slice(&mekfs)),
     ];
-    let mut chunk = chunk;
+    let mut d = d;
     if gpu.is_llvmpipe() {
-        chunk = chunk.min(crate::gpu::LLVMPIPE_PIPELINE_MAX_STEPS);
+        d.chunk = d.chunk.min(crate::gpu::LLVMPIPE_PIPELINE_MAX_STEPS);
     }
     let refs: Vec<&wgpu::Buffer> = bufs.iter().collect();
-    let out = dispatch_steps::<R>(
-        gpu,
-        &pipeline,
-        &refs,
-        n,
-        seed,
-        run_base,
-        steps,
-        chunk,
-        PIPELINE_TRACE_WIDTH,
-        trace,
-    )?;
+    let out = dispatch_steps::<R>(gpu, &pipeline, &refs, n, seed, run_base, &d, PIPELINE_TRACE_WIDTH, trace)?;
     Ok(PipelineRun { trace: out })
 }
 

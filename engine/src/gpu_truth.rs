@@ -274,6 +274,24 @@ pub struct TruthRun {
     pub trace: Vec<f64>,
 }
 
+/// How a stepping stage is dispatched: results never depend on `chunk` or `workgroup_size`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Dispatch {
+    /// Steps to advance.
+    pub steps: u32,
+    /// Steps per dispatch (capped on llvmpipe for the pipeline stage).
+    pub chunk: u32,
+    /// Invocations per workgroup.
+    pub workgroup_size: u32,
+}
+
+impl Dispatch {
+    /// `steps` steps, `chunk` per dispatch, the default workgroup size.
+    pub fn new(steps: u32, chunk: u32) -> Self {
+        Self { steps, chunk, workgroup_size: crate::gpu::DEFAULT_WORKGROUP_SIZE }
+    }
+}
+
 /// Dispatch a stepping stage (truth or pipeline) over `steps` steps, `chunk` per dispatch.
 /// Binding 0 is the per-dispatch [`TruthStepUniform`], then `buffers` in order, then the trace
 /// buffer; returns the trace (per instance, per step, `trace_width` reals, widened to f64) when
@@ -286,12 +304,12 @@ pub(crate) fn dispatch_steps<R: Real>(
     n: usize,
     seed: u64,
     run_base: u32,
-    steps: u32,
-    chunk: u32,
+    d: &Dispatch,
     trace_width: usize,
     trace: bool,
 ) -> Result<Vec<f64>, GpuError> {
-    let chunk = chunk.max(1).min(steps.max(1));
+    let steps = d.steps;
+    let chunk = d.chunk.max(1).min(steps.max(1));
     let trace_len = if trace { n * chunk as usize * trace_width } else { 1 };
     let trace_buf = gpu.storage("trace", (trace_len * std::mem::size_of::<R>()) as u64);
     let mut out = if trace { vec![0.0; n * steps as usize * trace_width] } else { Vec::new() };
@@ -319,7 +337,7 @@ pub(crate) fn dispatch_steps<R: Real>(
             layout: &pipeline.get_bind_group_layout(0),
             entries: &entries,
         });
-        gpu.dispatch_1d(pipeline, &bind, n as u32);
+        gpu.dispatch_1d_wg(pipeline, &bind, n as u32, d.workgroup_size);
         if trace {
             let bytes =
                 gpu.read(&trace_buf, (n * n_steps as usize * trace_width * std::mem::size_of::<R>()) as u64)?;
@@ -339,18 +357,17 @@ pub(crate) fn dispatch_steps<R: Real>(
     Ok(out)
 }
 
-/// Advance `params.len()` instances (runs run_base..) from their initial state by `steps` steps,
-/// `chunk` steps per dispatch, on the GPU at precision `R`.
+/// Advance `params.len()` instances (runs run_base..) from their initial state as `d` says, on
+/// the GPU at precision `R`.
 pub fn run_truth<R: Real>(
     gpu: &GpuContext,
     params: &[InstanceParams],
     seed: u64,
     run_base: u32,
-    steps: u32,
-    chunk: u32,
+    d: Dispatch,
     trace: bool,
 ) -> Result<TruthRun, GpuError> {
-    let pipeline = gpu.pipeline(&TRUTH, R::PRECISION)?;
+    let pipeline = gpu.pipeline_wg(&TRUTH, R::PRECISION, d.workgroup_size)?;
     let gp: Vec<TruthParamsGpu<R>> = params.iter().map(TruthParamsGpu::new).collect();
     let gs: Vec<TruthStateGpu<R>> =
         params.iter().map(|p| TruthStateGpu::new(&truth::initial_state(p))).collect();
@@ -363,14 +380,13 @@ pub fn run_truth<R: Real>(
         params.len(),
         seed,
         run_base,
-        steps,
-        chunk,
+        &d,
         TRACE_WIDTH,
         trace,
     )?;
     let bytes = gpu.read(&states_buf, std::mem::size_of_val(gs.as_slice()) as u64)?;
     let states =
-        bytemuck::cast_slice::<u8, TruthStateGpu<R>>(&bytes).iter().map(|s| s.to_state(steps)).collect();
+        bytemuck::cast_slice::<u8, TruthStateGpu<R>>(&bytes).iter().map(|s| s.to_state(d.steps)).collect();
     Ok(TruthRun { states, trace })
 }
 

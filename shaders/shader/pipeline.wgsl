@@ -20,9 +20,12 @@ const PIPELINE_TRACE_WIDTH: u32 = 29u;
 @group(0) @binding(6) var<storage, read_write> mekfs: array<MekfGpu>;
 @group(0) @binding(7) var<storage, read_write> trace: array<real>;
 
-@compute @workgroup_size(64)
+/// Invocations per workgroup, set when the pipeline is built (results never depend on it).
+override WORKGROUP_SIZE: u32 = 64u;
+
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = gid.x + gid.y * nwg.x * 64u;
+    let i = gid.x + gid.y * nwg.x * WORKGROUP_SIZE;
     if (i >= u.count) {
         return;
     }

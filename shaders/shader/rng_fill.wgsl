@@ -18,9 +18,12 @@ struct RngFillParams {
 @group(0) @binding(2) var<storage, read_write> out_normals: array<vec4<real>>;
 
 /// Thread i writes block (block_base + i) at (step, run, stream), and its 4 normals when asked.
-@compute @workgroup_size(64)
+/// Invocations per workgroup, set when the pipeline is built (results never depend on it).
+override WORKGROUP_SIZE: u32 = 64u;
+
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = gid.x + gid.y * nwg.x * 64u;
+    let i = gid.x + gid.y * nwg.x * WORKGROUP_SIZE;
     if (i >= params.count) {
         return;
     }

@@ -12,9 +12,12 @@ const TRACE_WIDTH: u32 = 26u;
 @group(0) @binding(2) var<storage, read_write> states: array<TruthStateGpu>;
 @group(0) @binding(3) var<storage, read_write> trace: array<real>;
 
-@compute @workgroup_size(64)
+/// Invocations per workgroup, set when the pipeline is built (results never depend on it).
+override WORKGROUP_SIZE: u32 = 64u;
+
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = gid.x + gid.y * nwg.x * 64u;
+    let i = gid.x + gid.y * nwg.x * WORKGROUP_SIZE;
     if (i >= u.count) {
         return;
     }

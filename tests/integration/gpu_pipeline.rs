@@ -1,6 +1,7 @@
 //! Truth, sensors and the four estimators on the GPU against the reference bank (SPEC §9 tier 2).
 
 use attmc::gpu_pipeline::{PIPELINE_TRACE_WIDTH, run_pipeline};
+use attmc::gpu_truth::Dispatch;
 use attmc::scenario::Scenario;
 use attmc_reference::bank::Bank;
 use attmc_reference::estimator::StepInputs;
@@ -74,9 +75,9 @@ fn check(preset: &str, tol: f64, f64_path: bool) {
     let steps = 600;
     let g = if f64_path {
         assert!(gpu.report.shader_f64, "{} lacks SHADER_F64", gpu.report.name);
-        run_pipeline::<f64>(gpu, &params, SEED, 0, steps, 250, true).unwrap()
+        run_pipeline::<f64>(gpu, &params, SEED, 0, Dispatch::new(steps, 250), true).unwrap()
     } else {
-        run_pipeline::<f32>(gpu, &params, SEED, 0, steps, 250, true).unwrap()
+        run_pipeline::<f32>(gpu, &params, SEED, 0, Dispatch::new(steps, 250), true).unwrap()
     };
     let r = reference_trace(&params, steps);
     let w = worst(&g.trace, &r);
@@ -112,10 +113,10 @@ fn a_poisoned_instance_leaves_the_others_bit_identical() {
     let Some(gpu) = gpu_or_skip("a_poisoned_instance_leaves_the_others_bit_identical") else { return };
     let params = instances("thesis-case1", 4);
     let steps = 80;
-    let clean = run_pipeline::<f32>(gpu, &params, SEED, 0, steps, 80, true).unwrap();
+    let clean = run_pipeline::<f32>(gpu, &params, SEED, 0, Dispatch::new(steps, 80), true).unwrap();
     let mut poisoned = params.clone();
     poisoned[2].control.kp.x = f64::NAN;
-    let dirty = run_pipeline::<f32>(gpu, &poisoned, SEED, 0, steps, 80, true).unwrap();
+    let dirty = run_pipeline::<f32>(gpu, &poisoned, SEED, 0, Dispatch::new(steps, 80), true).unwrap();
     let per = steps as usize * PIPELINE_TRACE_WIDTH;
     for i in [0usize, 1, 3] {
         let a: Vec<u64> = clean.trace[i * per..(i + 1) * per].iter().map(|v| v.to_bits()).collect();

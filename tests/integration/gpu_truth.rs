@@ -1,6 +1,6 @@
 //! The truth-and-sensors stage on the GPU against the reference (SPEC §9 tiers 2–4).
 
-use attmc::gpu_truth::{TRACE_WIDTH, TruthRun, run_truth};
+use attmc::gpu_truth::{Dispatch, TRACE_WIDTH, TruthRun, run_truth};
 use attmc::scenario::Scenario;
 use attmc_reference::params::InstanceParams;
 use attmc_reference::truth::{self, RunStreams};
@@ -84,7 +84,7 @@ fn truth_stage_f64_matches_the_reference() {
     assert!(gpu.report.shader_f64, "{} lacks SHADER_F64", gpu.report.name);
     for preset in ["thesis-case1", "thesis-case2"] {
         let params = instances(preset, 6);
-        let g = run_truth::<f64>(gpu, &params, SEED, 0, STEPS, 1000, true).unwrap();
+        let g = run_truth::<f64>(gpu, &params, SEED, 0, Dispatch::new(STEPS, 1000), true).unwrap();
         let r = reference_trace(&params, STEPS);
         let (worst, flags) = compare(&g, &r);
         eprintln!(
@@ -115,7 +115,7 @@ fn truth_stage_f32_matches_the_reference() {
     let Some(gpu) = gpu_or_skip("truth_stage_f32_matches_the_reference") else { return };
     for preset in ["thesis-case1", "thesis-case2"] {
         let params = instances(preset, 6);
-        let g = run_truth::<f32>(gpu, &params, SEED, 0, STEPS, 1000, true).unwrap();
+        let g = run_truth::<f32>(gpu, &params, SEED, 0, Dispatch::new(STEPS, 1000), true).unwrap();
         let r = reference_trace(&params, STEPS);
         let (worst, flags) = compare(&g, &r);
         eprintln!(
@@ -131,13 +131,20 @@ fn truth_stage_f32_matches_the_reference() {
 }
 
 #[test]
-fn truth_stage_is_bit_identical_across_chunk_length_and_batch() {
-    let Some(gpu) = gpu_or_skip("truth_stage_is_bit_identical_across_chunk_length_and_batch") else { return };
+fn truth_stage_is_bit_identical_across_chunk_length_workgroup_size_and_batch() {
+    let Some(gpu) = gpu_or_skip("truth_stage_is_bit_identical_across_chunk_length_workgroup_size_and_batch")
+    else {
+        return;
+    };
     let params = instances("thesis-case2", 8);
-    let a = run_truth::<f32>(gpu, &params, SEED, 0, 600, 600, false).unwrap();
-    let b = run_truth::<f32>(gpu, &params, SEED, 0, 600, 37, false).unwrap();
+    let a = run_truth::<f32>(gpu, &params, SEED, 0, Dispatch::new(600, 600), false).unwrap();
+    let b = run_truth::<f32>(gpu, &params, SEED, 0, Dispatch::new(600, 37), false).unwrap();
     assert_eq!(format!("{:?}", a.states), format!("{:?}", b.states), "chunk length changed the result");
+    // Workgroup size 16 instead of 64.
+    let d16 = Dispatch { steps: 600, chunk: 600, workgroup_size: 16 };
+    let c = run_truth::<f32>(gpu, &params, SEED, 0, d16, false).unwrap();
+    assert_eq!(format!("{:?}", a.states), format!("{:?}", c.states), "workgroup size changed the result");
     // Run 5 alone (run_base 5) equals run 5 inside the batch.
-    let alone = run_truth::<f32>(gpu, &params[5..6], SEED, 5, 600, 600, false).unwrap();
+    let alone = run_truth::<f32>(gpu, &params[5..6], SEED, 5, Dispatch::new(600, 600), false).unwrap();
     assert_eq!(format!("{:?}", alone.states[0]), format!("{:?}", a.states[5]));
 }
