@@ -3,7 +3,8 @@
 //! reference (one thread, all threads) and on the GPU adapter (f32, f64), side by side in one
 //! run. Writes `benchmarks/results/throughput.csv`.
 //!
-//! Usage: `cargo run --release -p attmc-benchmarks -- [--runs N] [--steps K] [--gpu-instances M] [--gpu-steps S]`.
+//! Usage: `cargo run --profile ci -p attmc-benchmarks -- [--runs N] [--steps K] [--gpu-instances M] [--gpu-steps S]`
+//! (a `--release` build currently stalls in the lavapipe leg: benchmarks/README.md).
 
 use attmc::gpu::GpuContext;
 use attmc::gpu_pipeline::run_pipeline;
