@@ -67,6 +67,13 @@ fn each_estimator_converges_on_a_noise_free_run() {
     }
 }
 
+/// Central differences (h = 1e-6) of a quadratic model: truncation O(h²) ≈ 1e-12, rounding
+/// ~1e-16/h = 1e-10; 1e-8 leaves a factor 100.
+const JACOBIAN_FD: f64 = 1e-8;
+/// Forward perturbation of 1e-7 rad on states of magnitude ≤ 3e-4: linearisation error
+/// O(|state|) = 1e-3 relative to a unit column.
+const MEKF_H_FD: f64 = 2e-3;
+
 #[test]
 fn ekf_jacobian_matches_finite_differences() {
     let p = scenario("thesis-case2", 10.0, &[]).instance(1, 0).unwrap().0;
@@ -81,8 +88,7 @@ fn ekf_jacobian_matches_finite_differences() {
         xp[j] += h;
         xm[j] -= h;
         let col = (ekf::model(&p, &xp, &u) - ekf::model(&p, &xm, &u)) / (2.0 * h);
-        // Central differences of a quadratic model: error O(h²) ≈ 1e-12.
-        assert!((col - f.column(j)).norm() < 1e-8, "column {j}");
+        assert!((col - f.column(j)).norm() < JACOBIAN_FD, "column {j}");
     }
 }
 
@@ -113,8 +119,7 @@ fn mekf_measurement_matrix_matches_finite_differences() {
             let truth_meas = mekf::predicted_head(&p, &mp, h);
             let (z, _, _) = mekf::head_update_terms(&p, &m, h, &truth_meas, 0.001);
             let col = z / eps;
-            // Linearisation error O(|state| ε) with |state| ≤ 3e-4: 1e-3 relative.
-            assert!((col - hm.column(j)).norm() < 2e-3, "head {h} state {j}: {col} vs {}", hm.column(j));
+            assert!((col - hm.column(j)).norm() < MEKF_H_FD, "head {h} state {j}: {col} vs {}", hm.column(j));
         }
         let _ = q_si;
     }

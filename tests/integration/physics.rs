@@ -71,6 +71,15 @@ fn torque_free_motion_conserves_momentum_and_energy() {
     assert!((12.0..40.0).contains(&ratio), "convergence ratio {ratio}");
 }
 
+/// The 1 % on the linearised pitch frequency and growth rate (θ0 ≤ 1e-3 makes the
+/// nonlinearity ~1e-7; measured agreement 2e-7).
+const LINEARISED_REL: f64 = 0.01;
+/// Noise-free mean-rate samples integrate back to the truth to rounding over 600 samples
+/// (measured 3e-15 rad).
+const MEAN_RATE_NOISE_FREE_RAD: f64 = 1e-10;
+/// Sample σ of 4e4 draws has 0.35 % standard error; 2 % is over 5σ.
+const STR_SIGMA_REL: f64 = 0.02;
+
 /// Pitch angle of q_BL about the LVLH Y axis (the motion stays in pure pitch).
 fn pitch(p: &InstanceParams, s: &TruthState) -> f64 {
     truth::relative_to_lvlh(p, s).0.to_rotvec().y
@@ -118,7 +127,7 @@ fn small_pitch_librates_at_the_linearised_frequency() {
     let half_periods = (crossings.len() - 1) as f64;
     let got = std::f64::consts::PI * half_periods / (crossings[crossings.len() - 1] - crossings[0]);
     eprintln!("libration: {got:e} rad/s vs linearised {want:e}");
-    assert!((got / want - 1.0).abs() < 0.01);
+    assert!((got / want - 1.0).abs() < LINEARISED_REL);
 }
 
 #[test]
@@ -133,7 +142,7 @@ fn thesis_inertia_pitch_grows_at_the_linearised_rate() {
     let t = truth::time_of(&p, s.step);
     let got = (pitch(&p, &s) / theta0).acosh() / t;
     eprintln!("pitch divergence: λ {got:e} vs linearised {lambda:e} (θ grew to {:e})", pitch(&p, &s));
-    assert!((got / lambda - 1.0).abs() < 0.01);
+    assert!((got / lambda - 1.0).abs() < LINEARISED_REL);
 }
 
 #[test]
@@ -196,7 +205,7 @@ fn gyro_samples_are_mean_rates_that_integrate_to_the_truth() {
     eprintln!(
         "noise-free slew, 60 s: mean-rate samples {mean_err:e} rad, end-of-interval rates {end_err:e} rad"
     );
-    assert!(mean_err < 1e-10, "{mean_err}");
+    assert!(mean_err < MEAN_RATE_NOISE_FREE_RAD, "{mean_err}");
     // With noise: the angle random walk over 60 s is σv √60 ≈ 2.4e-6 rad per axis.
     let (mean_err, end_err) = slew_integration_errors(true);
     let arw = 3.1622776601683795e-7 * 60f64.sqrt() * 3f64.sqrt();
@@ -278,8 +287,7 @@ fn star_tracker_noise_matches_table_3_2() {
             let got = (s2[a] / f64::from(n)).sqrt();
             let want = want3[a] / 3.0;
             eprintln!("star tracker at {rate_deg} deg/s, axis {a}: σ {got:.3}\" vs {want:.3}\"");
-            // Sample σ of 4e4 draws has 0.35 % standard error; 2 % is > 5σ.
-            assert!((got / want - 1.0).abs() < 0.02);
+            assert!((got / want - 1.0).abs() < STR_SIGMA_REL);
         }
     }
 }
