@@ -91,7 +91,12 @@ fn main() -> anyhow::Result<()> {
                 .map(|r| scenario.instance(1, r).map(|(p, _)| p))
                 .collect::<Result<_, _>>()?;
             let gsteps = arg(&args, "--gpu-steps", 16.0) as u32;
-            for prec in ["f32", "f64"] {
+            let precisions = args
+                .iter()
+                .position(|a| a == "--precision")
+                .and_then(|i| args.get(i + 1))
+                .map_or("f32,f64", |s| s.as_str());
+            for prec in precisions.split(',') {
                 if prec == "f64" && !gpu.report.shader_f64 {
                     continue;
                 }
@@ -116,7 +121,9 @@ fn main() -> anyhow::Result<()> {
                     )
                     .map(|_| ()),
                 };
+                let t0 = Instant::now();
                 run(8)?;
+                eprintln!("{prec} warm-up (pipeline compile + 8 steps): {:.1} s", t0.elapsed().as_secs_f64());
                 let t0 = Instant::now();
                 run(gsteps)?;
                 let secs = t0.elapsed().as_secs_f64();

@@ -354,6 +354,7 @@ pub(crate) fn dispatch_steps<R: Real>(
         }
         step0 += n_steps;
     }
+    gpu.wait()?;
     Ok(out)
 }
 
