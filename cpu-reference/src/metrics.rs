@@ -93,12 +93,19 @@ impl LogHistogram {
     /// Bin of a value.
     pub fn bin(x: f64) -> usize {
         let a = x.abs();
-        let lo = 10f64.powi(HIST_LOG10_MIN);
-        if a.is_nan() || a <= lo {
+        let edges = Self::lower_edges();
+        if a.is_nan() || a <= edges[0] {
             return 0;
         }
-        let b = ((a.log10() - f64::from(HIST_LOG10_MIN)) * HIST_BINS_PER_DECADE as f64).floor() as i64 + 1;
-        b.clamp(1, HIST_BINS as i64 - 1) as usize
+        // Bin b ≥ 1 holds [edge(b), edge(b + 1)): b = the number of edges ≤ a. The GPU
+        // (shaders/metrics.wgsl) bins with the same table and the same rule.
+        edges.partition_point(|&e| e <= a)
+    }
+
+    /// Lower edges of bins 1 … HIST_BINS − 1: 10^(HIST_LOG10_MIN + k / HIST_BINS_PER_DECADE).
+    pub fn lower_edges() -> &'static [f64] {
+        static EDGES: std::sync::OnceLock<Vec<f64>> = std::sync::OnceLock::new();
+        EDGES.get_or_init(|| (1..HIST_BINS).map(Self::edge).collect())
     }
 
     /// Lower edge of a log bin.

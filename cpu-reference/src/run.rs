@@ -104,7 +104,7 @@ fn nees7(f: &Filter7, q_true: &Quat, w_true: &Vector3<f64>) -> f64 {
 }
 
 /// Metric values at one logged time.
-fn metrics_at(p: &InstanceParams, s: &TruthState, b: &Bank) -> [f64; N_METRICS] {
+pub fn metrics_at(p: &InstanceParams, s: &TruthState, b: &Bank) -> [f64; N_METRICS] {
     let mut m = [f64::NAN; N_METRICS];
     let (q_bl, _) = truth::relative_to_lvlh(p, s);
     let to_deg_h = DEG_PER_RAD * 3600.0;
@@ -156,13 +156,122 @@ fn metrics_at(p: &InstanceParams, s: &TruthState, b: &Bank) -> [f64; N_METRICS] 
 
 /// q̂_BI of estimator i (KF/EKF/SMO estimate q_BL).
 fn estimate_bi(p: &InstanceParams, b: &Bank, i: usize, t_s: f64) -> Option<Quat> {
+    estimates_bi(p, t_s, &b.kf.q(), &b.ekf.q(), &b.smo.q, b.mekf.initialised.then_some(b.mekf.q))[i]
+}
+
+/// q̂_BI of every estimator from its attitude estimate (KF/EKF x[0..4] and SMO q_BL, MEKF q_BI
+/// once initialised), at time t.
+pub fn estimates_bi(
+    p: &InstanceParams,
+    t_s: f64,
+    kf: &Quat,
+    ekf: &Quat,
+    smo: &Quat,
+    mekf: Option<Quat>,
+) -> [Option<Quat>; 4] {
     let q_li = lvlh::q_li(&p.orbit, t_s);
-    match i {
-        KF => Some(b.kf.q().normalized().mul(&q_li)),
-        EKF => Some(b.ekf.q().normalized().mul(&q_li)),
-        SMO => Some(b.smo.q.mul(&q_li)),
-        _ => b.mekf.initialised.then_some(b.mekf.q),
+    let mut out = [None; 4];
+    out[KF] = Some(kf.normalized().mul(&q_li));
+    out[EKF] = Some(ekf.normalized().mul(&q_li));
+    out[SMO] = Some(smo.mul(&q_li));
+    out[MEKF] = mekf;
+    out
+}
+
+/// First step of the steady-state window (the last `steady_fraction` of the run).
+pub fn window_start(set: &RunSettings) -> u32 {
+    ((1.0 - set.steady_fraction) * f64::from(set.steps)).round() as u32
+}
+
+/// A run's summary accumulators (the GPU keeps the same ones, WGSL `RunAccGpu`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RunAcc {
+    /// Σ e² of the attitude error over the logged samples in the window, rad².
+    pub sum_sq: [f64; 4],
+    /// Logged samples in the window.
+    pub n_win: [u32; 4],
+    /// Largest attitude error in the window, rad (NaN once a NaN was logged there).
+    pub max_err: [f64; 4],
+    /// Time of the last logged sample at or above the convergence threshold, s.
+    pub last_above: [f64; 4],
+    /// Whether the most recent logged sample was at or above it (or NaN).
+    pub above_now: [bool; 4],
+    /// Whether the estimator's state was ever seen non-finite.
+    pub non_finite: [bool; 4],
+    /// Σ of the thesis misalignment residual per estimator and head, rad.
+    pub mis_sum: [[Vector3<f64>; CALIBRATED_HEADS]; 4],
+    /// Number of residuals per estimator and head.
+    pub mis_n: [[u32; CALIBRATED_HEADS]; 4],
+}
+
+impl RunAcc {
+    /// Add each estimator's thesis misalignment residual (eq 4.6) for the heads measured this
+    /// step: 2 vec(canonical(q_SI,m ⊗ (q_S0←B ⊗ q̂_BI)⁻¹)); `q_hat` per estimator (None: no
+    /// estimate yet).
+    pub fn add_residuals(&mut self, p: &InstanceParams, q_hat: &[Option<Quat>; 4], heads: &[Option<Quat>]) {
+        let n_heads = (p.star_tracker.n_heads as usize).min(CALIBRATED_HEADS);
+        for (i, q) in q_hat.iter().enumerate() {
+            let Some(q_hat) = q else { continue };
+            for h in 0..n_heads {
+                if let Some(q_si) = heads[h] {
+                    let pred = p.star_tracker.heads[h].q_s0b.mul(q_hat);
+                    self.mis_sum[i][h] += q_si.mul(&pred.conj()).canonical().vector() * 2.0;
+                    self.mis_n[i][h] += 1;
+                }
+            }
+        }
     }
+
+    /// Fold one logged sample's attitude errors in (metric row `m`, time `t`).
+    pub fn log_sample(&mut self, m: &[f64; N_METRICS], t: f64, in_window: bool, set: &RunSettings) {
+        for i in 0..4 {
+            let e = m[metric_index(i, 0)] / ARCSEC_PER_RAD;
+            self.above_now[i] = e.is_nan() || e >= set.convergence_rad;
+            if self.above_now[i] {
+                self.last_above[i] = t;
+            }
+            if in_window {
+                self.sum_sq[i] += e * e;
+                self.n_win[i] += 1;
+                self.max_err[i] = if e.is_nan() { f64::NAN } else { self.max_err[i].max(e) };
+            }
+        }
+    }
+
+    /// The per-estimator summary of the run (SPEC §5).
+    pub fn summarise(&self, p: &InstanceParams, set: &RunSettings) -> [EstimatorSummary; 4] {
+        let n_heads = (p.star_tracker.n_heads as usize).min(CALIBRATED_HEADS);
+        std::array::from_fn(|i| {
+            let mut thesis = [[f64::NAN; 3]; CALIBRATED_HEADS];
+            for (h, th) in thesis.iter_mut().enumerate().take(n_heads) {
+                let mean = self.mis_sum[i][h] / f64::from(self.mis_n[i][h].max(1));
+                let d = (mean - true_misalignment(p, h)) * ARCSEC_PER_RAD;
+                *th = [d.x, d.y, d.z];
+            }
+            let mx = self.max_err[i];
+            EstimatorSummary {
+                att_rms_arcsec: (self.sum_sq[i] / f64::from(self.n_win[i].max(1))).sqrt() * ARCSEC_PER_RAD,
+                att_max_arcsec: mx * ARCSEC_PER_RAD,
+                convergence_s: if self.above_now[i] { f64::NAN } else { self.last_above[i] },
+                diverged: self.non_finite[i] || mx.is_nan() || mx > set.divergence_rad,
+                thesis_mis_err_arcsec: thesis,
+            }
+        })
+    }
+}
+
+/// MEKF misalignment estimate minus truth per head and axis, arcsec (NaN for absent heads).
+pub fn mekf_mis_err(
+    p: &InstanceParams,
+    mis: &[Vector3<f64>; CALIBRATED_HEADS],
+) -> [[f64; 3]; CALIBRATED_HEADS] {
+    let n_heads = (p.star_tracker.n_heads as usize).min(CALIBRATED_HEADS);
+    let mut out = [[f64::NAN; 3]; CALIBRATED_HEADS];
+    for h in 0..n_heads {
+        let d = (mis[h] - true_misalignment(p, h)) * ARCSEC_PER_RAD;
+        out[h] = [d.x, d.y, d.z];
+    }
+    out
 }
 
 /// Run one instance: truth (controller fed the true state), sensors and all four estimators.
@@ -183,18 +292,8 @@ pub fn simulate(p: &InstanceParams, seed: u64, run: u32, set: &RunSettings) -> R
         }; 4],
         mekf_mis_err_arcsec: [[f64::NAN; 3]; CALIBRATED_HEADS],
     };
-    let window_start = ((1.0 - set.steady_fraction) * f64::from(set.steps)).round() as u32;
-    let mut sum_sq = [0.0f64; 4];
-    let mut n_win = [0u32; 4];
-    let mut max_err = [0.0f64; 4];
-    // Time of the last logged sample at or above the convergence threshold, and whether the
-    // most recent sample was one.
-    let mut last_above = [0.0f64; 4];
-    let mut above_now = [false; 4];
-    let mut non_finite = [false; 4];
-    let mut mis_sum = [[Vector3::<f64>::zeros(); CALIBRATED_HEADS]; 4];
-    let mut mis_n = [[0u32; CALIBRATED_HEADS]; 4];
-    let n_heads = (p.star_tracker.n_heads as usize).min(CALIBRATED_HEADS);
+    let window_start = window_start(set);
+    let mut acc = RunAcc::default();
 
     for _ in 0..set.steps {
         let u = truth::control_torque(p, &s, None);
@@ -203,55 +302,19 @@ pub fn simulate(p: &InstanceParams, seed: u64, run: u32, set: &RunSettings) -> R
         let inputs = StepInputs { t_s: t, control_nm: u, gyro: meas.gyro, heads: meas.heads };
         bank.step(p, &inputs);
         for i in 0..4 {
-            non_finite[i] |= !bank.is_finite(i);
+            acc.non_finite[i] |= !bank.is_finite(i);
         }
         if s.step >= window_start {
-            // Thesis misalignment residual (eq 4.6): q_SI,m ⊗ (q_S0←B ⊗ q̂_BI)⁻¹.
-            for i in 0..4 {
-                let Some(q_hat) = estimate_bi(p, &bank, i, t) else { continue };
-                for h in 0..n_heads {
-                    if let Some(q_si) = meas.heads[h] {
-                        let pred = p.star_tracker.heads[h].q_s0b.mul(&q_hat);
-                        mis_sum[i][h] += q_si.mul(&pred.conj()).canonical().vector() * 2.0;
-                        mis_n[i][h] += 1;
-                    }
-                }
-            }
+            acc.add_residuals(p, &std::array::from_fn(|i| estimate_bi(p, &bank, i, t)), &meas.heads);
         }
         if s.step.is_multiple_of(set.log_period_steps) {
             let m = metrics_at(p, &s, &bank);
-            for i in 0..4 {
-                let e = m[metric_index(i, 0)] / ARCSEC_PER_RAD;
-                above_now[i] = e.is_nan() || e >= set.convergence_rad;
-                if above_now[i] {
-                    last_above[i] = t;
-                }
-                if s.step >= window_start {
-                    sum_sq[i] += e * e;
-                    n_win[i] += 1;
-                    max_err[i] = if e.is_nan() { f64::NAN } else { max_err[i].max(e) };
-                }
-            }
+            acc.log_sample(&m, t, s.step >= window_start, set);
             out.metrics.push(m);
             out.times_s.push(t);
         }
     }
-    for i in 0..4 {
-        let sm = &mut out.summary[i];
-        sm.att_rms_arcsec = (sum_sq[i] / f64::from(n_win[i].max(1))).sqrt() * ARCSEC_PER_RAD;
-        sm.att_max_arcsec = max_err[i] * ARCSEC_PER_RAD;
-        sm.convergence_s = if above_now[i] { f64::NAN } else { last_above[i] };
-        sm.diverged = non_finite[i] || max_err[i].is_nan() || max_err[i] > set.divergence_rad;
-        for h in 0..n_heads {
-            let truth_m = true_misalignment(p, h);
-            let mean = mis_sum[i][h] / f64::from(mis_n[i][h].max(1));
-            let d = (mean - truth_m) * ARCSEC_PER_RAD;
-            sm.thesis_mis_err_arcsec[h] = [d.x, d.y, d.z];
-        }
-    }
-    for h in 0..n_heads {
-        let d = (bank.mekf.mis[h] - true_misalignment(p, h)) * ARCSEC_PER_RAD;
-        out.mekf_mis_err_arcsec[h] = [d.x, d.y, d.z];
-    }
+    out.summary = acc.summarise(p, set);
+    out.mekf_mis_err_arcsec = mekf_mis_err(p, &bank.mekf.mis);
     out
 }

@@ -36,7 +36,8 @@ pub struct EnsembleStats {
 }
 
 impl EnsembleStats {
-    fn new(times_s: Vec<f64>) -> Self {
+    /// Empty statistics over `times_s`.
+    pub fn new(times_s: Vec<f64>) -> Self {
         let n = times_s.len();
         Self { times_s, stats: vec![vec![MetricStats::default(); N_METRICS]; n], excluded: [0; 4], runs: 0 }
     }
@@ -84,6 +85,24 @@ pub fn settings(s: &Scenario) -> RunSettings {
     }
 }
 
+/// Errors of a campaign.
+#[derive(Debug, thiserror::Error)]
+pub enum CampaignError {
+    /// The scenario could not be instantiated.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// The GPU failed.
+    #[error(transparent)]
+    Gpu(#[from] crate::gpu::GpuError),
+}
+
+/// Logged times of a scenario's runs, s.
+pub fn log_times(scenario: &Scenario, set: &RunSettings) -> Vec<f64> {
+    (1..=set.steps / set.log_period_steps)
+        .map(|i| f64::from(i * set.log_period_steps) * scenario.dt_s)
+        .collect()
+}
+
 /// Run `runs` of a scenario on the CPU; `progress` is told how many runs are done.
 pub fn run_cpu(
     scenario: &Scenario,
@@ -92,10 +111,7 @@ pub fn run_cpu(
     mut progress: impl FnMut(u32),
 ) -> Result<(EnsembleStats, Vec<RunRecord>), ScenarioError> {
     let set = settings(scenario);
-    let times: Vec<f64> = (1..=set.steps / set.log_period_steps)
-        .map(|i| f64::from(i * set.log_period_steps) * scenario.dt_s)
-        .collect();
-    let mut stats = EnsembleStats::new(times);
+    let mut stats = EnsembleStats::new(log_times(scenario, &set));
     let mut records = Vec::with_capacity(runs.len());
     // Bounded memory: a batch of runs in parallel, folded in run order.
     let batch = (rayon::current_num_threads() as u32 * 4).max(1);
@@ -197,4 +213,101 @@ pub fn headline(records: &[RunRecord]) -> Vec<Headline> {
             }
         })
         .collect()
+}
+
+/// Where a campaign runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Backend {
+    /// The WGSL pipeline on the selected adapter (a real GPU first, then software Vulkan).
+    Gpu,
+    /// The f64 reference on all CPU cores.
+    Cpu,
+}
+
+/// A Monte Carlo campaign: a scenario, the runs, the seed, where and at what precision it runs.
+/// Run i of seed s gives the same result whichever batch, shard or backend computes it (to
+/// rounding between precisions and backends).
+#[derive(Clone, Debug)]
+pub struct Campaign {
+    /// The scenario.
+    pub scenario: Scenario,
+    /// Run indices.
+    pub runs: std::ops::Range<u32>,
+    /// Campaign seed.
+    pub seed: u64,
+    /// Backend.
+    pub backend: Backend,
+    /// GPU precision (the CPU backend is always f64).
+    pub precision: attmc_shaders::Precision,
+    /// How the GPU work is cut up (never changes results).
+    pub gpu_options: crate::gpu_campaign::GpuOptions,
+}
+
+/// What a campaign produced.
+#[derive(Clone, Debug)]
+pub struct CampaignOutput {
+    /// Ensemble statistics per logged time.
+    pub stats: EnsembleStats,
+    /// Per-run records, in run order.
+    pub records: Vec<RunRecord>,
+    /// Where it ran: the adapter's name, or "reference (N threads)".
+    pub device: String,
+    /// The arithmetic precision used.
+    pub precision: attmc_shaders::Precision,
+}
+
+impl Campaign {
+    /// `runs` runs of `scenario` with seed 1 on the GPU in f32.
+    pub fn new(scenario: Scenario, runs: u32) -> Self {
+        Self {
+            scenario,
+            runs: 0..runs,
+            seed: 1,
+            backend: Backend::Gpu,
+            precision: attmc_shaders::Precision::F32,
+            gpu_options: Default::default(),
+        }
+    }
+
+    /// Run it; `gpu` is the adapter to use (opened here when `None` and the backend is GPU);
+    /// `progress` is told how many runs are done.
+    pub fn run(
+        &self,
+        gpu: Option<&crate::gpu::GpuContext>,
+        progress: impl FnMut(u32),
+    ) -> Result<CampaignOutput, CampaignError> {
+        match self.backend {
+            Backend::Cpu => {
+                let (stats, records) = run_cpu(&self.scenario, self.seed, self.runs.clone(), progress)?;
+                Ok(CampaignOutput {
+                    stats,
+                    records,
+                    device: format!("reference ({} threads)", rayon::current_num_threads()),
+                    precision: attmc_shaders::Precision::F64,
+                })
+            }
+            Backend::Gpu => {
+                let owned;
+                let gpu = match gpu {
+                    Some(g) => g,
+                    None => {
+                        owned = crate::gpu::GpuContext::new()?;
+                        &owned
+                    }
+                };
+                use crate::gpu_campaign::run_gpu;
+                let (s, r, o) = (&self.scenario, self.runs.clone(), &self.gpu_options);
+                let (stats, records) = match self.precision {
+                    attmc_shaders::Precision::F32 => run_gpu::<f32>(gpu, s, self.seed, r, o, progress)?,
+                    attmc_shaders::Precision::F64 => run_gpu::<f64>(gpu, s, self.seed, r, o, progress)?,
+                };
+                Ok(CampaignOutput {
+                    stats,
+                    records,
+                    device: gpu.report.name.clone(),
+                    precision: self.precision,
+                })
+            }
+        }
+    }
 }

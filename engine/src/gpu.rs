@@ -304,6 +304,23 @@ impl GpuContext {
             .map_err(|e| GpuError::Readback(e.to_string()))
     }
 
+    /// A bind group for `pipeline` with `buffers` at the given bindings.
+    pub fn bind(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        buffers: &[(u32, &wgpu::Buffer)],
+    ) -> wgpu::BindGroup {
+        let entries: Vec<wgpu::BindGroupEntry> = buffers
+            .iter()
+            .map(|(k, b)| wgpu::BindGroupEntry { binding: *k, resource: b.as_entire_binding() })
+            .collect();
+        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &entries,
+        })
+    }
+
     /// Dispatch `pipeline` over `threads` invocations of the default workgroup size.
     pub fn dispatch_1d(&self, pipeline: &wgpu::ComputePipeline, bind_group: &wgpu::BindGroup, threads: u32) {
         self.dispatch_1d_wg(pipeline, bind_group, threads, DEFAULT_WORKGROUP_SIZE);

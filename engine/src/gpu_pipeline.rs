@@ -2,7 +2,7 @@
 //! twins of the WGSL estimator structs, their construction from the reference, and a runner.
 
 use crate::gpu::{GpuContext, GpuError};
-use crate::gpu_truth::{Dispatch, Real, TruthParamsGpu, TruthStateGpu, dispatch_steps, real_pod};
+use crate::gpu_truth::{Dispatch, Real, TruthParamsGpu, TruthStateGpu, TruthStepUniform, real_pod};
 use attmc_reference::bank::Bank;
 use attmc_reference::mekf::{CALIBRATED_HEADS, LF0, Mekf, N};
 use attmc_reference::params::{FilterTuning, InstanceParams};
@@ -152,6 +152,152 @@ pub struct PipelineRun {
     pub trace: Vec<f64>,
 }
 
+/// One batch of instances in the `pipeline` stage: their device buffers, stepped a dispatch at
+/// a time, with the estimator states readable between dispatches.
+pub struct PipelineBatch<R> {
+    n: usize,
+    bufs: [wgpu::Buffer; 6],
+    trace: wgpu::Buffer,
+    trace_steps: u32,
+    _real: std::marker::PhantomData<R>,
+}
+
+impl<R: Real> PipelineBatch<R> {
+    /// Upload the initial states of `params`; traces of up to `trace_steps` steps per dispatch.
+    pub fn new(gpu: &GpuContext, params: &[InstanceParams], trace_steps: u32) -> Self {
+        let tp: Vec<TruthParamsGpu<R>> = params.iter().map(TruthParamsGpu::new).collect();
+        let ep: Vec<EstimatorParamsGpu<R>> = params.iter().map(EstimatorParamsGpu::new).collect();
+        let ts: Vec<TruthStateGpu<R>> =
+            params.iter().map(|p| TruthStateGpu::new(&truth::initial_state(p))).collect();
+        let banks: Vec<Bank> = params.iter().map(Bank::new).collect();
+        let filters: Vec<Filter7Gpu<R>> =
+            banks.iter().flat_map(|b| [filter7(&b.kf), filter7(&b.ekf)]).collect();
+        let smos: Vec<SmoGpu<R>> = banks
+            .iter()
+            .map(|b| SmoGpu {
+                w: [b.smo.w.x, b.smo.w.y, b.smo.w.z].map(R::from_f64),
+                q: b.smo.q.0.map(R::from_f64),
+            })
+            .collect();
+        let mekfs: Vec<MekfGpu<R>> = banks.iter().map(|b| mekf(&b.mekf)).collect();
+        let n = params.len();
+        let trace_len = n * trace_steps.max(1) as usize * PIPELINE_TRACE_WIDTH * std::mem::size_of::<R>();
+        Self {
+            n,
+            bufs: [
+                gpu.storage_init("pipeline.params", bytemuck::cast_slice(&tp)),
+                gpu.storage_init("pipeline.est_params", bytemuck::cast_slice(&ep)),
+                gpu.storage_init("pipeline.states", bytemuck::cast_slice(&ts)),
+                gpu.storage_init("pipeline.filters", bytemuck::cast_slice(&filters)),
+                gpu.storage_init("pipeline.smos", bytemuck::cast_slice(&smos)),
+                gpu.storage_init("pipeline.mekfs", bytemuck::cast_slice(&mekfs)),
+            ],
+            trace: gpu.storage("pipeline.trace", trace_len as u64),
+            trace_steps: trace_steps.max(1),
+            _real: std::marker::PhantomData,
+        }
+    }
+
+    /// Steps `step0 .. step0 + n_steps` in one dispatch; with `trace`, returns the trace of
+    /// those steps (per instance, per step, [`PIPELINE_TRACE_WIDTH`] reals, widened to f64).
+    #[allow(clippy::too_many_arguments)]
+    pub fn dispatch(
+        &self,
+        gpu: &GpuContext,
+        pipeline: &wgpu::ComputePipeline,
+        seed: u64,
+        run_base: u32,
+        step0: u32,
+        n_steps: u32,
+        workgroup_size: u32,
+        trace: bool,
+    ) -> Result<Vec<f64>, GpuError> {
+        assert!(!trace || n_steps <= self.trace_steps, "trace longer than its buffer");
+        let u = TruthStepUniform {
+            key: attmc_reference::rng::seed_key(seed),
+            run_base,
+            step0,
+            n_steps,
+            count: self.n as u32,
+            trace: u32::from(trace),
+            pad: 0,
+        };
+        let ubuf = gpu.uniform("step.uniform", bytemuck::bytes_of(&u));
+        let mut entries = vec![(0, &ubuf)];
+        for (k, b) in self.bufs.iter().enumerate() {
+            entries.push((k as u32 + 1, b));
+        }
+        entries.push((7, &self.trace));
+        let bind = gpu.bind(pipeline, &entries);
+        gpu.dispatch_1d_wg(pipeline, &bind, self.n as u32, workgroup_size);
+        if !trace {
+            return Ok(Vec::new());
+        }
+        let size = self.n * n_steps as usize * PIPELINE_TRACE_WIDTH * std::mem::size_of::<R>();
+        let bytes = gpu.read(&self.trace, size as u64)?;
+        Ok(bytemuck::cast_slice::<u8, R>(&bytes).iter().map(|v| v.to_f64()).collect())
+    }
+
+    /// The estimator bank of every instance as the reference types (widened to f64).
+    pub fn read_banks(&self, gpu: &GpuContext) -> Result<Vec<Bank>, GpuError> {
+        let filters: Vec<Filter7Gpu<R>> = bytemuck::pod_collect_to_vec(
+            &gpu.read(&self.bufs[3], (2 * self.n * std::mem::size_of::<Filter7Gpu<R>>()) as u64)?,
+        );
+        let smos: Vec<SmoGpu<R>> = bytemuck::pod_collect_to_vec(
+            &gpu.read(&self.bufs[4], (self.n * std::mem::size_of::<SmoGpu<R>>()) as u64)?,
+        );
+        let mekfs: Vec<MekfGpu<R>> = bytemuck::pod_collect_to_vec(
+            &gpu.read(&self.bufs[5], (self.n * std::mem::size_of::<MekfGpu<R>>()) as u64)?,
+        );
+        Ok((0..self.n)
+            .map(|i| Bank {
+                kf: filters[2 * i].to_reference(),
+                ekf: filters[2 * i + 1].to_reference(),
+                mekf: mekfs[i].to_reference(),
+                smo: smos[i].to_reference(),
+            })
+            .collect())
+    }
+}
+
+impl<R: Real> Filter7Gpu<R> {
+    /// The reference filter.
+    pub fn to_reference(&self) -> attmc_reference::ekf::Filter7 {
+        attmc_reference::ekf::Filter7 {
+            x: attmc_reference::nalgebra::SVector::from_fn(|i, _| self.x[i].to_f64()),
+            p: attmc_reference::nalgebra::SMatrix::from_fn(|i, j| self.p[i * 7 + j].to_f64()),
+        }
+    }
+}
+
+impl<R: Real> SmoGpu<R> {
+    /// The reference observer.
+    pub fn to_reference(&self) -> attmc_reference::smo::Smo {
+        attmc_reference::smo::Smo {
+            w: attmc_reference::nalgebra::Vector3::from_fn(|i, _| self.w[i].to_f64()),
+            q: attmc_reference::quaternion::Quat(self.q.map(|v| v.to_f64())),
+        }
+    }
+}
+
+impl<R: Real> MekfGpu<R> {
+    /// The reference MEKF.
+    pub fn to_reference(&self) -> Mekf {
+        use attmc_reference::nalgebra::Vector3;
+        let v3 = |a: &[R], k: usize| Vector3::new(a[k].to_f64(), a[k + 1].to_f64(), a[k + 2].to_f64());
+        Mekf {
+            initialised: self.initialised.to_f64() != 0.0,
+            q: attmc_reference::quaternion::Quat(self.q.map(|v| v.to_f64())),
+            bias: v3(&self.bias, 0),
+            scale: v3(&self.scale, 0),
+            mis: std::array::from_fn(|h| v3(&self.mis, 3 * h)),
+            lf: std::array::from_fn(|h| (v3(&self.lf_a, 3 * h), v3(&self.lf_b, 3 * h))),
+            p: attmc_reference::nalgebra::SMatrix::from_fn(|i, j| self.p[i * N + j].to_f64()),
+            w: v3(&self.w, 0),
+        }
+    }
+}
+
 /// Run truth and all four estimators as `d` says on the GPU at precision `R`.
 pub fn run_pipeline<R: Real>(
     gpu: &GpuContext,
@@ -162,35 +308,30 @@ pub fn run_pipeline<R: Real>(
     trace: bool,
 ) -> Result<PipelineRun, GpuError> {
     let pipeline = gpu.pipeline_wg(&PIPELINE, R::PRECISION, d.workgroup_size)?;
-    let n = params.len();
-    let tp: Vec<TruthParamsGpu<R>> = params.iter().map(TruthParamsGpu::new).collect();
-    let ep: Vec<EstimatorParamsGpu<R>> = params.iter().map(EstimatorParamsGpu::new).collect();
-    let ts: Vec<TruthStateGpu<R>> =
-        params.iter().map(|p| TruthStateGpu::new(&truth::initial_state(p))).collect();
-    let banks: Vec<Bank> = params.iter().map(Bank::new).collect();
-    let filters: Vec<Filter7Gpu<R>> = banks.iter().flat_map(|b| [filter7(&b.kf), filter7(&b.ekf)]).collect();
-    let smos: Vec<SmoGpu<R>> = banks
-        .iter()
-        .map(|b| SmoGpu {
-            w: [b.smo.w.x, b.smo.w.y, b.smo.w.z].map(R::from_f64),
-            q: b.smo.q.0.map(R::from_f64),
-        })
-        .collect();
-    let mekfs: Vec<MekfGpu<R>> = banks.iter().map(|b| mekf(&b.mekf)).collect();
-    let bufs = [
-        gpu.storage_init("pipeline.params", bytemuck::cast_slice(&tp)),
-        gpu.storage_init("pipeline.est_params", bytemuck::cast_slice(&ep)),
-        gpu.storage_init("pipeline.states", bytemuck::cast_slice(&ts)),
-        gpu.storage_init("pipeline.filters", bytemuck::cast_slice(&filters)),
-        gpu.storage_init("pipeline.smos", bytemuck::cast_slice(&smos)),
-        gpu.storage_init("pipeline.mekfs", bytemuck::cast_slice(&mekfs)),
-    ];
-    let mut d = d;
+    let mut chunk = d.chunk.max(1).min(d.steps.max(1));
     if gpu.is_llvmpipe() {
-        d.chunk = d.chunk.min(crate::gpu::LLVMPIPE_PIPELINE_MAX_STEPS);
+        chunk = chunk.min(crate::gpu::LLVMPIPE_PIPELINE_MAX_STEPS);
     }
-    let refs: Vec<&wgpu::Buffer> = bufs.iter().collect();
-    let out = dispatch_steps::<R>(gpu, &pipeline, &refs, n, seed, run_base, &d, PIPELINE_TRACE_WIDTH, trace)?;
+    let n = params.len();
+    let batch = PipelineBatch::<R>::new(gpu, params, if trace { chunk } else { 1 });
+    let w = PIPELINE_TRACE_WIDTH;
+    let mut out = if trace { vec![0.0; n * d.steps as usize * w] } else { Vec::new() };
+    let mut step0 = 0;
+    while step0 < d.steps {
+        let k = chunk.min(d.steps - step0);
+        let vals = batch.dispatch(gpu, &pipeline, seed, run_base, step0, k, d.workgroup_size, trace)?;
+        if trace {
+            for i in 0..n {
+                for j in 0..k as usize {
+                    let src = (i * k as usize + j) * w;
+                    let dst = (i * d.steps as usize + step0 as usize + j) * w;
+                    out[dst..dst + w].copy_from_slice(&vals[src..src + w]);
+                }
+            }
+        }
+        step0 += k;
+    }
+    gpu.wait()?;
     Ok(PipelineRun { trace: out })
 }
 

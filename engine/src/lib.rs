@@ -20,8 +20,10 @@ macro_rules! check_layout {
 }
 
 pub mod gpu;
+pub mod gpu_campaign;
 pub mod gpu_pipeline;
 pub mod gpu_truth;
 pub mod kernels;
 pub mod output;
 pub mod scenario;
+pub mod validate;

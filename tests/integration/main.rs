@@ -4,6 +4,8 @@
 mod cli;
 /// The reference estimators (SPEC §4–§5).
 mod estimators;
+/// GPU campaigns against the reference campaign: statistics, summaries, invariance, batching.
+mod gpu_campaign;
 /// Truth, sensors and the four estimators on the GPU against the reference bank.
 mod gpu_pipeline;
 /// The truth-and-sensors stage on the GPU against the reference (SPEC §9 tiers 2–4).

@@ -1,0 +1,187 @@
+//! Campaigns on the GPU. The `pipeline` stage advances a batch of instances (truth, sensors and
+//! the four estimators) in dispatches that end at logged times; there the estimator banks are
+//! read back and the SPEC §5 metrics are taken on the host with the reference's own
+//! `metrics_at` against the f64 reference truth, which the host advances alongside (the same
+//! random streams; the GPU's f64 truth is bit-identical to it). In the steady window the GPU
+//! traces every step's estimates for the thesis misalignment residual. Statistics are
+//! accumulated in run order exactly as [`crate::campaign::run_cpu`] does.
+//!
+//! Not on the device yet (measured and noted in the engine issue): the metrics, the summary
+//! accumulators and the ensemble reduction. A fused kernel holding them made llvmpipe's JIT
+//! take more than 10 minutes; see docs/gpu.md.
+
+use crate::campaign::{CampaignError, EnsembleStats, RunRecord, log_times, settings};
+use crate::gpu::GpuContext;
+use crate::gpu_pipeline::{PIPELINE_TRACE_WIDTH, PipelineBatch};
+use crate::gpu_truth::Real;
+use crate::scenario::Scenario;
+use attmc_reference::mekf::CALIBRATED_HEADS;
+use attmc_reference::params::InstanceParams;
+use attmc_reference::quaternion::Quat;
+use attmc_reference::run::{self, N_METRICS, RunAcc, RunOutput};
+use attmc_reference::truth::{self, RunStreams, TruthState};
+use attmc_shaders::PIPELINE;
+use rayon::prelude::*;
+
+/// How a GPU campaign is cut up; none of it changes a run's results.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GpuOptions {
+    /// Most steps per dispatch (dispatches also end at logged times; capped to
+    /// `LLVMPIPE_PIPELINE_MAX_STEPS` on llvmpipe).
+    pub chunk: u32,
+    /// Invocations per workgroup.
+    pub workgroup_size: u32,
+    /// Most instances per batch (the binding limit may make batches smaller).
+    pub max_batch: u32,
+    /// Treat the device's storage-binding limit as this many bytes when smaller (tests force
+    /// batching with it).
+    pub binding_limit_bytes: Option<u64>,
+}
+
+impl Default for GpuOptions {
+    fn default() -> Self {
+        Self {
+            chunk: 256,
+            workgroup_size: crate::gpu::DEFAULT_WORKGROUP_SIZE,
+            max_batch: 1 << 16,
+            binding_limit_bytes: None,
+        }
+    }
+}
+
+/// Instances per batch: `max_batch`, limited so that the largest per-instance buffer (the
+/// MEKF states, or the window trace) fits the storage-binding limit.
+pub fn batch_size<R: Real>(gpu: &GpuContext, chunk: u32, o: &GpuOptions) -> Result<u32, CampaignError> {
+    let mut limit = gpu.report.max_storage_buffer_binding_size.min(gpu.report.max_buffer_size);
+    if let Some(l) = o.binding_limit_bytes {
+        limit = limit.min(l);
+    }
+    let mekf = std::mem::size_of::<crate::gpu_pipeline::MekfGpu<R>>() as u64;
+    let trace = u64::from(chunk) * (PIPELINE_TRACE_WIDTH * std::mem::size_of::<R>()) as u64;
+    let per = mekf.max(trace);
+    let fit = limit / per;
+    if fit == 0 {
+        return Err(CampaignError::Gpu(crate::gpu::GpuError::Readback(format!(
+            "one instance needs {per} bytes in one buffer, more than the {limit}-byte binding limit"
+        ))));
+    }
+    Ok(fit.min(u64::from(o.max_batch.max(1))) as u32)
+}
+
+/// The state one run carries on the host.
+struct HostRun {
+    run: u32,
+    p: InstanceParams,
+    rng: RunStreams,
+    s: TruthState,
+    acc: RunAcc,
+    out: RunOutput,
+}
+
+/// Estimates q̂ of KF, EKF, SMO, MEKF in one trace record (layout of WGSL pipeline.wgsl).
+fn trace_estimates(rec: &[f64]) -> (Quat, Quat, Quat, Option<Quat>) {
+    let q = |k: usize| Quat([rec[k], rec[k + 1], rec[k + 2], rec[k + 3]]);
+    (q(0), q(7), q(14), (rec[28] != 0.0).then(|| q(21)))
+}
+
+/// Run `runs` of a scenario on the GPU at precision `R`; `progress` is told how many runs are
+/// done. Same outputs as [`crate::campaign::run_cpu`].
+pub fn run_gpu<R: Real>(
+    gpu: &GpuContext,
+    scenario: &Scenario,
+    seed: u64,
+    runs: std::ops::Range<u32>,
+    o: &GpuOptions,
+    mut progress: impl FnMut(u32),
+) -> Result<(EnsembleStats, Vec<RunRecord>), CampaignError> {
+    let set = settings(scenario);
+    let pipeline = gpu.pipeline_wg(&PIPELINE, R::PRECISION, o.workgroup_size)?;
+    let mut chunk = o.chunk.max(1);
+    if gpu.is_llvmpipe() {
+        chunk = chunk.min(crate::gpu::LLVMPIPE_PIPELINE_MAX_STEPS);
+    }
+    let batch = batch_size::<R>(gpu, chunk, o)?;
+    let window_start = run::window_start(&set);
+    let period = set.log_period_steps.max(1);
+    let mut stats = EnsembleStats::new(log_times(scenario, &set));
+    let mut records = Vec::with_capacity(runs.len());
+    let mut start = runs.start;
+    while start < runs.end {
+        let end = (start + batch).min(runs.end);
+        let mut draws = Vec::with_capacity((end - start) as usize);
+        let mut host = Vec::with_capacity((end - start) as usize);
+        for r in start..end {
+            let (p, d) = scenario.instance(seed, r)?;
+            draws.push(d);
+            let s = truth::initial_state(&p);
+            let out = RunOutput {
+                metrics: Vec::new(),
+                times_s: Vec::new(),
+                summary: RunAcc::default().summarise(&p, &set),
+                mekf_mis_err_arcsec: [[f64::NAN; 3]; CALIBRATED_HEADS],
+            };
+            host.push(HostRun { run: r, rng: RunStreams::new(seed, r), s, acc: RunAcc::default(), out, p });
+        }
+        let params: Vec<InstanceParams> = host.iter().map(|h| h.p).collect();
+        let gb = PipelineBatch::<R>::new(gpu, &params, chunk);
+        let mut step0 = 0;
+        while step0 < set.steps {
+            let k = chunk.min(set.steps - step0).min(period - step0 % period);
+            let traced = step0 + k >= window_start;
+            let tr = gb.dispatch(gpu, &pipeline, seed, start, step0, k, o.workgroup_size, traced)?;
+            // The host truth over the same steps, and the window residuals from the trace.
+            host.par_iter_mut().enumerate().for_each(|(i, h)| {
+                for j in 0..k as usize {
+                    let u = truth::control_torque(&h.p, &h.s, None);
+                    let meas = truth::step(&h.p, &mut h.s, &u, &h.rng);
+                    if h.s.step >= window_start {
+                        let rec = &tr[(i * k as usize + j) * PIPELINE_TRACE_WIDTH..][..PIPELINE_TRACE_WIDTH];
+                        let (kf, ekf, smo, mekf) = trace_estimates(rec);
+                        let t = truth::time_of(&h.p, h.s.step);
+                        let q_hat = run::estimates_bi(&h.p, t, &kf, &ekf, &smo, mekf);
+                        h.acc.add_residuals(&h.p, &q_hat, &meas.heads);
+                    }
+                }
+            });
+            step0 += k;
+            if step0.is_multiple_of(period) {
+                let banks = gpu_banks(gpu, &gb)?;
+                host.par_iter_mut().zip(banks).for_each(|(h, b)| {
+                    for e in 0..4 {
+                        h.acc.non_finite[e] |= !b.is_finite(e);
+                    }
+                    let m: [f64; N_METRICS] = run::metrics_at(&h.p, &h.s, &b);
+                    let t = truth::time_of(&h.p, h.s.step);
+                    h.acc.log_sample(&m, t, h.s.step >= window_start, &set);
+                    h.out.metrics.push(m);
+                    h.out.times_s.push(t);
+                });
+            }
+        }
+        let banks = gpu_banks(gpu, &gb)?;
+        for ((h, b), d) in host.iter_mut().zip(banks).zip(draws) {
+            for e in 0..4 {
+                h.acc.non_finite[e] |= !b.is_finite(e);
+            }
+            h.out.summary = h.acc.summarise(&h.p, &set);
+            h.out.mekf_mis_err_arcsec = run::mekf_mis_err(&h.p, &b.mekf.mis);
+            stats.add(&h.out);
+            records.push(RunRecord {
+                run: h.run,
+                draws: d,
+                summary: h.out.summary,
+                mekf_mis_err_arcsec: h.out.mekf_mis_err_arcsec,
+            });
+        }
+        progress(end - runs.start);
+        start = end;
+    }
+    Ok((stats, records))
+}
+
+fn gpu_banks<R: Real>(
+    gpu: &GpuContext,
+    gb: &PipelineBatch<R>,
+) -> Result<Vec<attmc_reference::bank::Bank>, CampaignError> {
+    Ok(gb.read_banks(gpu)?)
+}

@@ -1,0 +1,84 @@
+//! `attmc validate`: the same campaign on the GPU and on the reference, compared statistic by
+//! statistic (SPEC §9 tier 3). What users put in their own CI.
+
+use crate::campaign::EnsembleStats;
+use attmc_reference::run::{self, N_METRICS};
+use attmc_shaders::Precision;
+
+/// f64 GPU vs f64 reference, mean and std of every attitude-error metric at every logged time:
+/// the two compute the same operations in the same order except summation order inside the
+/// ensemble reduction (≤ 1e-15) and a few fused products, so trajectories agree to ~1e-13;
+/// 1e-9 leaves four decades of margin.
+pub const ATT_REL_F64: f64 = 1e-9;
+/// f64, the other metrics (rate error, NEES, bias, scale, misalignment): the NEES quadratic
+/// forms are solved by Gaussian elimination on the GPU and by nalgebra's LU on the reference,
+/// which differ by the conditioning of P (up to ~1e8 for the 27-state MEKF) times 1e-16.
+pub const OTHER_REL_F64: f64 = 1e-6;
+/// f32 GPU vs f64 reference, attitude-error moments: f32 resolves a quaternion to ~6e-8 rad
+/// (0.012″) and the filters' updates round at 1.2e-7 relative, against ensemble attitude errors
+/// of 2″ (MEKF) to 3800″ (KF); 5 % bounds what that rounding moves a 2″ ensemble mean.
+pub const ATT_REL_F32: f64 = 5e-2;
+/// f32, the other metrics: NEES and the small bias/scale errors are ratios of nearly cancelling
+/// f32 quantities; 50 % is a sanity bound that catches a wrong model, not rounding.
+pub const OTHER_REL_F32: f64 = 0.5;
+
+/// Agreement of one metric column over all logged times.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Agreement {
+    /// Estimator.
+    pub estimator: &'static str,
+    /// Metric.
+    pub metric: &'static str,
+    /// Largest relative difference of the mean over logged times.
+    pub mean_rel: f64,
+    /// Largest relative difference of the standard deviation.
+    pub std_rel: f64,
+    /// Whether the value counts per logged time are equal.
+    pub counts_equal: bool,
+    /// The tolerance applied.
+    pub tolerance: f64,
+}
+
+impl Agreement {
+    /// Within tolerance, with equal counts.
+    pub fn ok(&self) -> bool {
+        self.counts_equal && self.mean_rel <= self.tolerance && self.std_rel <= self.tolerance
+    }
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    if a == b {
+        return 0.0;
+    }
+    (a - b).abs() / b.abs().max(a.abs()).max(f64::MIN_POSITIVE)
+}
+
+/// Compare `gpu` against `reference` column by column, with the tolerances of `precision`.
+pub fn compare(gpu: &EnsembleStats, reference: &EnsembleStats, precision: Precision) -> Vec<Agreement> {
+    (0..N_METRICS)
+        .filter(|&k| reference.stats.iter().any(|r| r[k].moments.count > 0))
+        .map(|k| {
+            let (estimator, metric) = run::metric_name(k);
+            let att = metric == run::PER_ESTIMATOR[0];
+            let tolerance = match (precision, att) {
+                (Precision::F64, true) => ATT_REL_F64,
+                (Precision::F64, false) => OTHER_REL_F64,
+                (Precision::F32, true) => ATT_REL_F32,
+                (Precision::F32, false) => OTHER_REL_F32,
+            };
+            let mut a =
+                Agreement { estimator, metric, mean_rel: 0.0, std_rel: 0.0, counts_equal: true, tolerance };
+            for (g, r) in gpu.stats.iter().zip(&reference.stats) {
+                let (x, y) = (&g[k].moments, &r[k].moments);
+                a.counts_equal &= x.count == y.count;
+                if x.count == 0 || y.count == 0 {
+                    continue;
+                }
+                a.mean_rel = a.mean_rel.max(rel(x.mean, y.mean));
+                a.std_rel = a.std_rel.max(rel(x.std(), y.std()));
+            }
+            a.counts_equal &= gpu.stats.len() == reference.stats.len();
+            a
+        })
+        .collect()
+}
