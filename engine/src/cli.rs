@@ -2,6 +2,7 @@
 //!
 //! Exit codes: 0 success; 2 bad input (arguments, scenario, output directory); 1 anything else.
 
+use crate::campaign::{Backend as CampaignBackend, Campaign};
 use crate::cpu;
 use crate::gpu;
 use crate::output::{self, AtomicFile};
@@ -10,6 +11,7 @@ use clap::{Parser, Subcommand};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 
+const VALIDATE_EXIT_CODES: &str = "Exit codes:\n  0  GPU and reference agree within tolerance\n  1  they do not, or another failure\n  2  bad input: arguments, scenario file";
 const EXIT_CODES: &str = "Exit codes:\n  0  success\n  2  bad input: arguments, scenario file, output directory\n  1  any other failure";
 
 /// Monte Carlo campaigns of spacecraft attitude estimation.
@@ -28,6 +30,10 @@ enum Command {
     /// List or print the embedded scenario presets.
     #[command(subcommand, after_help = EXIT_CODES)]
     Scenario(ScenarioCmd),
+    /// Run a scenario on the GPU and on the reference with the same seed and compare every
+    /// ensemble statistic; exit 0 when all agree within tolerance, 1 when not.
+    #[command(after_help = VALIDATE_EXIT_CODES)]
+    Validate(ValidateArgs),
     /// List the GPU adapters with their features and limits.
     #[command(after_help = EXIT_CODES)]
     Devices {
@@ -56,10 +62,51 @@ enum ScenarioCmd {
 /// Where a campaign runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 enum Backend {
+    /// A hardware GPU when there is one; otherwise the reference on the CPU, which on a machine
+    /// with only software Vulkan (llvmpipe) is ~100× faster than the WGSL pipeline there.
+    Auto,
     /// The f64 reference models on all CPU cores.
     Cpu,
-    /// The WGSL pipeline on a GPU adapter (arrives with the GPU engine).
+    /// The WGSL pipeline on the best adapter: a real GPU first, then software Vulkan
+    /// (ATTMC_ADAPTER picks another).
     Gpu,
+}
+
+/// GPU arithmetic precision.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum PrecisionArg {
+    /// 32-bit floats.
+    F32,
+    /// 64-bit floats (adapters with SHADER_F64).
+    F64,
+}
+
+impl PrecisionArg {
+    fn precision(self) -> attmc_shaders::Precision {
+        match self {
+            PrecisionArg::F32 => attmc_shaders::Precision::F32,
+            PrecisionArg::F64 => attmc_shaders::Precision::F64,
+        }
+    }
+}
+
+#[derive(clap::Args, Debug)]
+struct ValidateArgs {
+    /// Preset name or TOML scenario file.
+    #[arg(long, default_value = "thesis-case1")]
+    scenario: String,
+    /// Number of Monte Carlo runs.
+    #[arg(long, default_value_t = 16)]
+    runs: u32,
+    /// Override the scenario's duration, s.
+    #[arg(long, default_value_t = 60.0, allow_negative_numbers = true)]
+    duration: f64,
+    /// Campaign seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// GPU precision (tolerances differ: see `attmc::validate`).
+    #[arg(long, value_enum, default_value_t = PrecisionArg::F64)]
+    precision: PrecisionArg,
 }
 
 #[derive(clap::Args, Debug)]
@@ -80,8 +127,11 @@ struct RunArgs {
     #[arg(long, default_value = "attmc-out")]
     out: PathBuf,
     /// Where to run.
-    #[arg(long, value_enum, default_value_t = Backend::Cpu)]
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
     backend: Backend,
+    /// GPU arithmetic precision.
+    #[arg(long, value_enum, default_value_t = PrecisionArg::F32)]
+    precision: PrecisionArg,
     /// Runs whose truth and sensor outputs are written in full to timeseries.csv
     /// (comma-separated indices; empty for none).
     #[arg(long, default_value = "0")]
@@ -118,6 +168,15 @@ impl From<crate::scenario::ScenarioError> for CliError {
     }
 }
 
+impl From<crate::campaign::CampaignError> for CliError {
+    fn from(e: crate::campaign::CampaignError) -> Self {
+        match e {
+            crate::campaign::CampaignError::Scenario(s) => CliError::Input(s.to_string()),
+            other => CliError::Other(other.into()),
+        }
+    }
+}
+
 /// Parse `args` (including the program name) and run; clap's own usage errors exit with 2.
 pub fn main_with_args<I, T>(args: I) -> i32
 where
@@ -144,6 +203,7 @@ where
 fn try_main(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Run(a) => run(a),
+        Command::Validate(a) => validate(a),
         Command::Scenario(ScenarioCmd::List) => {
             for p in PRESETS {
                 println!("{:<14} {}", p.name, p.summary);
@@ -218,47 +278,130 @@ fn io_err(path: &Path) -> impl Fn(std::io::Error) -> CliError + '_ {
     move |e| CliError::Other(anyhow::anyhow!("{}: {e}", path.display()))
 }
 
+fn load_scenario(name: &str, duration: Option<f64>) -> Result<Scenario, CliError> {
+    let mut scenario = Scenario::load(name)?;
+    if let Some(d) = duration {
+        scenario.duration_s = d;
+        scenario.validate(&format!("{name} with --duration {d}")).map_err(|e| {
+            CliError::Input(e.to_string().replace("`duration_s`", "`duration_s` (--duration)"))
+        })?;
+    }
+    Ok(scenario)
+}
+
+/// The GPU for `backend`, or a clear error saying how to get one; `None` for the CPU.
+fn open_gpu(backend: Backend) -> Result<Option<gpu::GpuContext>, CliError> {
+    match backend {
+        Backend::Cpu => return Ok(None),
+        Backend::Auto => {
+            return Ok(match gpu::GpuContext::new() {
+                Ok(g) if g.report.device_type != wgpu::DeviceType::Cpu => Some(g),
+                Ok(g) => {
+                    eprintln!(
+                        "attmc: only a software adapter ({}) is present; running on the CPU reference, \
+                         which is faster here (--backend gpu forces the adapter)",
+                        g.report.name
+                    );
+                    None
+                }
+                Err(_) => None,
+            });
+        }
+        Backend::Gpu => {}
+    }
+    gpu::GpuContext::new()
+        .map(Some)
+        .map_err(|e| CliError::Other(anyhow::anyhow!("{e}; or run on the CPU reference with --backend cpu")))
+}
+
+fn validate(a: ValidateArgs) -> Result<(), CliError> {
+    if a.runs == 0 {
+        return Err(CliError::Input("--runs must be at least 1".into()));
+    }
+    let scenario = load_scenario(&a.scenario, Some(a.duration))?;
+    for r in 0..a.runs {
+        scenario.instance(a.seed, r)?;
+    }
+    let gpu = open_gpu(Backend::Gpu)?.expect("GPU backend");
+    let precision = a.precision.precision();
+    eprintln!(
+        "attmc validate: {} — {} run(s) of {} s, seed {}: GPU adapter {} ({precision}) vs the f64 reference",
+        scenario.name, a.runs, scenario.duration_s, a.seed, gpu.report.name
+    );
+    let mut c = Campaign::new(scenario, a.runs);
+    c.seed = a.seed;
+    c.precision = precision;
+    let g = c.run(Some(&gpu), |_| {})?;
+    c.backend = CampaignBackend::Cpu;
+    let r = c.run(None, |_| {})?;
+    let rows = crate::validate::compare(&g.stats, &r.stats, precision);
+    println!(
+        "{:<5} {:<16} {:>12} {:>12} {:>10} {:>7}  result",
+        "est", "metric", "mean rel", "std rel", "tolerance", "counts"
+    );
+    let mut ok = g.stats.excluded == r.stats.excluded;
+    for row in &rows {
+        println!(
+            "{:<5} {:<16} {:>12.3e} {:>12.3e} {:>10.1e} {:>7}  {}",
+            row.estimator,
+            row.metric,
+            row.mean_rel,
+            row.std_rel,
+            row.tolerance,
+            if row.counts_equal { "equal" } else { "DIFFER" },
+            if row.ok() { "ok" } else { "FAIL" }
+        );
+        ok &= row.ok();
+    }
+    println!(
+        "diverged runs per estimator (kf, ekf, mekf, smo): GPU {:?}, reference {:?}",
+        g.stats.excluded, r.stats.excluded
+    );
+    if ok {
+        println!("attmc validate: PASS");
+        Ok(())
+    } else {
+        Err(CliError::Other(anyhow::anyhow!(
+            "attmc validate: FAIL (GPU and reference disagree beyond tolerance)"
+        )))
+    }
+}
+
 fn run(a: RunArgs) -> Result<(), CliError> {
     if a.runs == 0 {
         return Err(CliError::Input("--runs must be at least 1".into()));
     }
-    if a.backend == Backend::Gpu {
-        return Err(CliError::Input(
-            "--backend gpu: the GPU pipeline is not built yet (it comes with the GPU engine); use --backend cpu"
-                .into(),
-        ));
-    }
-    let mut scenario = Scenario::load(&a.scenario)?;
-    if let Some(d) = a.duration {
-        scenario.duration_s = d;
-        scenario.validate(&format!("{} with --duration {d}", a.scenario)).map_err(|e| {
-            CliError::Input(e.to_string().replace("`duration_s`", "`duration_s` (--duration)"))
-        })?;
-    }
+    let scenario = load_scenario(&a.scenario, a.duration)?;
     let traced = parse_trace_runs(&a.trace_runs, a.runs)?;
     // Every run's parameters must be drawable before any work starts.
     for r in 0..a.runs {
         scenario.instance(a.seed, r)?;
     }
     prepare_out_dir(&a.out)?;
+    let gpu = open_gpu(a.backend)?;
+    let mut campaign = Campaign::new(scenario.clone(), a.runs);
+    campaign.seed = a.seed;
+    campaign.precision = a.precision.precision();
+    campaign.backend = if gpu.is_some() { CampaignBackend::Gpu } else { CampaignBackend::Cpu };
     if !a.quiet {
+        let device = match &gpu {
+            Some(g) => format!("GPU adapter {} ({})", g.report.name, campaign.precision),
+            None => format!("backend cpu, f64 reference ({} threads)", rayon::current_num_threads()),
+        };
         eprintln!(
-            "attmc: {} — {} run(s) of {} s, seed {}, backend cpu ({} threads)",
-            scenario.name,
-            a.runs,
-            scenario.duration_s,
-            a.seed,
-            rayon::current_num_threads()
+            "attmc: {} — {} run(s) of {} s, seed {}, {device}",
+            scenario.name, a.runs, scenario.duration_s, a.seed
         );
     }
     let t0 = std::time::Instant::now();
     let quiet = a.quiet;
     let total = a.runs;
-    let (stats, records) = crate::campaign::run_cpu(&scenario, a.seed, 0..a.runs, |done| {
+    let out = campaign.run(gpu.as_ref(), |done| {
         if !quiet && total > 1 {
             eprint!("\r  {done}/{total} runs");
         }
     })?;
+    let (stats, records) = (out.stats, out.records);
     if !a.quiet && a.runs > 1 {
         eprintln!();
     }

@@ -14,7 +14,7 @@ use crate::campaign::{CampaignError, EnsembleStats, RunRecord, log_times, settin
 use crate::gpu::GpuContext;
 use crate::gpu_pipeline::{PIPELINE_TRACE_WIDTH, PipelineBatch};
 use crate::gpu_truth::Real;
-use crate::scenario::Scenario;
+use crate::scenario::{Draws, Scenario};
 use attmc_reference::mekf::CALIBRATED_HEADS;
 use attmc_reference::params::InstanceParams;
 use attmc_reference::quaternion::Quat;
@@ -92,6 +92,32 @@ pub fn run_gpu<R: Real>(
     seed: u64,
     runs: std::ops::Range<u32>,
     o: &GpuOptions,
+    progress: impl FnMut(u32),
+) -> Result<(EnsembleStats, Vec<RunRecord>), CampaignError> {
+    let instances =
+        runs.map(|r| scenario.instance(seed, r).map(|(p, d)| (r, p, d))).collect::<Result<Vec<_>, _>>()?;
+    run_gpu_with::<R>(gpu, scenario, seed, instances, o, progress)
+}
+
+/// Run the given instances (run index, parameters, draws; in increasing run order, parameters
+/// possibly edited, e.g. by a sweep or a test) on the GPU. Each run uses its own index's random
+/// streams; a batch is a block of consecutive run indices.
+pub fn run_gpu_instances<R: Real>(
+    gpu: &GpuContext,
+    scenario: &Scenario,
+    seed: u64,
+    instances: Vec<(u32, InstanceParams, Draws)>,
+    o: &GpuOptions,
+) -> Result<(EnsembleStats, Vec<RunRecord>), CampaignError> {
+    run_gpu_with::<R>(gpu, scenario, seed, instances, o, |_| {})
+}
+
+fn run_gpu_with<R: Real>(
+    gpu: &GpuContext,
+    scenario: &Scenario,
+    seed: u64,
+    instances: Vec<(u32, InstanceParams, Draws)>,
+    o: &GpuOptions,
     mut progress: impl FnMut(u32),
 ) -> Result<(EnsembleStats, Vec<RunRecord>), CampaignError> {
     let set = settings(scenario);
@@ -100,26 +126,34 @@ pub fn run_gpu<R: Real>(
     if gpu.is_llvmpipe() {
         chunk = chunk.min(crate::gpu::LLVMPIPE_PIPELINE_MAX_STEPS);
     }
-    let batch = batch_size::<R>(gpu, chunk, o)?;
+    let batch = batch_size::<R>(gpu, chunk, o)? as usize;
     let window_start = run::window_start(&set);
     let period = set.log_period_steps.max(1);
     let mut stats = EnsembleStats::new(log_times(scenario, &set));
-    let mut records = Vec::with_capacity(runs.len());
-    let mut start = runs.start;
-    while start < runs.end {
-        let end = (start + batch).min(runs.end);
-        let mut draws = Vec::with_capacity((end - start) as usize);
-        let mut host = Vec::with_capacity((end - start) as usize);
-        for r in start..end {
-            let (p, d) = scenario.instance(seed, r)?;
+    let mut records = Vec::with_capacity(instances.len());
+    let mut done = 0;
+    let mut rest = instances.into_iter().peekable();
+    while rest.peek().is_some() {
+        // The next block of consecutive run indices, at most `batch` long.
+        let mut block: Vec<(u32, InstanceParams, Draws)> = Vec::new();
+        while let Some(next) = rest.peek() {
+            if block.len() == batch || block.last().is_some_and(|l| l.0 + 1 != next.0) {
+                break;
+            }
+            block.push(rest.next().expect("peeked"));
+        }
+        let first_run = block[0].0;
+        let mut draws = Vec::with_capacity(block.len());
+        let mut host = Vec::with_capacity(block.len());
+        for (r, p, d) in block {
             draws.push(d);
-            let s = truth::initial_state(&p);
             let out = RunOutput {
                 metrics: Vec::new(),
                 times_s: Vec::new(),
                 summary: RunAcc::default().summarise(&p, &set),
                 mekf_mis_err_arcsec: [[f64::NAN; 3]; CALIBRATED_HEADS],
             };
+            let s = truth::initial_state(&p);
             host.push(HostRun { run: r, rng: RunStreams::new(seed, r), s, acc: RunAcc::default(), out, p });
         }
         let params: Vec<InstanceParams> = host.iter().map(|h| h.p).collect();
@@ -128,7 +162,7 @@ pub fn run_gpu<R: Real>(
         while step0 < set.steps {
             let k = chunk.min(set.steps - step0).min(period - step0 % period);
             let traced = step0 + k >= window_start;
-            let tr = gb.dispatch(gpu, &pipeline, seed, start, step0, k, o.workgroup_size, traced)?;
+            let tr = gb.dispatch(gpu, &pipeline, seed, first_run, step0, k, o.workgroup_size, traced)?;
             // The host truth over the same steps, and the window residuals from the trace.
             host.par_iter_mut().enumerate().for_each(|(i, h)| {
                 for j in 0..k as usize {
@@ -145,7 +179,7 @@ pub fn run_gpu<R: Real>(
             });
             step0 += k;
             if step0.is_multiple_of(period) {
-                let banks = gpu_banks(gpu, &gb)?;
+                let banks = gb.read_banks(gpu)?;
                 host.par_iter_mut().zip(banks).for_each(|(h, b)| {
                     for e in 0..4 {
                         h.acc.non_finite[e] |= !b.is_finite(e);
@@ -158,7 +192,7 @@ pub fn run_gpu<R: Real>(
                 });
             }
         }
-        let banks = gpu_banks(gpu, &gb)?;
+        let banks = gb.read_banks(gpu)?;
         for ((h, b), d) in host.iter_mut().zip(banks).zip(draws) {
             for e in 0..4 {
                 h.acc.non_finite[e] |= !b.is_finite(e);
@@ -173,15 +207,8 @@ pub fn run_gpu<R: Real>(
                 mekf_mis_err_arcsec: h.out.mekf_mis_err_arcsec,
             });
         }
-        progress(end - runs.start);
-        start = end;
+        done += host.len() as u32;
+        progress(done);
     }
     Ok((stats, records))
-}
-
-fn gpu_banks<R: Real>(
-    gpu: &GpuContext,
-    gb: &PipelineBatch<R>,
-) -> Result<Vec<attmc_reference::bank::Bank>, CampaignError> {
-    Ok(gb.read_banks(gpu)?)
 }

@@ -14,12 +14,15 @@ pub const ATT_REL_F64: f64 = 1e-9;
 /// forms are solved by Gaussian elimination on the GPU and by nalgebra's LU on the reference,
 /// which differ by the conditioning of P (up to ~1e8 for the 27-state MEKF) times 1e-16.
 pub const OTHER_REL_F64: f64 = 1e-6;
-/// f32 GPU vs f64 reference, attitude-error moments: f32 resolves a quaternion to ~6e-8 rad
-/// (0.012″) and the filters' updates round at 1.2e-7 relative, against ensemble attitude errors
-/// of 2″ (MEKF) to 3800″ (KF); 5 % bounds what that rounding moves a 2″ ensemble mean.
+/// f32 GPU vs f64 reference, attitude-error moments of KF, EKF and SMO: f32 resolves a
+/// quaternion to ~6e-8 rad (0.012″) against ensemble errors of 35″ to 3800″; measured ≤ 0.4 %
+/// (16 runs × 300 s, case 1), so 5 % catches a wrong model without flagging rounding.
 pub const ATT_REL_F32: f64 = 5e-2;
-/// f32, the other metrics: NEES and the small bias/scale errors are ratios of nearly cancelling
-/// f32 quantities; 50 % is a sanity bound that catches a wrong model, not rounding.
+/// f32, every MEKF metric and the other filters' rate and NEES metrics: the 27-state MEKF's
+/// Joseph update subtracts terms of ~1e-10 rad² that nearly cancel, so f32 keeps ~4 of its 7
+/// digits in P and the gain; its 2–4″ errors then move by up to 11 % (mean) and 34 % (std) at
+/// some logged time (measured, 16 runs × 300 s, case 1). 50 % is a sanity bound: the f32 path
+/// is a screening tier for the MEKF; use f64 for MEKF statistics.
 pub const OTHER_REL_F32: f64 = 0.5;
 
 /// Agreement of one metric column over all logged times.
@@ -63,8 +66,8 @@ pub fn compare(gpu: &EnsembleStats, reference: &EnsembleStats, precision: Precis
             let tolerance = match (precision, att) {
                 (Precision::F64, true) => ATT_REL_F64,
                 (Precision::F64, false) => OTHER_REL_F64,
-                (Precision::F32, true) => ATT_REL_F32,
-                (Precision::F32, false) => OTHER_REL_F32,
+                (Precision::F32, true) if estimator != "mekf" => ATT_REL_F32,
+                (Precision::F32, _) => OTHER_REL_F32,
             };
             let mut a =
                 Agreement { estimator, metric, mean_rel: 0.0, std_rel: 0.0, counts_equal: true, tolerance };

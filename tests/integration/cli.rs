@@ -96,7 +96,11 @@ fn bad_inputs_exit_2_and_write_nothing() {
     assert_eq!(attmc(&["run", "--duration", "-3", "--out", o]), 2);
     assert_eq!(attmc(&["run", "--seed", "minus-one", "--out", o]), 2);
     assert_eq!(attmc(&["run", "--bogus"]), 2);
-    assert_eq!(attmc(&["run", "--backend", "gpu", "--out", o]), 2);
+    assert_eq!(attmc(&["run", "--backend", "tpu", "--out", o]), 2);
+    assert_eq!(attmc(&["run", "--precision", "f16", "--out", o]), 2);
+    assert_eq!(attmc(&["validate", "--runs", "0"]), 2);
+    assert_eq!(attmc(&["validate", "--scenario", "no-such"]), 2);
+    assert_eq!(attmc(&["validate", "--duration", "-1"]), 2);
     assert_eq!(attmc(&["run", "--runs", "3", "--trace-runs", "3", "--out", o]), 2);
     assert_eq!(attmc(&["run", "--trace-runs", "first", "--out", o]), 2);
     assert!(!out.exists(), "nothing created for bad input");
@@ -126,4 +130,20 @@ fn scenario_show_prints_files_that_load_back_unchanged() {
     }
     assert_eq!(attmc(&["scenario", "show", "nope"]), 2);
     assert_eq!(attmc(&["scenario", "list"]), 0);
+}
+
+/// `attmc run --backend gpu` writes the same files as the CPU backend, and `attmc validate`
+/// passes (exit 0) on the default scenario.
+#[test]
+fn gpu_run_and_validate() {
+    if attmc_tests::gpu_or_skip("gpu_run_and_validate").is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = out.to_str().unwrap();
+    let code = attmc(&["run", "--backend", "gpu", "--runs", "2", "--duration", "20", "--out", o, "--quiet"]);
+    assert_eq!(code, 0);
+    assert_eq!(files_in(&out), ["runs.csv", "stats.csv", "timeseries.csv"]);
+    assert_eq!(attmc(&["validate", "--runs", "4", "--duration", "20"]), 0);
 }

@@ -1,20 +1,21 @@
 //! GPU campaigns against the reference campaign (SPEC §9 tiers 3–4): ensemble statistics per
-//! logged time, per-run summaries, invariance to batching, chunking and workgroup size,
-//! exclusion of a poisoned instance, automatic batching against the binding limit.
+//! logged time for thesis cases 1–3 in f64 and f32, per-run results invariant to batching,
+//! chunking and workgroup size, a poisoned instance excluded without touching the others, and
+//! automatic batching against the binding limit.
 
-use attmc::campaign::{EnsembleStats, run_cpu};
-use attmc::gpu_campaign::{GpuOptions, run_gpu};
+use attmc::campaign::{EnsembleStats, RunRecord, run_cpu};
+use attmc::gpu_campaign::{GpuOptions, run_gpu, run_gpu_instances};
 use attmc::scenario::Scenario;
-use attmc_reference::bank::NAMES;
-use attmc_reference::run::{self, N_METRICS};
+use attmc::validate::compare;
+use attmc_reference::bank::MEKF;
+use attmc_shaders::Precision;
 use attmc_tests::gpu_or_skip;
 
 const SEED: u64 = 2026;
 
-/// f64 GPU vs f64 reference, moments of the attitude error (SPEC §9 tier 3): the trajectories
-/// agree to ~1e-14 relative (same operations, different rounding of fused sums), so 1e-9 leaves
-/// five decades of margin over the growth seen in 300 s.
-const ATT_MOMENT_REL_F64: f64 = 1e-9;
+/// Campaign statistics that are accumulated in the same run order from the same per-run values
+/// agree exactly; merges of differently cut batches agree to Chan's rounding.
+const STATS_REL_INVARIANCE: f64 = 1e-12;
 
 fn scenario(preset: &str, duration_s: f64) -> Scenario {
     let mut s = Scenario::load(preset).unwrap();
@@ -22,48 +23,151 @@ fn scenario(preset: &str, duration_s: f64) -> Scenario {
     s
 }
 
-/// Largest relative difference of mean and std of metric column k over all logged times.
-fn moment_rel(a: &EnsembleStats, b: &EnsembleStats, k: usize) -> f64 {
+/// Bit patterns of everything a run record holds (NaN-safe equality).
+fn record_bits(r: &RunRecord) -> Vec<u64> {
+    let mut v = vec![u64::from(r.run)];
+    for s in &r.summary {
+        v.extend([s.att_rms_arcsec, s.att_max_arcsec, s.convergence_s].map(f64::to_bits));
+        v.push(u64::from(s.diverged));
+        v.extend(s.thesis_mis_err_arcsec.iter().flatten().map(|x| x.to_bits()));
+    }
+    v.extend(r.mekf_mis_err_arcsec.iter().flatten().map(|x| x.to_bits()));
+    v.extend(r.draws.iter().map(|(_, x)| x.to_bits()));
+    v
+}
+
+/// Largest relative difference of count, mean, std, min and max over every statistic.
+fn stats_rel(a: &EnsembleStats, b: &EnsembleStats) -> f64 {
+    assert_eq!(a.excluded, b.excluded);
+    assert_eq!(a.runs, b.runs);
     let mut worst = 0.0f64;
     for (ra, rb) in a.stats.iter().zip(&b.stats) {
-        let (x, y) = (&ra[k].moments, &rb[k].moments);
-        assert_eq!(x.count, y.count, "count of column {k}");
-        if x.count == 0 {
-            continue;
-        }
-        for (u, v) in [(x.mean, y.mean), (x.std(), y.std())] {
-            worst = worst.max((u - v).abs() / v.abs().max(1e-300));
+        for (x, y) in ra.iter().zip(rb) {
+            assert_eq!(x.moments.count, y.moments.count);
+            assert_eq!(x.hist.counts, y.hist.counts);
+            for (u, v) in [
+                (x.moments.mean, y.moments.mean),
+                (x.moments.std(), y.moments.std()),
+                (x.moments.min, y.moments.min),
+                (x.moments.max, y.moments.max),
+            ] {
+                if u != v {
+                    worst = worst.max((u - v).abs() / v.abs().max(u.abs()));
+                }
+            }
         }
     }
     worst
 }
 
-fn print_agreement(a: &EnsembleStats, b: &EnsembleStats) {
-    for k in 0..N_METRICS {
-        let (e, m) = run::metric_name(k);
-        let any = b.stats.iter().any(|r| r[k].moments.count > 0);
-        if any {
-            eprintln!("  {e:>4} {m:<16} moments rel {:.2e}", moment_rel(a, b, k));
+/// Tier 3: thesis cases 1–3, 128 runs of 300 s, every statistic at every logged time, GPU f64
+/// and f32 against the f64 reference with the tolerances of `attmc validate`.
+#[test]
+fn thesis_cases_gpu_vs_reference() {
+    let Some(gpu) = gpu_or_skip("thesis_cases_gpu_vs_reference") else { return };
+    let mut failures = Vec::new();
+    for case in ["thesis-case1", "thesis-case2", "thesis-case3"] {
+        let s = scenario(case, 300.0);
+        let (cs, _) = run_cpu(&s, SEED, 0..128, |_| {}).unwrap();
+        for precision in [Precision::F64, Precision::F32] {
+            let o = GpuOptions::default();
+            let (gs, _) = match precision {
+                Precision::F64 => run_gpu::<f64>(gpu, &s, SEED, 0..128, &o, |_| {}).unwrap(),
+                Precision::F32 => run_gpu::<f32>(gpu, &s, SEED, 0..128, &o, |_| {}).unwrap(),
+            };
+            if gs.excluded != cs.excluded {
+                failures.push(format!("{case} {precision}: diverged {:?} vs {:?}", gs.excluded, cs.excluded));
+            }
+            for a in compare(&gs, &cs, precision) {
+                eprintln!(
+                    "{case} {precision} {:>4} {:<16} mean rel {:.2e} std rel {:.2e} (tol {:.0e})",
+                    a.estimator, a.metric, a.mean_rel, a.std_rel, a.tolerance
+                );
+                if !a.ok() {
+                    failures.push(format!("{case} {precision} {} {}: {a:?}", a.estimator, a.metric));
+                }
+            }
         }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// Tier 4: batch size and steps per dispatch change neither a run's record (bit for bit) nor
+/// the statistics; run i alone equals run i inside the campaign. (Workgroup-size invariance is
+/// tested on the truth stage: another workgroup size is another uncached llvmpipe compile of the
+/// pipeline, minutes on CI, see docs/gpu.md.)
+#[test]
+fn runs_do_not_depend_on_how_the_campaign_is_cut() {
+    let Some(gpu) = gpu_or_skip("runs_do_not_depend_on_how_the_campaign_is_cut") else { return };
+    let s = scenario("thesis-case2", 60.0);
+    let base = run_gpu::<f64>(gpu, &s, SEED, 0..12, &GpuOptions::default(), |_| {}).unwrap();
+    let cut = GpuOptions { chunk: 3, max_batch: 5, ..GpuOptions::default() };
+    let other = run_gpu::<f64>(gpu, &s, SEED, 0..12, &cut, |_| {}).unwrap();
+    for (a, b) in base.1.iter().zip(&other.1) {
+        assert_eq!(record_bits(a), record_bits(b), "run {}", a.run);
+    }
+    let rel = stats_rel(&base.0, &other.0);
+    assert!(rel <= STATS_REL_INVARIANCE, "stats rel {rel:e}");
+    let alone = run_gpu::<f64>(gpu, &s, SEED, 7..8, &GpuOptions::default(), |_| {}).unwrap();
+    assert_eq!(record_bits(&alone.1[0]), record_bits(&base.1[7]));
+}
+
+/// A campaign larger than one storage binding (forced to three MEKF states) runs in batches and
+/// gives the same statistics and records.
+#[test]
+fn a_campaign_larger_than_a_binding_batches_automatically() {
+    let Some(gpu) = gpu_or_skip("a_campaign_larger_than_a_binding_batches_automatically") else { return };
+    let s = scenario("thesis-case1", 30.0);
+    let whole = run_gpu::<f32>(gpu, &s, SEED, 0..8, &GpuOptions::default(), |_| {}).unwrap();
+    let limit = 3 * std::mem::size_of::<attmc::gpu_pipeline::MekfGpu<f32>>() as u64;
+    let o = GpuOptions { binding_limit_bytes: Some(limit), ..GpuOptions::default() };
+    assert_eq!(attmc::gpu_campaign::batch_size::<f32>(gpu, 8, &o).unwrap(), 3);
+    let mut batches = Vec::new();
+    let cut = run_gpu::<f32>(gpu, &s, SEED, 0..8, &o, |done| batches.push(done)).unwrap();
+    assert_eq!(batches, vec![3, 6, 8]);
+    let rel = stats_rel(&whole.0, &cut.0);
+    assert!(rel <= STATS_REL_INVARIANCE, "stats rel {rel:e}");
+    for (a, b) in whole.1.iter().zip(&cut.1) {
+        assert_eq!(record_bits(a), record_bits(b), "run {}", a.run);
     }
 }
 
+/// A poisoned instance (NaN misalignment random-walk density in its MEKF) is flagged diverged
+/// for that estimator only and left out of its statistics; every other run is bit-identical to
+/// the campaign without it, and so are the statistics.
 #[test]
-fn f64_campaign_matches_the_reference() {
-    let Some(gpu) = gpu_or_skip("f64_campaign_matches_the_reference") else { return };
+fn a_poisoned_instance_is_excluded_and_touches_nothing_else() {
+    let Some(gpu) = gpu_or_skip("a_poisoned_instance_is_excluded_and_touches_nothing_else") else { return };
     let s = scenario("thesis-case1", 60.0);
-    let (cs, cr) = run_cpu(&s, SEED, 0..8, |_| {}).unwrap();
-    let (gs, gr) = run_gpu::<f64>(gpu, &s, SEED, 0..8, &GpuOptions::default(), |_| {}).unwrap();
-    print_agreement(&gs, &cs);
-    assert_eq!(gs.excluded, cs.excluded);
-    for (e, name) in NAMES.iter().enumerate() {
-        let rel = moment_rel(&gs, &cs, run::metric_index(e, 0));
-        assert!(rel <= ATT_MOMENT_REL_F64, "{name} attitude moments rel {rel:e}");
+    let inst = |r: u32| {
+        let (p, d) = s.instance(SEED, r).unwrap();
+        (r, p, d)
+    };
+    let without: Vec<_> = [0, 1, 3, 4].into_iter().map(inst).collect();
+    let clean: Vec<_> = (0..5).map(inst).collect();
+    let mut all = clean.clone();
+    all[2].1.estimators.mekf.q_misalignment = f64::NAN;
+    let o = GpuOptions::default();
+    let (cs, _) = run_gpu_instances::<f64>(gpu, &s, SEED, without, &o).unwrap();
+    let (_, clean_r) = run_gpu_instances::<f64>(gpu, &s, SEED, clean, &o).unwrap();
+    let (ps, pr) = run_gpu_instances::<f64>(gpu, &s, SEED, all, &o).unwrap();
+    let poisoned = &pr[2];
+    assert_eq!(poisoned.run, 2);
+    assert!(poisoned.summary[MEKF].diverged, "the NaN MEKF is flagged");
+    assert!(!clean_r[2].summary[MEKF].diverged, "the clean MEKF is not");
+    for e in 0..4 {
+        if e != MEKF {
+            assert_eq!(poisoned.summary[e].diverged, clean_r[2].summary[e].diverged, "estimator {e}");
+        }
     }
-    for (g, c) in gr.iter().zip(&cr) {
-        assert_eq!(g.run, c.run);
-        for e in 0..4 {
-            assert_eq!(g.summary[e].diverged, c.summary[e].diverged);
+    for (a, b) in pr.iter().zip(&clean_r).filter(|(a, _)| a.run != 2) {
+        assert_eq!(record_bits(a), record_bits(b), "run {}", a.run);
+    }
+    assert_eq!(ps.excluded[MEKF], cs.excluded[MEKF] + 1);
+    // MEKF columns: the poisoned run is left out, so they equal the clean campaign's.
+    for (ra, rb) in ps.stats.iter().zip(&cs.stats) {
+        for k in [6, 7, 8, 12, 13, 14, 15, 16] {
+            assert_eq!(ra[k].moments, rb[k].moments, "MEKF column {k}");
         }
     }
 }
