@@ -63,7 +63,8 @@ enum ScenarioCmd {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 enum Backend {
     /// A hardware GPU when there is one; otherwise the reference on the CPU, which on a machine
-    /// with only software Vulkan (llvmpipe) is ~100× faster than the WGSL pipeline there.
+    /// with only software Vulkan (llvmpipe) is faster than the WGSL pipeline there (measured 7×
+    /// at 512 runs, ~200× for one run; benchmarks/README.md).
     Auto,
     /// The f64 reference models on all CPU cores.
     Cpu,
