@@ -97,8 +97,8 @@ impl LogHistogram {
         if a.is_nan() || a <= edges[0] {
             return 0;
         }
-        // Bin b ≥ 1 holds [edge(b), edge(b + 1)): b = the number of edges ≤ a. The GPU
-        // (shaders/metrics.wgsl) bins with the same table and the same rule.
+        // Bin b ≥ 1 holds [edge(b), edge(b + 1)): b = the number of edges ≤ a, with the same
+        // edges `quantile` interpolates between (a device-side reduction must use this table).
         edges.partition_point(|&e| e <= a)
     }
 

@@ -205,6 +205,13 @@ pub struct RunAcc {
 }
 
 impl RunAcc {
+    /// Mark the estimators whose state is not finite now.
+    pub fn note_finite(&mut self, bank: &Bank) {
+        for i in 0..4 {
+            self.non_finite[i] |= !bank.is_finite(i);
+        }
+    }
+
     /// Add each estimator's thesis misalignment residual (eq 4.6) for the heads measured this
     /// step: 2 vec(canonical(q_SI,m ⊗ (q_S0←B ⊗ q̂_BI)⁻¹)); `q_hat` per estimator (None: no
     /// estimate yet).
@@ -301,9 +308,7 @@ pub fn simulate(p: &InstanceParams, seed: u64, run: u32, set: &RunSettings) -> R
         let t = truth::time_of(p, s.step);
         let inputs = StepInputs { t_s: t, control_nm: u, gyro: meas.gyro, heads: meas.heads };
         bank.step(p, &inputs);
-        for i in 0..4 {
-            acc.non_finite[i] |= !bank.is_finite(i);
-        }
+        acc.note_finite(&bank);
         if s.step >= window_start {
             acc.add_residuals(p, &std::array::from_fn(|i| estimate_bi(p, &bank, i, t)), &meas.heads);
         }

@@ -94,6 +94,9 @@ pub enum CampaignError {
     /// The GPU failed.
     #[error(transparent)]
     Gpu(#[from] crate::gpu::GpuError),
+    /// One instance does not fit the device's buffer limits.
+    #[error("{0}")]
+    TooLarge(String),
 }
 
 /// Logged times of a scenario's runs, s.

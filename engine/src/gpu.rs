@@ -183,6 +183,13 @@ impl GpuContext {
         Ok(Self { adapter, device, queue, report, pipelines: Default::default() })
     }
 
+    /// Steps per dispatch of the pipeline stage for a requested `chunk` (at least 1; at most
+    /// [`LLVMPIPE_PIPELINE_MAX_STEPS`] on llvmpipe, whose loop guard would end it early).
+    pub fn pipeline_chunk(&self, chunk: u32) -> u32 {
+        let c = chunk.max(1);
+        if self.is_llvmpipe() { c.min(LLVMPIPE_PIPELINE_MAX_STEPS) } else { c }
+    }
+
     /// Whether this is Mesa's llvmpipe (lavapipe), with its loop-iteration guard.
     pub fn is_llvmpipe(&self) -> bool {
         self.report.name.to_lowercase().contains("llvmpipe")

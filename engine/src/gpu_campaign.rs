@@ -15,7 +15,6 @@ use crate::gpu::GpuContext;
 use crate::gpu_pipeline::{PIPELINE_TRACE_WIDTH, PipelineBatch};
 use crate::gpu_truth::Real;
 use crate::scenario::{Draws, Scenario};
-use attmc_reference::mekf::CALIBRATED_HEADS;
 use attmc_reference::params::InstanceParams;
 use attmc_reference::quaternion::Quat;
 use attmc_reference::run::{self, N_METRICS, RunAcc, RunOutput};
@@ -61,9 +60,9 @@ pub fn batch_size<R: Real>(gpu: &GpuContext, chunk: u32, o: &GpuOptions) -> Resu
     let per = mekf.max(trace);
     let fit = limit / per;
     if fit == 0 {
-        return Err(CampaignError::Gpu(crate::gpu::GpuError::Readback(format!(
+        return Err(CampaignError::TooLarge(format!(
             "one instance needs {per} bytes in one buffer, more than the {limit}-byte binding limit"
-        ))));
+        )));
     }
     Ok(fit.min(u64::from(o.max_batch.max(1))) as u32)
 }
@@ -75,7 +74,9 @@ struct HostRun {
     rng: RunStreams,
     s: TruthState,
     acc: RunAcc,
-    out: RunOutput,
+    /// Metric rows and times of the logged samples so far.
+    metrics: Vec<[f64; N_METRICS]>,
+    times_s: Vec<f64>,
 }
 
 /// Estimates q̂ of KF, EKF, SMO, MEKF in one trace record (layout of WGSL pipeline.wgsl).
@@ -122,10 +123,7 @@ fn run_gpu_with<R: Real>(
 ) -> Result<(EnsembleStats, Vec<RunRecord>), CampaignError> {
     let set = settings(scenario);
     let pipeline = gpu.pipeline_wg(&PIPELINE, R::PRECISION, o.workgroup_size)?;
-    let mut chunk = o.chunk.max(1);
-    if gpu.is_llvmpipe() {
-        chunk = chunk.min(crate::gpu::LLVMPIPE_PIPELINE_MAX_STEPS);
-    }
+    let chunk = gpu.pipeline_chunk(o.chunk);
     let batch = batch_size::<R>(gpu, chunk, o)? as usize;
     let window_start = run::window_start(&set);
     let period = set.log_period_steps.max(1);
@@ -147,14 +145,9 @@ fn run_gpu_with<R: Real>(
         let mut host = Vec::with_capacity(block.len());
         for (r, p, d) in block {
             draws.push(d);
-            let out = RunOutput {
-                metrics: Vec::new(),
-                times_s: Vec::new(),
-                summary: RunAcc::default().summarise(&p, &set),
-                mekf_mis_err_arcsec: [[f64::NAN; 3]; CALIBRATED_HEADS],
-            };
             let s = truth::initial_state(&p);
-            host.push(HostRun { run: r, rng: RunStreams::new(seed, r), s, acc: RunAcc::default(), out, p });
+            let (acc, metrics, times_s) = (RunAcc::default(), Vec::new(), Vec::new());
+            host.push(HostRun { run: r, rng: RunStreams::new(seed, r), s, acc, metrics, times_s, p });
         }
         let params: Vec<InstanceParams> = host.iter().map(|h| h.p).collect();
         let gb = PipelineBatch::<R>::new(gpu, &params, chunk);
@@ -181,33 +174,33 @@ fn run_gpu_with<R: Real>(
             if step0.is_multiple_of(period) {
                 let banks = gb.read_banks(gpu)?;
                 host.par_iter_mut().zip(banks).for_each(|(h, b)| {
-                    for e in 0..4 {
-                        h.acc.non_finite[e] |= !b.is_finite(e);
-                    }
-                    let m: [f64; N_METRICS] = run::metrics_at(&h.p, &h.s, &b);
+                    h.acc.note_finite(&b);
+                    let m = run::metrics_at(&h.p, &h.s, &b);
                     let t = truth::time_of(&h.p, h.s.step);
                     h.acc.log_sample(&m, t, h.s.step >= window_start, &set);
-                    h.out.metrics.push(m);
-                    h.out.times_s.push(t);
+                    h.metrics.push(m);
+                    h.times_s.push(t);
                 });
             }
         }
         let banks = gb.read_banks(gpu)?;
-        for ((h, b), d) in host.iter_mut().zip(banks).zip(draws) {
-            for e in 0..4 {
-                h.acc.non_finite[e] |= !b.is_finite(e);
-            }
-            h.out.summary = h.acc.summarise(&h.p, &set);
-            h.out.mekf_mis_err_arcsec = run::mekf_mis_err(&h.p, &b.mekf.mis);
-            stats.add(&h.out);
+        done += host.len() as u32;
+        for ((mut h, b), d) in host.into_iter().zip(banks).zip(draws) {
+            h.acc.note_finite(&b);
+            let out = RunOutput {
+                summary: h.acc.summarise(&h.p, &set),
+                mekf_mis_err_arcsec: run::mekf_mis_err(&h.p, &b.mekf.mis),
+                metrics: h.metrics,
+                times_s: h.times_s,
+            };
+            stats.add(&out);
             records.push(RunRecord {
                 run: h.run,
                 draws: d,
-                summary: h.out.summary,
-                mekf_mis_err_arcsec: h.out.mekf_mis_err_arcsec,
+                summary: out.summary,
+                mekf_mis_err_arcsec: out.mekf_mis_err_arcsec,
             });
         }
-        done += host.len() as u32;
         progress(done);
     }
     Ok((stats, records))

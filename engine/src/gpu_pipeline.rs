@@ -2,7 +2,7 @@
 //! twins of the WGSL estimator structs, their construction from the reference, and a runner.
 
 use crate::gpu::{GpuContext, GpuError};
-use crate::gpu_truth::{Dispatch, Real, TruthParamsGpu, TruthStateGpu, TruthStepUniform, real_pod};
+use crate::gpu_truth::{Chunk, Dispatch, Real, TruthParamsGpu, TruthStateGpu, dispatch_chunk, real_pod};
 use attmc_reference::bank::Bank;
 use attmc_reference::mekf::{CALIBRATED_HEADS, LF0, Mekf, N};
 use attmc_reference::params::{FilterTuning, InstanceParams};
@@ -213,23 +213,9 @@ impl<R: Real> PipelineBatch<R> {
         trace: bool,
     ) -> Result<Vec<f64>, GpuError> {
         assert!(!trace || n_steps <= self.trace_steps, "trace longer than its buffer");
-        let u = TruthStepUniform {
-            key: attmc_reference::rng::seed_key(seed),
-            run_base,
-            step0,
-            n_steps,
-            count: self.n as u32,
-            trace: u32::from(trace),
-            pad: 0,
-        };
-        let ubuf = gpu.uniform("step.uniform", bytemuck::bytes_of(&u));
-        let mut entries = vec![(0, &ubuf)];
-        for (k, b) in self.bufs.iter().enumerate() {
-            entries.push((k as u32 + 1, b));
-        }
-        entries.push((7, &self.trace));
-        let bind = gpu.bind(pipeline, &entries);
-        gpu.dispatch_1d_wg(pipeline, &bind, self.n as u32, workgroup_size);
+        let refs: Vec<&wgpu::Buffer> = self.bufs.iter().collect();
+        let at = Chunk { seed, run_base, step0, n_steps, workgroup_size, trace };
+        dispatch_chunk(gpu, pipeline, &refs, &self.trace, self.n, &at);
         if !trace {
             return Ok(Vec::new());
         }
@@ -308,10 +294,7 @@ pub fn run_pipeline<R: Real>(
     trace: bool,
 ) -> Result<PipelineRun, GpuError> {
     let pipeline = gpu.pipeline_wg(&PIPELINE, R::PRECISION, d.workgroup_size)?;
-    let mut chunk = d.chunk.max(1).min(d.steps.max(1));
-    if gpu.is_llvmpipe() {
-        chunk = chunk.min(crate::gpu::LLVMPIPE_PIPELINE_MAX_STEPS);
-    }
+    let chunk = gpu.pipeline_chunk(d.chunk).min(d.steps.max(1));
     let n = params.len();
     let batch = PipelineBatch::<R>::new(gpu, params, if trace { chunk } else { 1 });
     let w = PIPELINE_TRACE_WIDTH;

@@ -292,6 +292,46 @@ impl Dispatch {
     }
 }
 
+/// Where one dispatch of a stepping stage starts and how far it goes.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Chunk {
+    pub seed: u64,
+    /// Run index of instance 0.
+    pub run_base: u32,
+    pub step0: u32,
+    pub n_steps: u32,
+    pub workgroup_size: u32,
+    /// Write the per-step trace.
+    pub trace: bool,
+}
+
+/// One dispatch of a stepping stage over `n` instances: binding 0 the [`TruthStepUniform`],
+/// then `buffers` in order, then `trace`.
+pub(crate) fn dispatch_chunk(
+    gpu: &GpuContext,
+    pipeline: &wgpu::ComputePipeline,
+    buffers: &[&wgpu::Buffer],
+    trace: &wgpu::Buffer,
+    n: usize,
+    c: &Chunk,
+) {
+    let u = TruthStepUniform {
+        key: attmc_reference::rng::seed_key(c.seed),
+        run_base: c.run_base,
+        step0: c.step0,
+        n_steps: c.n_steps,
+        count: n as u32,
+        trace: u32::from(c.trace),
+        pad: 0,
+    };
+    let ubuf = gpu.uniform("step.uniform", bytemuck::bytes_of(&u));
+    let mut entries = vec![(0, &ubuf)];
+    entries.extend(buffers.iter().enumerate().map(|(k, b)| (k as u32 + 1, *b)));
+    entries.push((buffers.len() as u32 + 1, trace));
+    let bind = gpu.bind(pipeline, &entries);
+    gpu.dispatch_1d_wg(pipeline, &bind, n as u32, c.workgroup_size);
+}
+
 /// Dispatch a stepping stage (truth or pipeline) over `steps` steps, `chunk` per dispatch.
 /// Binding 0 is the per-dispatch [`TruthStepUniform`], then `buffers` in order, then the trace
 /// buffer; returns the trace (per instance, per step, `trace_width` reals, widened to f64) when
@@ -316,28 +356,8 @@ pub(crate) fn dispatch_steps<R: Real>(
     let mut step0 = 0;
     while step0 < steps {
         let n_steps = chunk.min(steps - step0);
-        let u = TruthStepUniform {
-            key: attmc_reference::rng::seed_key(seed),
-            run_base,
-            step0,
-            n_steps,
-            count: n as u32,
-            trace: u32::from(trace),
-            pad: 0,
-        };
-        let ubuf = gpu.uniform("step.uniform", bytemuck::bytes_of(&u));
-        let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: ubuf.as_entire_binding() }];
-        for (k, b) in buffers.iter().enumerate() {
-            entries.push(wgpu::BindGroupEntry { binding: k as u32 + 1, resource: b.as_entire_binding() });
-        }
-        let last = buffers.len() as u32 + 1;
-        entries.push(wgpu::BindGroupEntry { binding: last, resource: trace_buf.as_entire_binding() });
-        let bind = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("step"),
-            layout: &pipeline.get_bind_group_layout(0),
-            entries: &entries,
-        });
-        gpu.dispatch_1d_wg(pipeline, &bind, n as u32, d.workgroup_size);
+        let at = Chunk { seed, run_base, step0, n_steps, workgroup_size: d.workgroup_size, trace };
+        dispatch_chunk(gpu, pipeline, buffers, &trace_buf, n, &at);
         if trace {
             let bytes =
                 gpu.read(&trace_buf, (n * n_steps as usize * trace_width * std::mem::size_of::<R>()) as u64)?;

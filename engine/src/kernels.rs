@@ -44,15 +44,7 @@ pub fn rng_fill(
     let out_u32 = gpu.storage("rng_fill.out_u32", n * 16);
     let normal_bytes = if p.normals != 0 { n * 4 * precision.size() as u64 } else { 16 };
     let out_normals = gpu.storage("rng_fill.out_normals", normal_bytes);
-    let bind = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some("rng_fill"),
-        layout: &pipeline.get_bind_group_layout(0),
-        entries: &[
-            wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() },
-            wgpu::BindGroupEntry { binding: 1, resource: out_u32.as_entire_binding() },
-            wgpu::BindGroupEntry { binding: 2, resource: out_normals.as_entire_binding() },
-        ],
-    });
+    let bind = gpu.bind(&pipeline, &[(0, &uniform), (1, &out_u32), (2, &out_normals)]);
     gpu.dispatch_1d(&pipeline, &bind, p.count);
     let raw = gpu.read(&out_u32, n * 16)?;
     let blocks = bytemuck::cast_slice::<u8, [u32; 4]>(&raw).to_vec();
@@ -77,22 +69,13 @@ mod tests {
     #[test]
     fn rng_fill_params_layout_matches_wgsl() {
         for p in [Precision::F32, Precision::F64] {
-            let v = attmc_shaders::validate(&RNG_FILL, p).unwrap();
-            let l = v.struct_layout("RngFillParams").unwrap();
-            assert_eq!(l.size as usize, std::mem::size_of::<RngFillParams>());
-            let host = [
-                ("key", std::mem::offset_of!(RngFillParams, key)),
-                ("run", std::mem::offset_of!(RngFillParams, run)),
-                ("stream", std::mem::offset_of!(RngFillParams, stream)),
-                ("step", std::mem::offset_of!(RngFillParams, step)),
-                ("block_base", std::mem::offset_of!(RngFillParams, block_base)),
-                ("count", std::mem::offset_of!(RngFillParams, count)),
-                ("normals", std::mem::offset_of!(RngFillParams, normals)),
-            ];
-            let wgsl: Vec<(String, usize)> =
-                l.members.iter().map(|(n, o)| (n.clone(), *o as usize)).collect();
-            let host: Vec<(String, usize)> = host.iter().map(|(n, o)| (n.to_string(), *o)).collect();
-            assert_eq!(wgsl, host);
+            check_layout!(
+                RNG_FILL,
+                RngFillParams,
+                "RngFillParams",
+                p,
+                [key, run, stream, step, block_base, count, normals]
+            );
         }
     }
 }

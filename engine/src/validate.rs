@@ -6,9 +6,10 @@ use attmc_reference::run::{self, N_METRICS};
 use attmc_shaders::Precision;
 
 /// f64 GPU vs f64 reference, mean and std of every attitude-error metric at every logged time:
-/// the two compute the same operations in the same order except summation order inside the
-/// ensemble reduction (≤ 1e-15) and a few fused products, so trajectories agree to ~1e-13;
-/// 1e-9 leaves four decades of margin.
+/// the estimators run the same operations in the same order (the GPU's f64 truth is
+/// bit-identical, the metrics are the reference's own code), so only rounding differences in
+/// the filters remain; measured ≤ 5.2e-11 (thesis cases 1–3, 128 runs × 300 s), so 1e-9 leaves
+/// more than an order of magnitude of margin for longer runs.
 pub const ATT_REL_F64: f64 = 1e-9;
 /// f64, the other metrics (rate error, NEES, bias, scale, misalignment): the NEES quadratic
 /// forms are solved by Gaussian elimination on the GPU and by nalgebra's LU on the reference,
