@@ -67,6 +67,10 @@ pub struct EstimatorSummary {
     /// Thesis misalignment residual (eq 4.6) averaged over the window, minus the truth, per
     /// head and sensor axis, arcsec.
     pub thesis_mis_err_arcsec: [[f64; 3]; CALIBRATED_HEADS],
+    /// Chattering: RMS over the steady window of the step-to-step change of the attitude-error
+    /// vector, divided by √2 (for a white error this is its standard deviation; a slowly
+    /// varying error contributes nothing), arcsec. NaN when the window holds fewer than two steps.
+    pub chatter_arcsec: f64,
 }
 
 /// A run's outputs.
@@ -202,6 +206,12 @@ pub struct RunAcc {
     pub mis_sum: [[Vector3<f64>; CALIBRATED_HEADS]; 4],
     /// Number of residuals per estimator and head.
     pub mis_n: [[u32; CALIBRATED_HEADS]; 4],
+    /// Σ |e_k − e_(k−1)|² of the attitude-error vector over consecutive window steps, rad².
+    pub chat_sum_sq: [f64; 4],
+    /// Number of differences in `chat_sum_sq`.
+    pub chat_n: [u32; 4],
+    /// The previous window step's attitude-error vector (None before the first).
+    pub prev_err: [Option<Vector3<f64>>; 4],
 }
 
 impl RunAcc {
@@ -226,6 +236,19 @@ impl RunAcc {
                     self.mis_n[i][h] += 1;
                 }
             }
+        }
+    }
+
+    /// Fold one window step's attitude-error vectors e = rotvec(q_BI ⊗ q̂_BI⁻¹) into the
+    /// chattering measure (an estimator with no estimate yet restarts its difference chain).
+    pub fn add_step_errors(&mut self, q_true: &Quat, q_hat: &[Option<Quat>; 4]) {
+        for (i, q) in q_hat.iter().enumerate() {
+            let e = q.map(|q| q_true.mul(&q.normalized().conj()).to_rotvec());
+            if let (Some(e), Some(prev)) = (e, self.prev_err[i]) {
+                self.chat_sum_sq[i] += (e - prev).norm_squared();
+                self.chat_n[i] += 1;
+            }
+            self.prev_err[i] = e;
         }
     }
 
@@ -262,6 +285,11 @@ impl RunAcc {
                 convergence_s: if self.above_now[i] { f64::NAN } else { self.last_above[i] },
                 diverged: self.non_finite[i] || mx.is_nan() || mx > set.divergence_rad,
                 thesis_mis_err_arcsec: thesis,
+                chatter_arcsec: if self.chat_n[i] == 0 {
+                    f64::NAN
+                } else {
+                    (self.chat_sum_sq[i] / (2.0 * f64::from(self.chat_n[i]))).sqrt() * ARCSEC_PER_RAD
+                },
             }
         })
     }
@@ -283,6 +311,32 @@ pub fn mekf_mis_err(
 
 /// Run one instance: truth (controller fed the true state), sensors and all four estimators.
 pub fn simulate(p: &InstanceParams, seed: u64, run: u32, set: &RunSettings) -> RunOutput {
+    simulate_traced(p, seed, run, set, |_| {})
+}
+
+/// One step of a run as `attmc replay` traces it: the truth after the step, the sensor
+/// outputs produced in it and the estimators after processing them.
+pub struct StepView<'a> {
+    /// Time after the step, s.
+    pub t_s: f64,
+    /// Truth state.
+    pub truth: &'a TruthState,
+    /// Control torque applied during the step, N·m.
+    pub control_nm: &'a Vector3<f64>,
+    /// Sensor outputs of the step.
+    pub meas: &'a truth::Measurements,
+    /// The four estimators.
+    pub bank: &'a Bank,
+}
+
+/// [`simulate`], calling `trace` after every step (the full per-step trace of `attmc replay`).
+pub fn simulate_traced(
+    p: &InstanceParams,
+    seed: u64,
+    run: u32,
+    set: &RunSettings,
+    mut trace: impl FnMut(&StepView),
+) -> RunOutput {
     let rng = RunStreams::new(seed, run);
     let mut s = truth::initial_state(p);
     let mut bank = Bank::new(p);
@@ -296,6 +350,7 @@ pub fn simulate(p: &InstanceParams, seed: u64, run: u32, set: &RunSettings) -> R
             convergence_s: f64::NAN,
             diverged: false,
             thesis_mis_err_arcsec: [[f64::NAN; 3]; CALIBRATED_HEADS],
+            chatter_arcsec: f64::NAN,
         }; 4],
         mekf_mis_err_arcsec: [[f64::NAN; 3]; CALIBRATED_HEADS],
     };
@@ -310,7 +365,9 @@ pub fn simulate(p: &InstanceParams, seed: u64, run: u32, set: &RunSettings) -> R
         bank.step(p, &inputs);
         acc.note_finite(&bank);
         if s.step >= window_start {
-            acc.add_residuals(p, &std::array::from_fn(|i| estimate_bi(p, &bank, i, t)), &meas.heads);
+            let q_hat = std::array::from_fn(|i| estimate_bi(p, &bank, i, t));
+            acc.add_residuals(p, &q_hat, &meas.heads);
+            acc.add_step_errors(&s.q_bi, &q_hat);
         }
         if s.step.is_multiple_of(set.log_period_steps) {
             let m = metrics_at(p, &s, &bank);
@@ -318,6 +375,7 @@ pub fn simulate(p: &InstanceParams, seed: u64, run: u32, set: &RunSettings) -> R
             out.metrics.push(m);
             out.times_s.push(t);
         }
+        trace(&StepView { t_s: t, truth: &s, control_nm: &u, meas: &meas, bank: &bank });
     }
     out.summary = acc.summarise(p, set);
     out.mekf_mis_err_arcsec = mekf_mis_err(p, &bank.mekf.mis);

@@ -106,39 +106,75 @@ pub fn log_times(scenario: &Scenario, set: &RunSettings) -> Vec<f64> {
         .collect()
 }
 
+/// One instance of a campaign: its run index (which selects its random streams), the group its
+/// statistics go to (a sweep point; 0 in a plain campaign), its parameters and its draws.
+#[derive(Clone, Debug)]
+pub struct Instance {
+    /// Run index.
+    pub run: u32,
+    /// Statistics group.
+    pub group: usize,
+    /// Parameters.
+    pub params: attmc_reference::params::InstanceParams,
+    /// What it drew for each dispersed parameter.
+    pub draws: Draws,
+}
+
+/// The instances of runs `runs` of a scenario, all in group 0.
+pub fn instances(
+    scenario: &Scenario,
+    seed: u64,
+    runs: std::ops::Range<u32>,
+) -> Result<Vec<Instance>, ScenarioError> {
+    runs.map(|r| {
+        scenario.instance(seed, r).map(|(params, draws)| Instance { run: r, group: 0, params, draws })
+    })
+    .collect()
+}
+
 /// Run `runs` of a scenario on the CPU; `progress` is told how many runs are done.
 pub fn run_cpu(
     scenario: &Scenario,
     seed: u64,
     runs: std::ops::Range<u32>,
-    mut progress: impl FnMut(u32),
+    progress: impl FnMut(u32),
 ) -> Result<(EnsembleStats, Vec<RunRecord>), ScenarioError> {
+    let (mut stats, records) =
+        run_cpu_instances(scenario, seed, instances(scenario, seed, runs)?, 1, progress);
+    Ok((stats.pop().expect("one group"), records))
+}
+
+/// Run the given instances on the CPU (timing from `scenario`); statistics per group
+/// (`groups` of them), records in instance order. Statistics are folded in instance order.
+pub fn run_cpu_instances(
+    scenario: &Scenario,
+    seed: u64,
+    instances: Vec<Instance>,
+    groups: usize,
+    mut progress: impl FnMut(u32),
+) -> (Vec<EnsembleStats>, Vec<RunRecord>) {
     let set = settings(scenario);
-    let mut stats = EnsembleStats::new(log_times(scenario, &set));
-    let mut records = Vec::with_capacity(runs.len());
-    // Bounded memory: a batch of runs in parallel, folded in run order.
-    let batch = (rayon::current_num_threads() as u32 * 4).max(1);
-    let mut start = runs.start;
-    while start < runs.end {
-        let end = (start + batch).min(runs.end);
-        let params: Vec<_> = (start..end)
-            .map(|r| scenario.instance(seed, r).map(|(p, d)| (r, p, d)))
-            .collect::<Result<_, _>>()?;
+    let mut stats = vec![EnsembleStats::new(log_times(scenario, &set)); groups];
+    let mut records = Vec::with_capacity(instances.len());
+    // Bounded memory: a batch of runs in parallel, folded in instance order.
+    let batch = (rayon::current_num_threads() * 4).max(1);
+    let mut done = 0;
+    for block in instances.chunks(batch) {
         let outs: Vec<RunOutput> =
-            params.par_iter().map(|(r, p, _)| run::simulate(p, seed, *r, &set)).collect();
-        for ((r, _, draws), out) in params.into_iter().zip(outs) {
-            stats.add(&out);
+            block.par_iter().map(|i| run::simulate(&i.params, seed, i.run, &set)).collect();
+        for (i, out) in block.iter().zip(outs) {
+            stats[i.group].add(&out);
             records.push(RunRecord {
-                run: r,
-                draws,
+                run: i.run,
+                draws: i.draws.clone(),
                 summary: out.summary,
                 mekf_mis_err_arcsec: out.mekf_mis_err_arcsec,
             });
         }
-        progress(end - runs.start);
-        start = end;
+        done += block.len() as u32;
+        progress(done);
     }
-    Ok((stats, records))
+    (stats, records)
 }
 
 /// Headline figures per estimator over a campaign's runs (non-diverged ones).
@@ -158,6 +194,8 @@ pub struct Headline {
     pub convergence_median_s: f64,
     /// Runs that never converged below the threshold.
     pub not_converged: usize,
+    /// Mean over runs of the chattering measure (SPEC §5 extension, `EstimatorSummary`), arcsec.
+    pub chatter_mean_arcsec: f64,
     /// RMS per axis over runs and heads of the thesis-method misalignment error, arcsec.
     pub thesis_mis_rms_arcsec: f64,
     /// RMS per axis over runs and heads of the MEKF misalignment error, arcsec (MEKF only).
@@ -202,7 +240,11 @@ pub fn headline(records: &[RunRecord]) -> Vec<Headline> {
             } else {
                 f64::NAN
             };
-            let mean = rms.iter().sum::<f64>() / rms.len().max(1) as f64;
+            let mean = if rms.is_empty() { f64::NAN } else { rms.iter().sum::<f64>() / rms.len() as f64 };
+            let chat: Vec<f64> =
+                ok.iter().map(|r| r.summary[e].chatter_arcsec).filter(|c| c.is_finite()).collect();
+            let chatter =
+                if chat.is_empty() { f64::NAN } else { chat.iter().sum::<f64>() / chat.len() as f64 };
             Headline {
                 estimator: NAMES[e],
                 runs: records.len(),
@@ -211,6 +253,7 @@ pub fn headline(records: &[RunRecord]) -> Vec<Headline> {
                 att_rms_p95_arcsec: percentile(&mut rms, 0.95),
                 convergence_median_s: conv_median,
                 not_converged,
+                chatter_mean_arcsec: chatter,
                 thesis_mis_rms_arcsec: thesis,
                 mekf_mis_rms_arcsec: mekf,
             }

@@ -34,6 +34,17 @@ enum Command {
     /// ensemble statistic; exit 0 when all agree within tolerance, 1 when not.
     #[command(after_help = VALIDATE_EXIT_CODES)]
     Validate(ValidateArgs),
+    /// Sweep scenario parameters (a grid or a Latin hypercube): every point × its runs in one
+    /// campaign; per-point figures, the best point by each criterion and the Pareto front.
+    #[command(after_help = EXIT_CODES)]
+    Sweep(SweepArgs),
+    /// Re-run one run of a finished campaign on the reference with a full per-step trace (the
+    /// same random streams) and set it beside that run's recorded summary.
+    #[command(after_help = EXIT_CODES)]
+    Replay(ReplayArgs),
+    /// Merge the output directories of a campaign's shards (`run --shard i/n`) exactly.
+    #[command(after_help = EXIT_CODES)]
+    Merge(MergeArgs),
     /// List the GPU adapters with their features and limits.
     #[command(after_help = EXIT_CODES)]
     Devices {
@@ -112,20 +123,76 @@ struct ValidateArgs {
 
 #[derive(clap::Args, Debug)]
 struct RunArgs {
+    /// Preset name or TOML scenario file [default: thesis-case1].
+    #[arg(long)]
+    scenario: Option<String>,
+    /// Number of Monte Carlo runs of the whole campaign (all shards) [default: 1].
+    #[arg(long)]
+    runs: Option<u32>,
+    /// Override the scenario's duration, s.
+    #[arg(long, allow_negative_numbers = true)]
+    duration: Option<f64>,
+    /// Campaign seed (64 bits): run i of seed s is the same wherever and however it runs [default: 1].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Output directory (created if missing).
+    #[arg(long, default_value = "attmc-out")]
+    out: PathBuf,
+    /// Where to run [default: auto].
+    #[arg(long, value_enum)]
+    backend: Option<Backend>,
+    /// GPU arithmetic precision [default: f32].
+    #[arg(long, value_enum)]
+    precision: Option<PrecisionArg>,
+    /// Runs whose truth and sensor outputs are written in full to timeseries.csv
+    /// (comma-separated indices; empty for none).
+    #[arg(long, default_value = "0")]
+    trace_runs: String,
+    /// Run only shard i of n (0-based): runs [i N / n, (i + 1) N / n); `attmc merge` combines
+    /// the shards' directories.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Runs per checkpointed block (a kill loses at most one block) [default: 1024 on the CPU,
+    /// 65536 on a GPU].
+    #[arg(long)]
+    block_runs: Option<u32>,
+    /// Finish the unfinished campaign in DIR (its checkpoint gives every setting; options
+    /// given as well must agree with it).
+    #[arg(long, value_name = "DIR", conflicts_with = "out")]
+    resume: Option<PathBuf>,
+    /// No progress or summary on stderr.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(clap::Args, Debug)]
+struct SweepArgs {
     /// Preset name or TOML scenario file.
     #[arg(long, default_value = "thesis-case1")]
     scenario: String,
-    /// Number of Monte Carlo runs.
-    #[arg(long, default_value_t = 1)]
+    /// A swept parameter: PATH=LO:HI:N (N values from LO to HI), PATH=V1,V2,.. or, with
+    /// --lhs, PATH=LO:HI. PATH is a scenario field (a unique suffix is enough:
+    /// smo.switching_gain); an array field without [i] gets the value in every element.
+    #[arg(long = "param", value_name = "PATH=SPEC", required = true)]
+    params: Vec<String>,
+    /// Latin hypercube of this many points over the --param ranges instead of their grid.
+    #[arg(long, value_name = "POINTS")]
+    lhs: Option<u32>,
+    /// Monte Carlo runs per point (point p's run m uses run m's random streams: common random
+    /// numbers across points).
+    #[arg(long, default_value_t = 16)]
     runs: u32,
     /// Override the scenario's duration, s.
     #[arg(long, allow_negative_numbers = true)]
     duration: Option<f64>,
-    /// Campaign seed (64 bits): run i of seed s is the same wherever and however it runs.
+    /// Campaign seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// The estimator whose figures rank the points.
+    #[arg(long, value_enum, default_value_t = EstimatorArg::Smo)]
+    estimator: EstimatorArg,
     /// Output directory (created if missing).
-    #[arg(long, default_value = "attmc-out")]
+    #[arg(long, default_value = "attmc-sweep")]
     out: PathBuf,
     /// Where to run.
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
@@ -133,11 +200,57 @@ struct RunArgs {
     /// GPU arithmetic precision.
     #[arg(long, value_enum, default_value_t = PrecisionArg::F32)]
     precision: PrecisionArg,
-    /// Runs whose truth and sensor outputs are written in full to timeseries.csv
-    /// (comma-separated indices; empty for none).
-    #[arg(long, default_value = "0")]
-    trace_runs: String,
     /// No progress or summary on stderr.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// An estimator.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum EstimatorArg {
+    /// Linear Kalman filter.
+    Kf,
+    /// Extended Kalman filter.
+    Ekf,
+    /// Multiplicative EKF with misalignment states.
+    Mekf,
+    /// Sliding-mode observer.
+    Smo,
+}
+
+impl EstimatorArg {
+    fn index(self) -> usize {
+        use attmc_reference::bank;
+        match self {
+            EstimatorArg::Kf => bank::KF,
+            EstimatorArg::Ekf => bank::EKF,
+            EstimatorArg::Mekf => bank::MEKF,
+            EstimatorArg::Smo => bank::SMO,
+        }
+    }
+}
+
+#[derive(clap::Args, Debug)]
+struct ReplayArgs {
+    /// Which run of the campaign.
+    #[arg(long)]
+    run: u32,
+    /// A finished campaign's output directory.
+    dir: PathBuf,
+    /// Where to write the per-step trace [default: DIR/replay/run-I.csv].
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(clap::Args, Debug)]
+struct MergeArgs {
+    /// The shards' output directories (every shard of one campaign, any order).
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
+    /// Output directory of the merged campaign.
+    #[arg(long, default_value = "attmc-merged")]
+    out: PathBuf,
+    /// No summary on stderr.
     #[arg(long)]
     quiet: bool,
 }
@@ -192,6 +305,10 @@ where
             return code;
         }
     };
+    // Logging through RUST_LOG (default: warnings); a second call (tests) keeps the first logger.
+    let _ = env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn"))
+        .format_target(false)
+        .try_init();
     match try_main(cli) {
         Ok(()) => 0,
         Err(e) => {
@@ -205,6 +322,9 @@ fn try_main(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Run(a) => run(a),
         Command::Validate(a) => validate(a),
+        Command::Sweep(a) => sweep(a),
+        Command::Replay(a) => replay(a),
+        Command::Merge(a) => merge(a),
         Command::Scenario(ScenarioCmd::List) => {
             for p in PRESETS {
                 println!("{:<14} {}", p.name, p.summary);
@@ -368,64 +488,99 @@ fn validate(a: ValidateArgs) -> Result<(), CliError> {
     }
 }
 
-fn run(a: RunArgs) -> Result<(), CliError> {
-    if a.runs == 0 {
-        return Err(CliError::Input("--runs must be at least 1".into()));
-    }
-    let scenario = load_scenario(&a.scenario, a.duration)?;
-    let traced = parse_trace_runs(&a.trace_runs, a.runs)?;
-    // Every run's parameters must be drawable before any work starts.
-    for r in 0..a.runs {
-        scenario.instance(a.seed, r)?;
-    }
-    prepare_out_dir(&a.out)?;
-    let gpu = open_gpu(a.backend)?;
-    let mut campaign = Campaign::new(scenario.clone(), a.runs);
-    campaign.seed = a.seed;
-    campaign.precision = a.precision.precision();
-    campaign.backend = if gpu.is_some() { CampaignBackend::Gpu } else { CampaignBackend::Cpu };
-    if !a.quiet {
-        let device = match &gpu {
-            Some(g) => format!("GPU adapter {} ({})", g.report.name, campaign.precision),
-            None => format!("backend cpu, f64 reference ({} threads)", rayon::current_num_threads()),
-        };
-        eprintln!(
-            "attmc: {} — {} run(s) of {} s, seed {}, {device}",
-            scenario.name, a.runs, scenario.duration_s, a.seed
+/// A progress bar on stderr (runs done, instance-steps/s, ETA), shown once the work has taken
+/// more than a second, never with `--quiet` or when stderr is not a terminal.
+pub(crate) struct Progress {
+    bar: indicatif::ProgressBar,
+    t0: std::time::Instant,
+    shown: bool,
+    quiet: bool,
+    steps_per_run: f64,
+    base: u64,
+}
+
+impl Progress {
+    pub(crate) fn new(total_runs: u64, already_done: u64, steps_per_run: u32, quiet: bool) -> Self {
+        let bar = indicatif::ProgressBar::with_draw_target(
+            Some(total_runs),
+            indicatif::ProgressDrawTarget::hidden(),
         );
-    }
-    let t0 = std::time::Instant::now();
-    let quiet = a.quiet;
-    let total = a.runs;
-    let out = campaign.run(gpu.as_ref(), |done| {
-        if !quiet && total > 1 {
-            eprint!("\r  {done}/{total} runs");
-        }
-    })?;
-    let (stats, records) = (out.stats, out.records);
-    if !a.quiet && a.runs > 1 {
-        eprintln!();
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("  {bar:30} {pos}/{len} runs  {msg}  ETA {eta}")
+                .expect("a valid template"),
+        );
+        bar.set_position(already_done);
+        let t0 = std::time::Instant::now();
+        Self { bar, t0, shown: false, quiet, steps_per_run: f64::from(steps_per_run), base: already_done }
     }
 
-    // Everything is written under temporary names and renamed only once all succeeded.
-    let mut files = Vec::new();
-    let stats_path = a.out.join("stats.csv");
+    pub(crate) fn set(&mut self, done: u64) {
+        let secs = self.t0.elapsed().as_secs_f64();
+        if !self.shown && !self.quiet && secs > 1.0 {
+            self.bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+            self.shown = true;
+        }
+        let rate = (done.saturating_sub(self.base)) as f64 * self.steps_per_run / secs.max(1e-9);
+        self.bar.set_message(format!("{rate:.3e} instance-steps/s"));
+        self.bar.set_position(done);
+    }
+
+    pub(crate) fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+fn input_err(e: crate::job::JobError) -> CliError {
+    match e {
+        crate::job::JobError::Input(m) => CliError::Input(m),
+        crate::job::JobError::Campaign(c) => c.into(),
+        crate::job::JobError::Io(m) => CliError::Other(anyhow::anyhow!(m)),
+    }
+}
+
+/// Everything a finished campaign directory holds, written file by file under temporary
+/// names; `manifest.json` comes last, then the checkpoint goes.
+pub(crate) struct DirOutputs<'a> {
+    pub kind: &'a str,
+    pub dir: &'a Path,
+    pub scenario: &'a Scenario,
+    pub state: &'a crate::job::State,
+    pub stats: &'a crate::campaign::EnsembleStats,
+    pub records: &'a [crate::campaign::RunRecord],
+    /// A runs file to move into place as runs.csv (else runs.csv is written from `records`).
+    pub runs_file: Option<&'a Path>,
+    pub traced: &'a [u32],
+    pub precision: &'a str,
+}
+
+pub(crate) fn write_dir(o: &DirOutputs) -> Result<crate::report::Manifest, CliError> {
+    let dir = o.dir;
+    let mut files: Vec<String> = Vec::new();
+    let stats_path = dir.join("stats.csv");
     let mut f = AtomicFile::create(&stats_path).map_err(io_err(&stats_path))?;
-    output::write_stats(f.writer(), &stats).map_err(anyhow::Error::from)?;
-    files.push(f);
-    let runs_path = a.out.join("runs.csv");
-    let mut f = AtomicFile::create(&runs_path).map_err(io_err(&runs_path))?;
-    output::write_runs(f.writer(), &records, &scenario.dispersed_paths()).map_err(anyhow::Error::from)?;
-    files.push(f);
-    if !traced.is_empty() {
-        let ts_path = a.out.join("timeseries.csv");
+    output::write_stats(f.writer(), o.stats).map_err(anyhow::Error::from)?;
+    f.commit().map_err(io_err(&stats_path))?;
+    files.push("stats.csv".into());
+    let runs_path = dir.join("runs.csv");
+    match o.runs_file {
+        Some(src) => std::fs::rename(src, &runs_path).map_err(io_err(&runs_path))?,
+        None => {
+            let mut f = AtomicFile::create(&runs_path).map_err(io_err(&runs_path))?;
+            output::write_runs(f.writer(), o.records, &o.scenario.dispersed_paths())
+                .map_err(anyhow::Error::from)?;
+            f.commit().map_err(io_err(&runs_path))?;
+        }
+    }
+    files.push("runs.csv".into());
+    if !o.traced.is_empty() {
+        let ts_path = dir.join("timeseries.csv");
         let mut f = AtomicFile::create(&ts_path).map_err(io_err(&ts_path))?;
         {
-            let n_heads = scenario.star_tracker.heads.len();
+            let n_heads = o.scenario.star_tracker.heads.len();
             let mut w = csv::Writer::from_writer(f.writer());
             w.write_record(output::timeseries_header(n_heads)).map_err(anyhow::Error::from)?;
-            for &r in &traced {
-                for (run, samples) in cpu::truth_runs(&scenario, a.seed, r..r + 1)? {
+            for &r in o.traced {
+                for (run, samples) in cpu::truth_runs(o.scenario, o.state.identity.seed, r..r + 1)? {
                     for s in &samples {
                         w.write_record(output::timeseries_row(run, s, n_heads))
                             .map_err(anyhow::Error::from)?;
@@ -434,39 +589,515 @@ fn run(a: RunArgs) -> Result<(), CliError> {
             }
             w.flush().map_err(anyhow::Error::from)?;
         }
-        files.push(f);
+        f.commit().map_err(io_err(&ts_path))?;
+        files.push("timeseries.csv".into());
     }
-    for f in files {
-        f.commit().map_err(|e| anyhow::anyhow!("{}: {e}", a.out.display()))?;
+    let plots = crate::report::campaign_plots(dir, o.stats).map_err(CliError::Other)?;
+    files.extend(plots.iter().cloned());
+    crate::job::write_json(&dir.join(crate::job::CAMPAIGN_FILE), o.state).map_err(input_err)?;
+    files.push(crate::job::CAMPAIGN_FILE.into());
+    files.push("report.html".into());
+    files.push("manifest.json".into());
+    let id = &o.state.identity;
+    let steps = o.records.len() as f64 * f64::from(o.scenario.timing().steps);
+    let headline = crate::campaign::headline(o.records);
+    let manifest = crate::report::Manifest {
+        kind: o.kind.into(),
+        tool_version: env!("CARGO_PKG_VERSION").into(),
+        git_revision: crate::report::GIT_REVISION.into(),
+        scenario_name: o.scenario.name.clone(),
+        scenario_toml: id.scenario_toml.clone(),
+        seed: id.seed,
+        runs: o.records.len() as u32,
+        shard: format!("{}/{}", o.state.shard.index, o.state.shard.count),
+        backend: id.backend.clone(),
+        adapter: o.state.device.clone(),
+        precision: o.precision.into(),
+        start_time: o.state.started.clone(),
+        end_time: jiff::Timestamp::now().to_string(),
+        compute_s: o.state.compute_s,
+        instance_steps_per_s: steps / o.state.compute_s.max(1e-9),
+        headline: headline.iter().map(Into::into).collect(),
+        files,
+    };
+    crate::report::write_report(dir, &manifest, &[], &plots).map_err(CliError::Other)?;
+    crate::report::write_json_pretty(&dir.join("manifest.json"), &manifest).map_err(CliError::Other)?;
+    crate::job::finish(dir).map_err(input_err)?;
+    Ok(manifest)
+}
+
+fn print_headline(records: &[crate::campaign::RunRecord]) {
+    eprintln!(
+        "  {:<5} {:>8} {:>14} {:>14} {:>12} {:>12} {:>14} {:>14}",
+        "",
+        "diverged",
+        "att rms mean\"",
+        "att rms p95\"",
+        "conv med s",
+        "chatter\"",
+        "thesis mis\"",
+        "mekf mis\""
+    );
+    for h in crate::campaign::headline(records) {
+        eprintln!(
+            "  {:<5} {:>8} {:>14.3} {:>14.3} {:>12.1} {:>12.3} {:>14.3} {:>14.3}",
+            h.estimator,
+            h.diverged,
+            h.att_rms_mean_arcsec,
+            h.att_rms_p95_arcsec,
+            h.convergence_median_s,
+            h.chatter_mean_arcsec,
+            h.thesis_mis_rms_arcsec,
+            h.mekf_mis_rms_arcsec
+        );
     }
+}
+
+/// Check that an option given together with --resume agrees with the checkpoint.
+fn agree<T: PartialEq + std::fmt::Debug>(
+    opt: &str,
+    given: Option<T>,
+    stored: T,
+    dir: &Path,
+) -> Result<(), CliError> {
+    match given {
+        Some(g) if g != stored => Err(CliError::Input(format!(
+            "--resume {}: {opt} {g:?} disagrees with the checkpoint's {stored:?} (leave it out to resume)",
+            dir.display()
+        ))),
+        _ => Ok(()),
+    }
+}
+
+fn run(a: RunArgs) -> Result<(), CliError> {
+    let dir = a.resume.clone().unwrap_or_else(|| a.out.clone());
+    let (job, resume_from, gpu) = if let Some(rdir) = &a.resume {
+        let (job, st) = crate::job::Job::resume(rdir, Default::default()).map_err(input_err)?;
+        let id = &st.identity;
+        if let Some(name) = &a.scenario {
+            let given = load_scenario(name, a.duration)?;
+            if given.to_toml() != id.scenario_toml {
+                return Err(CliError::Input(format!(
+                    "--resume {}: the checkpoint is a campaign of scenario `{}`; --scenario {name}{} is another scenario",
+                    rdir.display(),
+                    job.campaign.scenario.name,
+                    a.duration.map(|d| format!(" --duration {d}")).unwrap_or_default()
+                )));
+            }
+        } else if a.duration.is_some() {
+            agree("--duration", a.duration, job.campaign.scenario.duration_s, rdir)?;
+        }
+        agree("--runs", a.runs, id.runs, rdir)?;
+        agree("--seed", a.seed, id.seed, rdir)?;
+        agree("--block-runs", a.block_runs, id.block_runs, rdir)?;
+        let shard = a.shard.as_deref().map(crate::job::Shard::parse).transpose().map_err(CliError::Input)?;
+        agree("--shard", shard, st.shard, rdir)?;
+        let stored_backend = if id.backend == "gpu" { Backend::Gpu } else { Backend::Cpu };
+        agree("--backend", a.backend.filter(|b| *b != Backend::Auto), stored_backend, rdir)?;
+        if id.backend == "gpu" {
+            agree("--precision", a.precision.map(|p| p.precision().to_string()), id.precision.clone(), rdir)?;
+        }
+        let gpu = open_gpu(stored_backend)?;
+        (job, Some(st), gpu)
+    } else {
+        let runs = a.runs.unwrap_or(1);
+        if runs == 0 {
+            return Err(CliError::Input("--runs must be at least 1".into()));
+        }
+        let shard = match &a.shard {
+            Some(t) => crate::job::Shard::parse(t).map_err(CliError::Input)?,
+            None => crate::job::Shard::WHOLE,
+        };
+        if a.block_runs == Some(0) {
+            return Err(CliError::Input("--block-runs must be at least 1".into()));
+        }
+        let scenario = load_scenario(a.scenario.as_deref().unwrap_or("thesis-case1"), a.duration)?;
+        let seed = a.seed.unwrap_or(1);
+        // Every run's parameters must be drawable before any work starts.
+        for r in 0..runs {
+            scenario.instance(seed, r)?;
+        }
+        if crate::job::checkpoint(&dir).is_some() {
+            return Err(CliError::Input(format!(
+                "--out {}: holds an unfinished campaign; finish it with `attmc run --resume {}` or remove the directory",
+                dir.display(),
+                dir.display()
+            )));
+        }
+        prepare_out_dir(&dir)?;
+        let gpu = open_gpu(a.backend.unwrap_or(Backend::Auto))?;
+        let mut campaign = Campaign::new(scenario, runs);
+        campaign.seed = seed;
+        campaign.precision = a.precision.unwrap_or(PrecisionArg::F32).precision();
+        campaign.backend = if gpu.is_some() { CampaignBackend::Gpu } else { CampaignBackend::Cpu };
+        let block = a.block_runs.unwrap_or(if gpu.is_some() { 1 << 16 } else { 1024 });
+        (crate::job::Job::new(campaign, runs, shard, block, dir.clone()), None, gpu)
+    };
+    let scenario = job.campaign.scenario.clone();
+    let shard_runs = job.campaign.runs.clone();
+    let traced: Vec<u32> = parse_trace_runs(&a.trace_runs, job.identity.runs)?
+        .into_iter()
+        .filter(|r| shard_runs.contains(r))
+        .collect();
+    let device = match &gpu {
+        Some(g) => format!("{}", g.report.name),
+        None => format!("reference ({} threads)", rayon::current_num_threads()),
+    };
     if !a.quiet {
-        let secs = t0.elapsed().as_secs_f64();
-        let steps = f64::from(a.runs) * f64::from(scenario.timing().steps);
+        let how = match &gpu {
+            Some(g) => format!("GPU adapter {} ({})", g.report.name, job.identity.precision),
+            None => format!("backend cpu, f64 reference ({} threads)", rayon::current_num_threads()),
+        };
+        let part = if job.shard == crate::job::Shard::WHOLE {
+            String::new()
+        } else {
+            format!(
+                ", shard {}/{} = runs {}..{}",
+                job.shard.index, job.shard.count, shard_runs.start, shard_runs.end
+            )
+        };
+        let resumed = resume_from.as_ref().map_or(String::new(), |st| {
+            format!(", resuming after {} block(s) of {}", st.blocks_done, st.identity.block_runs)
+        });
         eprintln!(
-            "  {secs:.2} s, {:.3e} instance-steps/s (truth, sensors and four estimators)",
-            steps / secs
+            "attmc: {} — {} run(s) of {} s, seed {}{part}{resumed}, {how}",
+            scenario.name, job.identity.runs, scenario.duration_s, job.identity.seed
         );
+    }
+    let already =
+        resume_from.as_ref().map_or(0, |st| u64::from(st.blocks_done) * u64::from(st.identity.block_runs));
+    let mut progress = Progress::new(
+        shard_runs.len() as u64,
+        already.min(shard_runs.len() as u64),
+        scenario.timing().steps,
+        a.quiet,
+    );
+    let fin = job
+        .run(gpu.as_ref(), &device, resume_from, |done| progress.set(u64::from(done)))
+        .map_err(input_err)?;
+    progress.finish();
+    let manifest = write_dir(&DirOutputs {
+        kind: "run",
+        dir: &dir,
+        scenario: &scenario,
+        state: &fin.state,
+        stats: &fin.stats,
+        records: &fin.records,
+        runs_file: Some(&fin.runs_file),
+        traced: &traced,
+        precision: &job.identity.precision,
+    })?;
+    if !a.quiet {
         eprintln!(
-            "  {:<5} {:>8} {:>14} {:>14} {:>12} {:>14} {:>14}",
-            "", "diverged", "att rms mean\"", "att rms p95\"", "conv med s", "thesis mis\"", "mekf mis\""
+            "  {:.2} s of computation, {:.3e} instance-steps/s (truth, sensors and four estimators)",
+            manifest.compute_s, manifest.instance_steps_per_s
         );
-        for h in crate::campaign::headline(&records) {
+        print_headline(&fin.records);
+        eprintln!("attmc: wrote {} in {}", manifest.files.join(", "), dir.display());
+    }
+    Ok(())
+}
+
+fn merge(a: MergeArgs) -> Result<(), CliError> {
+    let (state, stats, records) = crate::job::merge(&a.dirs).map_err(input_err)?;
+    let scenario = state.identity.scenario()?;
+    prepare_out_dir(&a.out)?;
+    let manifest = write_dir(&DirOutputs {
+        kind: "merge",
+        dir: &a.out,
+        scenario: &scenario,
+        state: &state,
+        stats: &stats,
+        records: &records,
+        runs_file: None,
+        traced: &[],
+        precision: &state.identity.precision,
+    })?;
+    if !a.quiet {
+        eprintln!("attmc merge: {} shard(s), {} runs of {}", a.dirs.len(), records.len(), scenario.name);
+        print_headline(&records);
+        eprintln!("attmc: wrote {} in {}", manifest.files.join(", "), a.out.display());
+    }
+    Ok(())
+}
+
+fn replay(a: ReplayArgs) -> Result<(), CliError> {
+    let path = a.dir.join(crate::job::CAMPAIGN_FILE);
+    if !path.exists() {
+        return Err(CliError::Input(format!(
+            "replay: {} is not a finished attmc campaign directory (no {})",
+            a.dir.display(),
+            crate::job::CAMPAIGN_FILE
+        )));
+    }
+    let st = crate::job::read_state(&path).map_err(input_err)?;
+    let scenario = st.identity.scenario()?;
+    let range = st.identity.shard_range(st.shard);
+    if !range.contains(&a.run) {
+        return Err(CliError::Input(format!(
+            "replay: --run {} is not in this directory's runs {}..{}",
+            a.run, range.start, range.end
+        )));
+    }
+    let records =
+        output::read_runs(&a.dir.join("runs.csv"), &scenario.dispersed_paths()).map_err(CliError::Input)?;
+    let recorded = records
+        .iter()
+        .find(|r| r.run == a.run)
+        .ok_or_else(|| CliError::Input(format!("replay: run {} is not in runs.csv", a.run)))?;
+    let out = a.out.clone().unwrap_or_else(|| a.dir.join("replay").join(format!("run-{}.csv", a.run)));
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        prepare_out_dir(parent)?;
+    }
+    let (p, _) = scenario.instance(st.identity.seed, a.run)?;
+    let set = crate::campaign::settings(&scenario);
+    let mut f = AtomicFile::create(&out).map_err(io_err(&out))?;
+    let replayed = {
+        let mut w = csv::Writer::from_writer(f.writer());
+        w.write_record(crate::replay::header()).map_err(anyhow::Error::from)?;
+        let mut err = None;
+        let o = attmc_reference::run::simulate_traced(&p, st.identity.seed, a.run, &set, |v| {
+            if err.is_none() {
+                err = w.write_record(crate::replay::row(&p, v)).err();
+            }
+        });
+        if let Some(e) = err {
+            return Err(CliError::Other(e.into()));
+        }
+        w.flush().map_err(anyhow::Error::from)?;
+        o
+    };
+    f.commit().map_err(io_err(&out))?;
+    println!(
+        "attmc replay: run {} of {} (seed {}), recorded on {} ({}), replayed on the f64 reference",
+        a.run, scenario.name, st.identity.seed, st.device, st.identity.precision
+    );
+    println!("{:<5} {:<22} {:>16} {:>16} {:>12}", "est", "summary", "recorded", "replayed", "rel diff");
+    for (e, name) in attmc_reference::bank::NAMES.iter().enumerate() {
+        let (g, r) = (&recorded.summary[e], &replayed.summary[e]);
+        for (what, x, y) in [
+            ("att_rms_arcsec", g.att_rms_arcsec, r.att_rms_arcsec),
+            ("att_max_arcsec", g.att_max_arcsec, r.att_max_arcsec),
+            ("convergence_s", g.convergence_s, r.convergence_s),
+            ("chatter_arcsec", g.chatter_arcsec, r.chatter_arcsec),
+            ("diverged", f64::from(u8::from(g.diverged)), f64::from(u8::from(r.diverged))),
+        ] {
+            let rel = if x == y { 0.0 } else { (x - y).abs() / x.abs().max(y.abs()) };
+            println!("{name:<5} {what:<22} {x:>16.6e} {y:>16.6e} {rel:>12.2e}");
+        }
+    }
+    println!("trace: {} ({} steps)", out.display(), set.steps);
+    Ok(())
+}
+
+fn sweep(a: SweepArgs) -> Result<(), CliError> {
+    use crate::sweep::{self as sw, CRITERIA};
+    if a.runs == 0 {
+        return Err(CliError::Input("--runs must be at least 1".into()));
+    }
+    let scenario = load_scenario(&a.scenario, a.duration)?;
+    let params: Vec<sw::SweptParam> = a
+        .params
+        .iter()
+        .map(|t| sw::parse_param(&scenario, t))
+        .collect::<Result<_, _>>()
+        .map_err(CliError::Input)?;
+    for (i, p) in params.iter().enumerate() {
+        if params[..i].iter().any(|q| q.path == p.path) {
+            return Err(CliError::Input(format!("--param `{}`: swept twice", p.name)));
+        }
+    }
+    let pts = sw::points(&params, a.lhs, a.seed).map_err(CliError::Input)?;
+    // Every point's scenario and every run's draws must be valid before any work starts.
+    let scenarios = sw::point_scenarios(&scenario, &params, &pts)?;
+    sw::instances(&scenarios, a.runs, a.seed)?;
+    prepare_out_dir(&a.out)?;
+    let gpu = open_gpu(a.backend)?;
+    let precision = a.precision.precision();
+    let total = pts.len() as u64 * u64::from(a.runs);
+    if !a.quiet {
+        let how = match &gpu {
+            Some(g) => format!("GPU adapter {} ({precision})", g.report.name),
+            None => format!("backend cpu, f64 reference ({} threads)", rayon::current_num_threads()),
+        };
+        eprintln!(
+            "attmc sweep: {} — {} point(s) × {} run(s) of {} s, seed {}, {how}",
+            scenario.name,
+            pts.len(),
+            a.runs,
+            scenario.duration_s,
+            a.seed
+        );
+    }
+    let started = jiff::Timestamp::now().to_string();
+    let mut progress = Progress::new(total, 0, scenario.timing().steps, a.quiet);
+    let out = sw::run(&scenario, &params, pts, a.runs, a.seed, gpu.as_ref().map(|g| (g, precision)), |d| {
+        progress.set(u64::from(d))
+    })?;
+    progress.finish();
+    let e = a.estimator.index();
+    let names: Vec<String> = params.iter().map(|p| p.path.to_string()).collect();
+    let dir = &a.out;
+    let mut files = Vec::new();
+
+    // points.csv
+    let pareto = sw::pareto(&out.results, e);
+    let path = dir.join("points.csv");
+    let mut f = AtomicFile::create(&path).map_err(io_err(&path))?;
+    {
+        let mut w = csv::Writer::from_writer(f.writer());
+        let mut h: Vec<String> = vec!["point".into()];
+        h.extend(names.iter().cloned());
+        for est in attmc_reference::bank::NAMES {
+            h.extend(CRITERIA.iter().map(|c| format!("{est}_{c}")));
+        }
+        h.push(format!("pareto_{}", attmc_reference::bank::NAMES[e]));
+        w.write_record(&h).map_err(anyhow::Error::from)?;
+        for (i, r) in out.results.iter().enumerate() {
+            let mut row = vec![i.to_string()];
+            row.extend(r.values.iter().map(|v| format!("{v:e}")));
+            for k in 0..4 {
+                row.extend(r.criteria(k).iter().map(|v| format!("{v:e}")));
+            }
+            row.push(u8::from(pareto.contains(&i)).to_string());
+            w.write_record(&row).map_err(anyhow::Error::from)?;
+        }
+        w.flush().map_err(anyhow::Error::from)?;
+    }
+    f.commit().map_err(io_err(&path))?;
+    files.push("points.csv".to_string());
+
+    // stats.csv (per point) and runs.csv (point and swept values first).
+    let path = dir.join("stats.csv");
+    let mut f = AtomicFile::create(&path).map_err(io_err(&path))?;
+    output::write_stats_points(f.writer(), &out.stats).map_err(anyhow::Error::from)?;
+    f.commit().map_err(io_err(&path))?;
+    files.push("stats.csv".into());
+    let path = dir.join("runs.csv");
+    let mut f = AtomicFile::create(&path).map_err(io_err(&path))?;
+    {
+        let draw_paths = scenario.dispersed_paths();
+        let mut w = csv::Writer::from_writer(f.writer());
+        let mut h = vec!["point".to_string()];
+        h.extend(names.iter().cloned());
+        h.extend(output::runs_header(&draw_paths));
+        w.write_record(&h).map_err(anyhow::Error::from)?;
+        for (k, r) in out.records.iter().enumerate() {
+            let p = k / a.runs as usize;
+            let mut row = vec![p.to_string()];
+            row.extend(out.results[p].values.iter().map(|v| format!("{v:e}")));
+            row.extend(output::runs_row(r, &draw_paths));
+            w.write_record(&row).map_err(anyhow::Error::from)?;
+        }
+        w.flush().map_err(anyhow::Error::from)?;
+    }
+    f.commit().map_err(io_err(&path))?;
+    files.push("runs.csv".into());
+
+    // Plots: one per criterion.
+    let mut plots = Vec::new();
+    let best: Vec<usize> = (0..CRITERIA.len()).map(|c| sw::best(&out.results, e, c)).collect();
+    for (c, crit) in CRITERIA.iter().enumerate().filter(|(c, _)| *c != 4) {
+        let vals: Vec<f64> = out.results.iter().map(|r| r.criteria(e)[c]).collect();
+        let title = format!("{} {crit}", attmc_reference::bank::NAMES[e].to_uppercase());
+        plots.extend(
+            crate::report::sweep_plot(
+                dir,
+                &format!("sweep_{crit}"),
+                &names,
+                &out.points,
+                &vals,
+                &title,
+                best[c],
+            )
+            .map_err(CliError::Other)?,
+        );
+    }
+    files.extend(plots.iter().cloned());
+    files.push("report.html".into());
+    files.push("manifest.json".into());
+
+    // Report sections: the best points and the Pareto front.
+    let point_desc = |i: usize| {
+        names
+            .iter()
+            .zip(&out.results[i].values)
+            .map(|(n, v)| format!("{n} = {v:.6}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let mut best_html =
+        String::from("<table><tr><th>criterion</th><th>point</th><th>parameters</th><th>value</th></tr>\n");
+    for (c, crit) in CRITERIA.iter().enumerate() {
+        best_html += &format!(
+            "<tr><td>{crit}</td><td>{}</td><td>{}</td><td>{:.4}</td></tr>\n",
+            best[c],
+            crate::report::esc(&point_desc(best[c])),
+            out.results[best[c]].criteria(e)[c]
+        );
+    }
+    best_html += "</table>\n";
+    let mut front = String::from("<table><tr><th>point</th><th>parameters</th>");
+    for c in CRITERIA {
+        front += &format!("<th>{c}</th>");
+    }
+    front += "</tr>\n";
+    for &i in &pareto {
+        front += &format!("<tr><td>{i}</td><td>{}</td>", crate::report::esc(&point_desc(i)));
+        for v in out.results[i].criteria(e) {
+            front += &format!("<td>{v:.4}</td>");
+        }
+        front += "</tr>\n";
+    }
+    front += "</table>\n";
+    let est_name = attmc_reference::bank::NAMES[e];
+    let steps = out.records.len() as f64 * f64::from(scenario.timing().steps);
+    let bh = &out.results[best[0]].headline;
+    let manifest = crate::report::Manifest {
+        kind: "sweep".into(),
+        tool_version: env!("CARGO_PKG_VERSION").into(),
+        git_revision: crate::report::GIT_REVISION.into(),
+        scenario_name: scenario.name.clone(),
+        scenario_toml: scenario.to_toml(),
+        seed: a.seed,
+        runs: out.records.len() as u32,
+        shard: "0/1".into(),
+        backend: if gpu.is_some() { "gpu".into() } else { "cpu".into() },
+        adapter: out.device.clone(),
+        precision: out.precision.clone(),
+        start_time: started,
+        end_time: jiff::Timestamp::now().to_string(),
+        compute_s: out.compute_s,
+        instance_steps_per_s: steps / out.compute_s.max(1e-9),
+        headline: bh.iter().map(Into::into).collect(),
+        files,
+    };
+    let sections = vec![
+        (
+            format!("Sweep: {} point(s) × {} run(s), ranked by the {est_name}", out.points.len(), a.runs),
+            format!(
+                "<p>Swept: {}. The key figures above are those of the best point by {}.</p>",
+                crate::report::esc(&names.join(", ")),
+                CRITERIA[0]
+            ),
+        ),
+        ("Best point by each criterion".to_string(), best_html),
+        (format!("Pareto front ({} point(s))", pareto.len()), front),
+    ];
+    crate::report::write_report(dir, &manifest, &sections, &plots).map_err(CliError::Other)?;
+    crate::report::write_json_pretty(&dir.join("manifest.json"), &manifest).map_err(CliError::Other)?;
+    if !a.quiet {
+        eprintln!("  best {est_name} point by criterion:");
+        for (c, crit) in CRITERIA.iter().enumerate() {
             eprintln!(
-                "  {:<5} {:>8} {:>14.3} {:>14.3} {:>12.1} {:>14.3} {:>14.3}",
-                h.estimator,
-                h.diverged,
-                h.att_rms_mean_arcsec,
-                h.att_rms_p95_arcsec,
-                h.convergence_median_s,
-                h.thesis_mis_rms_arcsec,
-                h.mekf_mis_rms_arcsec
+                "    {crit:<22} point {:>3}: {} ({:.4})",
+                best[c],
+                point_desc(best[c]),
+                out.results[best[c]].criteria(e)[c]
             );
         }
-        eprintln!(
-            "attmc: wrote stats.csv, runs.csv{} in {}",
-            if traced.is_empty() { "" } else { ", timeseries.csv" },
-            a.out.display()
-        );
+        eprintln!("  Pareto front: points {pareto:?}");
+        eprintln!("attmc: wrote {} in {}", manifest.files.join(", "), dir.display());
     }
     Ok(())
 }

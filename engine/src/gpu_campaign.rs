@@ -10,11 +10,11 @@
 //! accumulators and the ensemble reduction. A fused kernel holding them made llvmpipe's JIT
 //! take more than 10 minutes; see docs/gpu.md.
 
-use crate::campaign::{CampaignError, EnsembleStats, RunRecord, log_times, settings};
+use crate::campaign::{CampaignError, EnsembleStats, Instance, RunRecord, log_times, settings};
 use crate::gpu::GpuContext;
 use crate::gpu_pipeline::{PIPELINE_TRACE_WIDTH, PipelineBatch};
 use crate::gpu_truth::Real;
-use crate::scenario::{Draws, Scenario};
+use crate::scenario::Scenario;
 use attmc_reference::params::InstanceParams;
 use attmc_reference::quaternion::Quat;
 use attmc_reference::run::{self, N_METRICS, RunAcc, RunOutput};
@@ -70,6 +70,7 @@ pub fn batch_size<R: Real>(gpu: &GpuContext, chunk: u32, o: &GpuOptions) -> Resu
 /// The state one run carries on the host.
 struct HostRun {
     run: u32,
+    group: usize,
     p: InstanceParams,
     rng: RunStreams,
     s: TruthState,
@@ -95,59 +96,50 @@ pub fn run_gpu<R: Real>(
     o: &GpuOptions,
     progress: impl FnMut(u32),
 ) -> Result<(EnsembleStats, Vec<RunRecord>), CampaignError> {
-    let instances =
-        runs.map(|r| scenario.instance(seed, r).map(|(p, d)| (r, p, d))).collect::<Result<Vec<_>, _>>()?;
-    run_gpu_with::<R>(gpu, scenario, seed, instances, o, progress)
+    let instances = crate::campaign::instances(scenario, seed, runs)?;
+    let (mut stats, records) = run_gpu_instances::<R>(gpu, scenario, seed, instances, 1, o, progress)?;
+    Ok((stats.pop().expect("one group"), records))
 }
 
-/// Run the given instances (run index, parameters, draws; in increasing run order, parameters
-/// possibly edited, e.g. by a sweep or a test) on the GPU. Each run uses its own index's random
-/// streams; a batch is a block of consecutive run indices.
+/// Run the given instances (parameters possibly edited, e.g. by a sweep or a test) on the GPU
+/// in one campaign; statistics per group, records in instance order. Each run uses its own
+/// index's random streams; a batch is a block of instances with consecutive run indices.
 pub fn run_gpu_instances<R: Real>(
     gpu: &GpuContext,
     scenario: &Scenario,
     seed: u64,
-    instances: Vec<(u32, InstanceParams, Draws)>,
-    o: &GpuOptions,
-) -> Result<(EnsembleStats, Vec<RunRecord>), CampaignError> {
-    run_gpu_with::<R>(gpu, scenario, seed, instances, o, |_| {})
-}
-
-fn run_gpu_with<R: Real>(
-    gpu: &GpuContext,
-    scenario: &Scenario,
-    seed: u64,
-    instances: Vec<(u32, InstanceParams, Draws)>,
+    instances: Vec<Instance>,
+    groups: usize,
     o: &GpuOptions,
     mut progress: impl FnMut(u32),
-) -> Result<(EnsembleStats, Vec<RunRecord>), CampaignError> {
+) -> Result<(Vec<EnsembleStats>, Vec<RunRecord>), CampaignError> {
     let set = settings(scenario);
     let pipeline = gpu.pipeline_wg(&PIPELINE, R::PRECISION, o.workgroup_size)?;
     let chunk = gpu.pipeline_chunk(o.chunk);
     let batch = batch_size::<R>(gpu, chunk, o)? as usize;
     let window_start = run::window_start(&set);
     let period = set.log_period_steps.max(1);
-    let mut stats = EnsembleStats::new(log_times(scenario, &set));
+    let mut stats = vec![EnsembleStats::new(log_times(scenario, &set)); groups];
     let mut records = Vec::with_capacity(instances.len());
     let mut done = 0;
     let mut rest = instances.into_iter().peekable();
     while rest.peek().is_some() {
         // The next block of consecutive run indices, at most `batch` long.
-        let mut block: Vec<(u32, InstanceParams, Draws)> = Vec::new();
+        let mut block: Vec<Instance> = Vec::new();
         while let Some(next) = rest.peek() {
-            if block.len() == batch || block.last().is_some_and(|l| l.0 + 1 != next.0) {
+            if block.len() == batch || block.last().is_some_and(|l| l.run + 1 != next.run) {
                 break;
             }
             block.push(rest.next().expect("peeked"));
         }
-        let first_run = block[0].0;
+        let first_run = block[0].run;
         let mut draws = Vec::with_capacity(block.len());
         let mut host = Vec::with_capacity(block.len());
-        for (r, p, d) in block {
+        for Instance { run: r, group, params: p, draws: d } in block {
             draws.push(d);
             let s = truth::initial_state(&p);
             let (acc, metrics, times_s) = (RunAcc::default(), Vec::new(), Vec::new());
-            host.push(HostRun { run: r, rng: RunStreams::new(seed, r), s, acc, metrics, times_s, p });
+            host.push(HostRun { run: r, group, rng: RunStreams::new(seed, r), s, acc, metrics, times_s, p });
         }
         let params: Vec<InstanceParams> = host.iter().map(|h| h.p).collect();
         let gb = PipelineBatch::<R>::new(gpu, &params, chunk);
@@ -167,6 +159,7 @@ fn run_gpu_with<R: Real>(
                         let t = truth::time_of(&h.p, h.s.step);
                         let q_hat = run::estimates_bi(&h.p, t, &kf, &ekf, &smo, mekf);
                         h.acc.add_residuals(&h.p, &q_hat, &meas.heads);
+                        h.acc.add_step_errors(&h.s.q_bi, &q_hat);
                     }
                 }
             });
@@ -193,7 +186,7 @@ fn run_gpu_with<R: Real>(
                 metrics: h.metrics,
                 times_s: h.times_s,
             };
-            stats.add(&out);
+            stats[h.group].add(&out);
             records.push(RunRecord {
                 run: h.run,
                 draws: d,

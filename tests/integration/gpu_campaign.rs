@@ -3,7 +3,7 @@
 //! chunking and workgroup size, a poisoned instance excluded without touching the others, and
 //! automatic batching against the binding limit.
 
-use attmc::campaign::{EnsembleStats, RunRecord, run_cpu};
+use attmc::campaign::{EnsembleStats, Instance, RunRecord, run_cpu};
 use attmc::gpu_campaign::{GpuOptions, run_gpu, run_gpu_instances};
 use attmc::scenario::Scenario;
 use attmc::validate::compare;
@@ -25,15 +25,8 @@ fn scenario(preset: &str, duration_s: f64) -> Scenario {
 
 /// Bit patterns of everything a run record holds (NaN-safe equality).
 fn record_bits(r: &RunRecord) -> Vec<u64> {
-    let mut v = vec![u64::from(r.run)];
-    for s in &r.summary {
-        v.extend([s.att_rms_arcsec, s.att_max_arcsec, s.convergence_s].map(f64::to_bits));
-        v.push(u64::from(s.diverged));
-        v.extend(s.thesis_mis_err_arcsec.iter().flatten().map(|x| x.to_bits()));
-    }
-    v.extend(r.mekf_mis_err_arcsec.iter().flatten().map(|x| x.to_bits()));
-    v.extend(r.draws.iter().map(|(_, x)| x.to_bits()));
-    v
+    let paths: Vec<String> = r.draws.iter().map(|(p, _)| p.clone()).collect();
+    r.to_row(&paths).into_iter().map(f64::to_bits).collect()
 }
 
 /// Largest relative difference of count, mean, std, min and max over every statistic.
@@ -140,17 +133,17 @@ fn a_poisoned_instance_is_excluded_and_touches_nothing_else() {
     let Some(gpu) = gpu_or_skip("a_poisoned_instance_is_excluded_and_touches_nothing_else") else { return };
     let s = scenario("thesis-case1", 60.0);
     let inst = |r: u32| {
-        let (p, d) = s.instance(SEED, r).unwrap();
-        (r, p, d)
+        let (params, draws) = s.instance(SEED, r).unwrap();
+        Instance { run: r, group: 0, params, draws }
     };
     let without: Vec<_> = [0, 1, 3, 4].into_iter().map(inst).collect();
     let clean: Vec<_> = (0..5).map(inst).collect();
     let mut all = clean.clone();
-    all[2].1.estimators.mekf.q_misalignment = f64::NAN;
+    all[2].params.estimators.mekf.q_misalignment = f64::NAN;
     let o = GpuOptions::default();
-    let (cs, _) = run_gpu_instances::<f64>(gpu, &s, SEED, without, &o).unwrap();
-    let (_, clean_r) = run_gpu_instances::<f64>(gpu, &s, SEED, clean, &o).unwrap();
-    let (ps, pr) = run_gpu_instances::<f64>(gpu, &s, SEED, all, &o).unwrap();
+    let run = |i| run_gpu_instances::<f64>(gpu, &s, SEED, i, 1, &o, |_| {}).unwrap();
+    let ((cs, _), (_, clean_r), (ps, pr)) = (run(without), run(clean), run(all));
+    let (cs, ps) = (&cs[0], &ps[0]);
     let poisoned = &pr[2];
     assert_eq!(poisoned.run, 2);
     assert!(poisoned.summary[MEKF].diverged, "the NaN MEKF is flagged");

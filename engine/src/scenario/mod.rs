@@ -3,10 +3,12 @@
 //! reason, and the per-run sampling into the reference's [`InstanceParams`].
 
 mod param;
+mod path;
 mod presets;
 mod validate;
 
 pub use param::{AttitudeParam, Param, normal, path_id};
+pub use path::ParamPath;
 pub use presets::{PRESETS, Preset, preset};
 
 use attmc_reference::constants::{ARCSEC_PER_RAD, MAX_HEADS, STREAM_DISPERSION};

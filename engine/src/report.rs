@@ -1,0 +1,621 @@
+//! What a finished campaign leaves in its directory besides the CSVs: `manifest.json` (what
+//! ran, where, when, the headline figures), `plots/` (SVG and PNG) and a self-contained
+//! `report.html` that shows them. Every file is written under a temporary name and renamed.
+
+use crate::campaign::{EnsembleStats, Headline};
+use crate::output::AtomicFile;
+use attmc_reference::bank::NAMES;
+use attmc_reference::run::{MEKF_EXTRA, PER_ESTIMATOR, metric_index};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Git revision of the build (from build.rs; `unknown` outside a git checkout).
+pub const GIT_REVISION: &str = env!("ATTMC_GIT_REVISION");
+
+/// Headline figures of one estimator, as the manifest stores them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HeadlineJson {
+    /// Estimator.
+    pub estimator: String,
+    /// Runs.
+    pub runs: usize,
+    /// Diverged runs (excluded from every statistic of this estimator).
+    pub diverged: usize,
+    /// Mean over runs of the steady-state RMS attitude error, arcsec.
+    pub att_rms_mean_arcsec: Option<f64>,
+    /// 95th percentile over runs of it, arcsec.
+    pub att_rms_p95_arcsec: Option<f64>,
+    /// Median convergence time, s.
+    pub convergence_median_s: Option<f64>,
+    /// Mean chattering measure, arcsec.
+    pub chatter_mean_arcsec: Option<f64>,
+    /// RMS of the thesis-method misalignment error, arcsec.
+    pub thesis_mis_rms_arcsec: Option<f64>,
+    /// RMS of the MEKF misalignment error, arcsec (MEKF only).
+    pub mekf_mis_rms_arcsec: Option<f64>,
+}
+
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+impl From<&Headline> for HeadlineJson {
+    fn from(h: &Headline) -> Self {
+        HeadlineJson {
+            estimator: h.estimator.to_string(),
+            runs: h.runs,
+            diverged: h.diverged,
+            att_rms_mean_arcsec: finite(h.att_rms_mean_arcsec),
+            att_rms_p95_arcsec: finite(h.att_rms_p95_arcsec),
+            convergence_median_s: finite(h.convergence_median_s),
+            chatter_mean_arcsec: finite(h.chatter_mean_arcsec),
+            thesis_mis_rms_arcsec: finite(h.thesis_mis_rms_arcsec),
+            mekf_mis_rms_arcsec: finite(h.mekf_mis_rms_arcsec),
+        }
+    }
+}
+
+/// `manifest.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// `run`, `sweep` or `merge`.
+    pub kind: String,
+    /// attmc version.
+    pub tool_version: String,
+    /// Git revision it was built from.
+    pub git_revision: String,
+    /// Scenario name.
+    pub scenario_name: String,
+    /// The scenario as TOML (loads back to the same scenario).
+    pub scenario_toml: String,
+    /// Campaign seed.
+    pub seed: u64,
+    /// Runs (of this directory: one shard's, or per sweep point × points).
+    pub runs: u32,
+    /// Shard `i/n` (`0/1` for a whole campaign).
+    pub shard: String,
+    /// `gpu` or `cpu`.
+    pub backend: String,
+    /// Adapter name, or the reference and its threads.
+    pub adapter: String,
+    /// Arithmetic precision.
+    pub precision: String,
+    /// When it started and ended (RFC 3339).
+    pub start_time: String,
+    /// End time.
+    pub end_time: String,
+    /// Seconds of computation (summed over resumed invocations and shards).
+    pub compute_s: f64,
+    /// Instance-steps per second of computation.
+    pub instance_steps_per_s: f64,
+    /// Headline figures per estimator.
+    pub headline: Vec<HeadlineJson>,
+    /// Files in the directory, relative paths.
+    pub files: Vec<String>,
+}
+
+/// Write `value` pretty-printed as JSON, atomically.
+pub fn write_json_pretty<T: Serialize>(path: &Path, value: &T) -> anyhow::Result<()> {
+    let mut f = AtomicFile::create(path)?;
+    serde_json::to_writer_pretty(f.writer(), value)?;
+    writeln!(f.writer())?;
+    f.commit()?;
+    Ok(())
+}
+
+/// Whether a TrueType font was found for plot text (`ATTMC_FONT`, then common system paths);
+/// without one, plots are drawn without text (the SVG and PNG are still valid images).
+pub fn plot_font_available() -> bool {
+    static FONT: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *FONT.get_or_init(|| {
+        let mut candidates: Vec<PathBuf> =
+            std::env::var_os("ATTMC_FONT").map(PathBuf::from).into_iter().collect();
+        candidates.extend(
+            [
+                "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+                "/usr/share/fonts/TTF/DejaVuSans.ttf",
+                "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+                "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+                "/System/Library/Fonts/Supplemental/Arial.ttf",
+                "/Library/Fonts/Arial.ttf",
+                "C:\\Windows\\Fonts\\arial.ttf",
+            ]
+            .map(PathBuf::from),
+        );
+        for c in candidates {
+            if let Ok(bytes) = std::fs::read(&c) {
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
+                    return true;
+                }
+            }
+        }
+        log::warn!("no TrueType font found (set ATTMC_FONT to a .ttf file): plots are drawn without text");
+        false
+    })
+}
+
+/// One line of a plot: a label, a colour index and (x, y) points; an optional band (x, lo, hi).
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// Points.
+    pub points: Vec<(f64, f64)>,
+    /// Shaded band.
+    pub band: Vec<(f64, f64, f64)>,
+    /// Dashed-looking (drawn thinner).
+    pub thin: bool,
+}
+
+/// A panel: title, axis labels, log y, series.
+pub struct Panel {
+    /// Title.
+    pub title: String,
+    /// X label.
+    pub x_label: String,
+    /// Y label.
+    pub y_label: String,
+    /// Logarithmic y axis.
+    pub log_y: bool,
+    /// Series.
+    pub series: Vec<Series>,
+}
+
+const COLOURS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+];
+
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    p: &Panel,
+    text: bool,
+) -> Result<(), String> {
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+    let xs = p.series.iter().flat_map(|s| s.points.iter().map(|q| q.0).chain(s.band.iter().map(|b| b.0)));
+    let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    let ys = p
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|q| q.1).chain(s.band.iter().flat_map(|b| [b.1, b.2])));
+    let ok = |y: f64| y.is_finite() && (!p.log_y || y > 0.0);
+    let (y0, y1) =
+        ys.filter(|y| ok(*y)).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| (a.min(y), b.max(y)));
+    let (x0, x1) = if x0.is_finite() && x1 > x0 { (x0, x1) } else { (0.0, 1.0) };
+    let (y0, y1) = if y0.is_finite() && y1 > y0 {
+        (y0, y1)
+    } else if y0.is_finite() {
+        (y0 * 0.5, y0 * 2.0 + 1.0)
+    } else {
+        (1.0, 10.0)
+    };
+    let mut b = ChartBuilder::on(area);
+    b.margin(8);
+    if text {
+        b.caption(&p.title, ("sans-serif", 18)).x_label_area_size(36).y_label_area_size(64);
+    }
+    macro_rules! finish {
+        ($chart:expr) => {{
+            let mut chart = $chart;
+            let mut mesh = chart.configure_mesh();
+            if text {
+                mesh.x_desc(&p.x_label).y_desc(&p.y_label).label_style(("sans-serif", 13));
+            } else {
+                mesh.x_labels(0).y_labels(0);
+            }
+            mesh.draw().map_err(e)?;
+            for (i, s) in p.series.iter().enumerate() {
+                let c = COLOURS[i % COLOURS.len()];
+                if !s.band.is_empty() {
+                    let mut poly: Vec<(f64, f64)> =
+                        s.band.iter().filter(|b| ok(b.1) && ok(b.2)).map(|b| (b.0, b.2)).collect();
+                    poly.extend(s.band.iter().rev().filter(|b| ok(b.1) && ok(b.2)).map(|b| (b.0, b.1)));
+                    chart
+                        .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.18).filled())))
+                        .map_err(e)?;
+                }
+                let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|q| ok(q.1)).collect();
+                let style = c.stroke_width(if s.thin { 1 } else { 2 });
+                let drawn = chart.draw_series(LineSeries::new(pts, style)).map_err(e)?;
+                if text {
+                    drawn
+                        .label(&s.label)
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+                }
+            }
+            if text {
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK.mix(0.4))
+                    .label_font(("sans-serif", 12))
+                    .position(SeriesLabelPosition::UpperRight)
+                    .draw()
+                    .map_err(e)?;
+            }
+        }};
+    }
+    if p.log_y {
+        finish!(b.build_cartesian_2d(x0..x1, (y0..y1).log_scale()).map_err(e)?);
+    } else {
+        let pad = 0.05 * (y1 - y0);
+        finish!(b.build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad)).map_err(e)?);
+    }
+    Ok(())
+}
+
+fn draw_panels<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    panels: &[Panel],
+    cols: usize,
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let rows = panels.len().div_ceil(cols);
+    let areas = root.split_evenly((rows, cols));
+    let text = plot_font_available();
+    for (a, p) in areas.iter().zip(panels) {
+        draw_panel(a, p, text)?;
+    }
+    root.present().map_err(|e| e.to_string())
+}
+
+/// Write `plots/<stem>.svg` and `.png` of the panels (in a grid of `cols` columns), each
+/// atomically; returns the two relative paths.
+pub fn write_plot(dir: &Path, stem: &str, panels: &[Panel], cols: usize) -> anyhow::Result<Vec<String>> {
+    let plots = dir.join("plots");
+    std::fs::create_dir_all(&plots)?;
+    let rows = panels.len().div_ceil(cols) as u32;
+    let size = (520 * cols as u32, 340 * rows);
+    let mut out = Vec::new();
+    // SVG into a string, then an atomic file.
+    let mut svg = String::new();
+    draw_panels(SVGBackend::with_string(&mut svg, size).into_drawing_area(), panels, cols)
+        .map_err(anyhow::Error::msg)?;
+    let svg_path = plots.join(format!("{stem}.svg"));
+    let mut f = AtomicFile::create(&svg_path)?;
+    f.writer().write_all(svg.as_bytes())?;
+    f.commit()?;
+    out.push(format!("plots/{stem}.svg"));
+    // PNG: plotters encodes by the file's extension, so the temporary name ends in .png.
+    let png_path = plots.join(format!("{stem}.png"));
+    let tmp = plots.join(format!(".{stem}.tmp.{}.png", std::process::id()));
+    let drawn = draw_panels(BitMapBackend::new(&tmp, size).into_drawing_area(), panels, cols);
+    if let Err(e) = drawn.and_then(|()| std::fs::rename(&tmp, &png_path).map_err(|e| e.to_string())) {
+        let _ = std::fs::remove_file(&tmp);
+        anyhow::bail!("{}: {e}", png_path.display());
+    }
+    out.push(format!("plots/{stem}.png"));
+    Ok(out)
+}
+
+fn column(st: &EnsembleStats, k: usize) -> (Vec<(f64, f64)>, Vec<(f64, f64, f64)>, Vec<(f64, f64)>) {
+    let mut mean = Vec::new();
+    let mut band = Vec::new();
+    let mut p95 = Vec::new();
+    for (t, row) in st.times_s.iter().zip(&st.stats) {
+        let m = &row[k].moments;
+        if m.count == 0 {
+            continue;
+        }
+        mean.push((*t, m.mean));
+        let s3 = 3.0 * m.std();
+        band.push((*t, (m.mean - s3).max(m.min), m.mean + s3));
+        p95.push((*t, row[k].quantile(0.95)));
+    }
+    (mean, band, p95)
+}
+
+/// The campaign plots: attitude-error envelopes (mean, mean ± 3σ band clipped at the smallest
+/// value) per estimator, rate error, MEKF misalignment-estimate convergence. Returns the files.
+pub fn campaign_plots(dir: &Path, st: &EnsembleStats) -> anyhow::Result<Vec<String>> {
+    let mut files = Vec::new();
+    let env = |metric: usize, unit: &str, what: &str| -> Vec<Panel> {
+        (0..4)
+            .map(|e| {
+                let (mean, band, p95) = column(st, metric_index(e, metric));
+                Panel {
+                    title: format!("{} {what}", NAMES[e].to_uppercase()),
+                    x_label: "t (s)".into(),
+                    y_label: unit.into(),
+                    log_y: true,
+                    series: vec![
+                        Series { label: "mean, ±3σ band".into(), points: mean, band, thin: false },
+                        Series { label: "p95".into(), points: p95, band: vec![], thin: true },
+                    ],
+                }
+            })
+            .collect()
+    };
+    files.extend(write_plot(dir, "attitude_error", &env(0, "attitude error (arcsec)", "attitude error"), 2)?);
+    files.extend(write_plot(dir, "rate_error", &env(1, "rate error (deg/h)", "rate error"), 2)?);
+    let base = 4 * PER_ESTIMATOR.len();
+    let mis: Vec<Panel> = [2usize, 3]
+        .iter()
+        .map(|&j| {
+            let (mean, band, p95) = column(st, base + j);
+            Panel {
+                title: format!("MEKF {}", MEKF_EXTRA[j]),
+                x_label: "t (s)".into(),
+                y_label: "misalignment error (arcsec)".into(),
+                log_y: true,
+                series: vec![
+                    Series { label: "mean, ±3σ band".into(), points: mean, band, thin: false },
+                    Series { label: "p95".into(), points: p95, band: vec![], thin: true },
+                ],
+            }
+        })
+        .collect();
+    files.extend(write_plot(dir, "misalignment", &mis, 2)?);
+    Ok(files)
+}
+
+/// HTML-escape.
+pub fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+fn fmt_opt(v: Option<f64>, prec: usize) -> String {
+    v.map_or("–".into(), |v| format!("{v:.prec$}"))
+}
+
+/// The headline table as HTML.
+pub fn headline_table(h: &[HeadlineJson]) -> String {
+    let mut s = String::from(
+        "<table><tr><th>estimator</th><th>runs</th><th>diverged</th><th>att RMS mean (″)</th><th>att RMS p95 (″)</th>\
+         <th>convergence median (s)</th><th>chatter mean (″)</th><th>thesis mis RMS (″)</th><th>MEKF mis RMS (″)</th></tr>\n",
+    );
+    for r in h {
+        s += &format!(
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            esc(&r.estimator),
+            r.runs,
+            r.diverged,
+            fmt_opt(r.att_rms_mean_arcsec, 3),
+            fmt_opt(r.att_rms_p95_arcsec, 3),
+            fmt_opt(r.convergence_median_s, 1),
+            fmt_opt(r.chatter_mean_arcsec, 3),
+            fmt_opt(r.thesis_mis_rms_arcsec, 3),
+            fmt_opt(r.mekf_mis_rms_arcsec, 3),
+        );
+    }
+    s + "</table>\n"
+}
+
+/// Write `report.html`: the manifest's key figures, `sections` (title, HTML), and every SVG
+/// plot inlined (so the page stands alone), each linked to its SVG and PNG file.
+pub fn write_report(
+    dir: &Path,
+    m: &Manifest,
+    sections: &[(String, String)],
+    plots: &[String],
+) -> anyhow::Result<()> {
+    let mut h = String::new();
+    h += "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n";
+    h += &format!("<title>attmc {} — {}</title>\n", esc(&m.kind), esc(&m.scenario_name));
+    h += "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}\
+          table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}\
+          th{background:#eee}td:first-child{text-align:left}figure{margin:1.5em 0}svg{max-width:100%;height:auto}\
+          pre{background:#f6f6f6;padding:1em;overflow-x:auto;font-size:12px}</style></head><body>\n";
+    h += &format!("<h1>attmc {}: {}</h1>\n", esc(&m.kind), esc(&m.scenario_name));
+    h += &format!(
+        "<p>{} runs, seed {}, shard {}, backend {} on <b>{}</b> ({}); {} → {}; {:.2} s of computation, {:.3e} instance-steps/s. \
+         attmc {} ({}).</p>\n",
+        m.runs,
+        m.seed,
+        esc(&m.shard),
+        esc(&m.backend),
+        esc(&m.adapter),
+        esc(&m.precision),
+        esc(&m.start_time),
+        esc(&m.end_time),
+        m.compute_s,
+        m.instance_steps_per_s,
+        esc(&m.tool_version),
+        esc(&m.git_revision)
+    );
+    h += "<h2>Key figures</h2>\n";
+    h += &headline_table(&m.headline);
+    for (title, body) in sections {
+        h += &format!("<h2>{}</h2>\n{body}\n", esc(title));
+    }
+    h += "<h2>Plots</h2>\n";
+    for svg in plots.iter().filter(|p| p.ends_with(".svg")) {
+        let text = std::fs::read_to_string(dir.join(svg))?;
+        let body = text.find("<svg").map_or(text.as_str(), |i| &text[i..]);
+        let png = svg.trim_end_matches(".svg").to_string() + ".png";
+        h += &format!(
+            "<figure>{body}\n<figcaption><a href=\"{svg}\">{svg}</a> · <a href=\"{png}\">{png}</a></figcaption></figure>\n"
+        );
+    }
+    h += "<h2>Scenario</h2>\n<pre>";
+    h += &esc(&m.scenario_toml);
+    h += "</pre>\n<p>Files: ";
+    h += &m
+        .files
+        .iter()
+        .filter(|f| f.as_str() != "report.html")
+        .map(|f| format!("<a href=\"{f}\">{f}</a>"))
+        .collect::<Vec<_>>()
+        .join(" · ");
+    h += "</p>\n</body></html>\n";
+    let path = dir.join("report.html");
+    let mut f = AtomicFile::create(&path)?;
+    f.writer().write_all(h.as_bytes())?;
+    f.commit()?;
+    Ok(())
+}
+
+/// A colour for t ∈ [0, 1] on a viridis-like ramp (grey for NaN).
+fn ramp(t: f64) -> RGBColor {
+    const STOPS: [(u8, u8, u8); 5] =
+        [(68, 1, 84), (59, 82, 139), (33, 145, 140), (94, 201, 98), (253, 231, 37)];
+    if !t.is_finite() {
+        return RGBColor(170, 170, 170);
+    }
+    let x = t.clamp(0.0, 1.0) * 4.0;
+    let i = (x.floor() as usize).min(3);
+    let f = x - i as f64;
+    let (a, b) = (STOPS[i], STOPS[i + 1]);
+    let mix = |p: u8, q: u8| (f64::from(p) + (f64::from(q) - f64::from(p)) * f).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+fn draw_heatmap<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    names: &[String],
+    pts: &[Vec<f64>],
+    values: &[f64],
+    title: &str,
+    best: usize,
+) -> Result<(), String> {
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let text = plot_font_available();
+    let logv: Vec<f64> =
+        values.iter().map(|v| if *v > 0.0 && v.is_finite() { v.log10() } else { f64::NAN }).collect();
+    let (lo, hi) = logv
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
+    let norm = |v: f64| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
+    let mut xs: Vec<f64> = pts.iter().map(|p| p[0]).collect();
+    let mut ys: Vec<f64> = pts.iter().map(|p| p[1]).collect();
+    xs.sort_by(f64::total_cmp);
+    xs.dedup();
+    ys.sort_by(f64::total_cmp);
+    ys.dedup();
+    let grid = xs.len() * ys.len() == pts.len();
+    let mut b = ChartBuilder::on(&root);
+    b.margin(12);
+    if text {
+        b.caption(title, ("sans-serif", 18)).x_label_area_size(40).y_label_area_size(70);
+    }
+    if grid {
+        let mut chart = b.build_cartesian_2d(0f64..xs.len() as f64, 0f64..ys.len() as f64).map_err(e)?;
+        let xf = |v: &f64| xs.get(v.floor() as usize).map_or(String::new(), |x| format!("{x:.4}"));
+        let yf = |v: &f64| ys.get(v.floor() as usize).map_or(String::new(), |y| format!("{y:.4}"));
+        let mut mesh = chart.configure_mesh();
+        mesh.disable_mesh();
+        if text {
+            mesh.x_desc(&names[0])
+                .y_desc(&names[1])
+                .x_labels(xs.len() + 1)
+                .y_labels(ys.len() + 1)
+                .x_label_formatter(&xf)
+                .y_label_formatter(&yf)
+                .label_style(("sans-serif", 12));
+        } else {
+            mesh.x_labels(0).y_labels(0);
+        }
+        mesh.draw().map_err(e)?;
+        for (k, p) in pts.iter().enumerate() {
+            let i = xs.iter().position(|x| *x == p[0]).unwrap_or(0) as f64;
+            let j = ys.iter().position(|y| *y == p[1]).unwrap_or(0) as f64;
+            let c = ramp(norm(logv[k]));
+            chart
+                .draw_series(std::iter::once(Rectangle::new([(i, j), (i + 1.0, j + 1.0)], c.filled())))
+                .map_err(e)?;
+            if k == best {
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(i + 0.04, j + 0.04), (i + 0.96, j + 0.96)],
+                        RED.stroke_width(3),
+                    )))
+                    .map_err(e)?;
+            }
+            if text {
+                let label = if values[k].is_finite() { format!("{:.3}", values[k]) } else { "–".into() };
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        label,
+                        (i + 0.3, j + 0.55),
+                        ("sans-serif", 13).into_font().color(&BLACK),
+                    )))
+                    .map_err(e)?;
+            }
+        }
+    } else {
+        let pad = |v: &[f64]| {
+            let (a, b) = (v[0], v[v.len() - 1]);
+            let d = if b > a { 0.05 * (b - a) } else { 0.5 * a.abs().max(1.0) };
+            (a - d)..(b + d)
+        };
+        let mut chart = b.build_cartesian_2d(pad(&xs), pad(&ys)).map_err(e)?;
+        let mut mesh = chart.configure_mesh();
+        if text {
+            mesh.x_desc(&names[0]).y_desc(&names[1]).label_style(("sans-serif", 12));
+        } else {
+            mesh.x_labels(0).y_labels(0);
+        }
+        mesh.draw().map_err(e)?;
+        for (k, p) in pts.iter().enumerate() {
+            let c = ramp(norm(logv[k]));
+            chart.draw_series(std::iter::once(Circle::new((p[0], p[1]), 7, c.filled()))).map_err(e)?;
+            if k == best {
+                chart
+                    .draw_series(std::iter::once(Circle::new((p[0], p[1]), 10, RED.stroke_width(2))))
+                    .map_err(e)?;
+            }
+        }
+    }
+    root.present().map_err(e)
+}
+
+/// A sweep plot of one criterion: a line over a single parameter; over two or more, a heatmap
+/// of the first two (a grid: cells; a Latin hypercube: coloured points; log colour scale),
+/// the best point outlined in red. Writes SVG and PNG; returns the files.
+pub fn sweep_plot(
+    dir: &Path,
+    stem: &str,
+    names: &[String],
+    pts: &[Vec<f64>],
+    values: &[f64],
+    title: &str,
+    best: usize,
+) -> anyhow::Result<Vec<String>> {
+    if names.len() == 1 {
+        let mut line: Vec<(f64, f64)> = pts.iter().zip(values).map(|(p, v)| (p[0], *v)).collect();
+        line.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let panel = Panel {
+            title: title.into(),
+            x_label: names[0].clone(),
+            y_label: title.into(),
+            log_y: values.iter().all(|v| *v > 0.0),
+            series: vec![Series { label: title.into(), points: line, band: vec![], thin: false }],
+        };
+        return write_plot(dir, stem, &[panel], 1);
+    }
+    let plots = dir.join("plots");
+    std::fs::create_dir_all(&plots)?;
+    let size = (720, 560);
+    let mut svg = String::new();
+    draw_heatmap(
+        SVGBackend::with_string(&mut svg, size).into_drawing_area(),
+        names,
+        pts,
+        values,
+        title,
+        best,
+    )
+    .map_err(anyhow::Error::msg)?;
+    let svg_path = plots.join(format!("{stem}.svg"));
+    let mut f = AtomicFile::create(&svg_path)?;
+    f.writer().write_all(svg.as_bytes())?;
+    f.commit()?;
+    let png_path = plots.join(format!("{stem}.png"));
+    let tmp = plots.join(format!(".{stem}.tmp.{}.png", std::process::id()));
+    let drawn =
+        draw_heatmap(BitMapBackend::new(&tmp, size).into_drawing_area(), names, pts, values, title, best);
+    if let Err(e) = drawn.and_then(|()| std::fs::rename(&tmp, &png_path).map_err(|e| e.to_string())) {
+        let _ = std::fs::remove_file(&tmp);
+        anyhow::bail!("{}: {e}", png_path.display());
+    }
+    Ok(vec![format!("plots/{stem}.svg"), format!("plots/{stem}.png")])
+}

@@ -1,0 +1,148 @@
+//! Scenario parameters addressed by their dotted path (`estimators.smo.boundary_layer`,
+//! `spacecraft.inertia_scale[0]`), for sweeps: the path is resolved against the scenario's TOML
+//! tree, the value set there, and the result parsed and validated again, so a swept value gets
+//! exactly the checks a value written in the file gets.
+
+use super::{Scenario, ScenarioError};
+
+/// Fields that change the step timing; a sweep runs every point in lockstep, so they cannot vary.
+const TIMING_FIELDS: [&str; 5] =
+    ["duration_s", "dt_s", "log_interval_s", "gyro.rate_hz", "star_tracker.rate_hz"];
+
+/// A parameter path resolved against a scenario: the full dotted path and an optional index.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ParamPath {
+    /// Full dotted path of the field, e.g. `estimators.smo.switching_gain`.
+    pub field: String,
+    /// Element of an array field (None: every element of an array, or a scalar field).
+    pub index: Option<usize>,
+}
+
+impl std::fmt::Display for ParamPath {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.index {
+            Some(i) => write!(f, "{}[{i}]", self.field),
+            None => f.write_str(&self.field),
+        }
+    }
+}
+
+fn leaf_paths(v: &toml::Value, prefix: &str, out: &mut Vec<(String, toml::Value)>) {
+    if let toml::Value::Table(t) = v {
+        // A dispersion declaration (a table with `dist`) is a leaf: a parameter.
+        if !prefix.is_empty() && t.contains_key("dist") {
+            out.push((prefix.to_string(), v.clone()));
+            return;
+        }
+        for (k, child) in t {
+            let p = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+            leaf_paths(child, &p, out);
+        }
+    } else {
+        out.push((prefix.to_string(), v.clone()));
+    }
+}
+
+fn is_numeric(v: &toml::Value) -> bool {
+    match v {
+        toml::Value::Integer(_) | toml::Value::Float(_) => true,
+        toml::Value::Table(t) => {
+            t.contains_key("dist")
+                && !matches!(t.get("dist"), Some(toml::Value::String(d)) if d.contains("attitude") || d == "perturbed")
+        }
+        toml::Value::Array(a) => {
+            !a.is_empty() && a.iter().all(|x| matches!(x, toml::Value::Integer(_) | toml::Value::Float(_)))
+        }
+        _ => false,
+    }
+}
+
+impl Scenario {
+    /// Resolve a user's parameter path: a full dotted path, or a unique suffix of one
+    /// (`smo.switching_gain`), optionally with `[i]`. Errors say why and list close matches.
+    pub fn resolve_param(&self, text: &str) -> Result<ParamPath, String> {
+        let text = text.trim();
+        let (name, index) = match text.strip_suffix(']').and_then(|t| t.split_once('[')) {
+            Some((n, i)) => {
+                let i: usize = i.parse().map_err(|_| format!("`{text}`: `[{i}]` is not an array index"))?;
+                (n, Some(i))
+            }
+            None => (text, None),
+        };
+        if name.is_empty() {
+            return Err("the parameter path is empty".into());
+        }
+        let tree = toml::Value::try_from(self).expect("a scenario serialises");
+        let mut leaves = Vec::new();
+        leaf_paths(&tree, "", &mut leaves);
+        let matches: Vec<&(String, toml::Value)> =
+            leaves.iter().filter(|(p, _)| p == name || p.ends_with(&format!(".{name}"))).collect();
+        let (field, value) = match matches.as_slice() {
+            [one] => (one.0.clone(), &one.1),
+            [] => {
+                let last = name.rsplit('.').next().unwrap_or(name);
+                let near: Vec<&str> =
+                    leaves.iter().map(|(p, _)| p.as_str()).filter(|p| p.contains(last)).take(6).collect();
+                return Err(if near.is_empty() {
+                    format!("`{text}` is not a parameter of scenario `{}`", self.name)
+                } else {
+                    format!(
+                        "`{text}` is not a parameter of scenario `{}` (did you mean {}?)",
+                        self.name,
+                        near.join(", ")
+                    )
+                });
+            }
+            many => {
+                let all: Vec<&str> = many.iter().map(|(p, _)| p.as_str()).collect();
+                return Err(format!("`{text}` is ambiguous: {}", all.join(", ")));
+            }
+        };
+        if TIMING_FIELDS.contains(&field.as_str()) {
+            return Err(format!(
+                "`{field}` changes the step timing, which every point of a sweep shares; run separate campaigns"
+            ));
+        }
+        if !is_numeric(value) {
+            return Err(format!("`{field}` is not a numeric parameter"));
+        }
+        match (value, index) {
+            (toml::Value::Array(a), Some(i)) if i >= a.len() => {
+                Err(format!("`{text}`: index {i} is out of range (`{field}` has {} elements)", a.len()))
+            }
+            (toml::Value::Array(_), _) => Ok(ParamPath { field, index }),
+            (_, Some(_)) => Err(format!("`{text}`: `{field}` is not an array")),
+            (_, None) => Ok(ParamPath { field, index: None }),
+        }
+    }
+
+    /// The scenario with `path` set to `value` (every element of an array field when no index
+    /// is given; an integer field must get an integral value), validated again.
+    pub fn with_param(&self, path: &ParamPath, value: f64) -> Result<Scenario, ScenarioError> {
+        let err = |reason: String| ScenarioError::one(&self.name, path.to_string(), reason);
+        let mut tree = toml::Value::try_from(self).expect("a scenario serialises");
+        let mut node = &mut tree;
+        for key in path.field.split('.') {
+            node = node.get_mut(key).ok_or_else(|| err(format!("`{key}` not found")))?;
+        }
+        let set = |slot: &mut toml::Value| -> Result<(), ScenarioError> {
+            *slot = match slot {
+                toml::Value::Integer(_) => {
+                    if value.fract() != 0.0 || !value.is_finite() {
+                        return Err(err(format!("is an integer; {value} is not")));
+                    }
+                    toml::Value::Integer(value as i64)
+                }
+                _ => toml::Value::Float(value),
+            };
+            Ok(())
+        };
+        match (node, path.index) {
+            (toml::Value::Array(a), Some(i)) => set(&mut a[i])?,
+            (toml::Value::Array(a), None) => a.iter_mut().try_for_each(set)?,
+            (slot, _) => set(slot)?,
+        }
+        let text = toml::to_string(&tree).expect("a TOML tree serialises");
+        Scenario::from_toml_str(&text, &format!("{} with {path} = {value}", self.name))
+    }
+}
