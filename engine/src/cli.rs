@@ -713,6 +713,7 @@ fn run(a: RunArgs) -> Result<(), CliError> {
         }
         let scenario = load_scenario(a.scenario.as_deref().unwrap_or("thesis-case1"), a.duration)?;
         let seed = a.seed.unwrap_or(1);
+        parse_trace_runs(&a.trace_runs, runs)?;
         // Every run's parameters must be drawable before any work starts.
         for r in 0..runs {
             scenario.instance(seed, r)?;

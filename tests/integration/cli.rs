@@ -4,13 +4,13 @@ use attmc::cli::main_with_args;
 use attmc::scenario::{PRESETS, Scenario};
 use std::path::Path;
 
-fn attmc(args: &[&str]) -> i32 {
+pub(crate) fn attmc(args: &[&str]) -> i32 {
     let mut v = vec!["attmc"];
     v.extend_from_slice(args);
     main_with_args(v)
 }
 
-fn files_in(dir: &Path) -> Vec<String> {
+pub(crate) fn files_in(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)
         .map(|it| it.map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect())
         .unwrap_or_default();
@@ -37,7 +37,11 @@ fn run_writes_stats_runs_and_timeseries() {
         o,
     ]);
     assert_eq!(code, 0);
-    assert_eq!(files_in(&out), ["runs.csv", "stats.csv", "timeseries.csv"], "no temporary files left");
+    assert_eq!(
+        files_in(&out),
+        ["campaign.json", "manifest.json", "plots", "report.html", "runs.csv", "stats.csv", "timeseries.csv"],
+        "no temporary files left"
+    );
     let mut st = csv::Reader::from_path(out.join("stats.csv")).unwrap();
     assert_eq!(st.headers().unwrap().iter().collect::<Vec<_>>(), attmc::output::STATS_HEADER);
     let st_rows: Vec<csv::StringRecord> = st.records().map(Result::unwrap).collect();
@@ -144,6 +148,9 @@ fn gpu_run_and_validate() {
     let o = out.to_str().unwrap();
     let code = attmc(&["run", "--backend", "gpu", "--runs", "2", "--duration", "20", "--out", o, "--quiet"]);
     assert_eq!(code, 0);
-    assert_eq!(files_in(&out), ["runs.csv", "stats.csv", "timeseries.csv"]);
+    assert_eq!(
+        files_in(&out),
+        ["campaign.json", "manifest.json", "plots", "report.html", "runs.csv", "stats.csv", "timeseries.csv"]
+    );
     assert_eq!(attmc(&["validate", "--runs", "4", "--duration", "20"]), 0);
 }

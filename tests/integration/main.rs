@@ -1,5 +1,7 @@
 //! attmc integration tests: one binary, one module per concern.
 
+/// The campaign tool: sweeps, reports, replay, resume, shards and merge, cluster recipes.
+mod campaign_tool;
 /// End-to-end: the `attmc` command line.
 mod cli;
 /// The reference estimators (SPEC §4–§5).

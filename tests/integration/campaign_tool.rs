@@ -1,0 +1,479 @@
+//! The campaign tool end to end: sweeps on both backends, report files, replay, kill -9 and
+//! resume, shard and merge, the cluster recipes, and bad input.
+
+use crate::cli::{attmc, files_in};
+use attmc::job::{CAMPAIGN_FILE, read_state};
+use attmc::scenario::{PRESETS, Scenario};
+use attmc::sweep;
+use std::path::{Path, PathBuf};
+
+/// Sweep criteria, f64 GPU vs reference: the attitude moments agree to ~1e-11 (engine issue),
+/// the chattering measure differences of consecutive f64 estimates to ~1e-9; 1e-6 is the
+/// campaign tolerance for everything but attitude moments (`validate::OTHER_REL_F64`).
+const SWEEP_CRITERIA_REL: f64 = 1e-6;
+/// Shards merged with Chan's update vs one machine's block merges: rounding only.
+const MERGE_MOMENTS_REL: f64 = 1e-12;
+
+fn rel(a: f64, b: f64) -> f64 {
+    if a == b || (a.is_nan() && b.is_nan()) { 0.0 } else { (a - b).abs() / a.abs().max(b.abs()) }
+}
+
+/// Case 1 logged every 10 s (fewer readbacks on the GPU), 120 s.
+fn sweep_scenario(dir: &Path) -> (Scenario, PathBuf) {
+    let text = PRESETS[0]
+        .toml
+        .replace("log_interval_s = 1.0", "log_interval_s = 10.0")
+        .replace("duration_s = 3600.0", "duration_s = 120.0");
+    let f = dir.join("sweep.toml");
+    std::fs::write(&f, &text).unwrap();
+    (Scenario::load(f.to_str().unwrap()).unwrap(), f)
+}
+
+/// SMO switching gain × boundary layer where both matter (larger gains make the exact-flow
+/// observer deadbeat: it then follows the measurement whatever the gains).
+const K: &str = "smo.switching_gain=0.003,0.03,0.3";
+const PHI: &str = "smo.boundary_layer=0.001,0.003,0.01";
+
+#[test]
+fn a_3x3_smo_sweep_picks_the_same_best_points_on_gpu_and_reference() {
+    let Some(gpu) =
+        attmc_tests::gpu_or_skip("a_3x3_smo_sweep_picks_the_same_best_points_on_gpu_and_reference")
+    else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (s, _) = sweep_scenario(dir.path());
+    let params: Vec<_> = [K, PHI].iter().map(|t| sweep::parse_param(&s, t).unwrap()).collect();
+    let pts = sweep::points(&params, None, 3).unwrap();
+    assert_eq!(pts.len(), 9);
+    let runs = 4;
+    let cpu = sweep::run(&s, &params, pts.clone(), runs, 3, None, |_| {}).unwrap();
+    let g =
+        sweep::run(&s, &params, pts, runs, 3, Some((gpu, attmc_shaders::Precision::F64)), |_| {}).unwrap();
+    let smo = attmc_reference::bank::SMO;
+    // The sweep is not degenerate: points differ in error and in chattering.
+    let errs: Vec<f64> = cpu.results.iter().map(|r| r.criteria(smo)[0]).collect();
+    let chat: Vec<f64> = cpu.results.iter().map(|r| r.criteria(smo)[3]).filter(|c| c.is_finite()).collect();
+    assert!(errs.iter().any(|e| (e - errs[3]).abs() > 1.0), "errors vary: {errs:?}");
+    assert!(chat.iter().any(|c| (c - chat[0]).abs() > 0.1), "chattering varies: {chat:?}");
+    for c in 0..sweep::CRITERIA.len() {
+        assert_eq!(
+            sweep::best(&g.results, smo, c),
+            sweep::best(&cpu.results, smo, c),
+            "best by {}",
+            sweep::CRITERIA[c]
+        );
+    }
+    assert_eq!(sweep::pareto(&g.results, smo), sweep::pareto(&cpu.results, smo));
+    for (a, b) in g.results.iter().zip(&cpu.results) {
+        for (x, y) in a.criteria(smo).iter().zip(b.criteria(smo)) {
+            assert!(rel(*x, y) <= SWEEP_CRITERIA_REL, "{x} vs {y}");
+        }
+    }
+}
+
+#[test]
+fn sweep_writes_points_best_pareto_and_heatmaps() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, f) = sweep_scenario(dir.path());
+    let out = dir.path().join("sw");
+    let code = attmc(&[
+        "sweep",
+        "--scenario",
+        f.to_str().unwrap(),
+        "--param",
+        K,
+        "--param",
+        PHI,
+        "--runs",
+        "2",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0);
+    let mut rd = csv::Reader::from_path(out.join("points.csv")).unwrap();
+    let h = rd.headers().unwrap().clone();
+    assert_eq!(&h[1], "estimators.smo.switching_gain");
+    assert_eq!(&h[2], "estimators.smo.boundary_layer");
+    assert!(h.iter().any(|c| c == "smo_chatter_mean_arcsec") && h.iter().any(|c| c == "pareto_smo"));
+    let rows: Vec<csv::StringRecord> = rd.records().map(Result::unwrap).collect();
+    assert_eq!(rows.len(), 9);
+    assert!(rows.iter().any(|r| &r[h.len() - 1] == "1"), "a Pareto front");
+    let runs = csv::Reader::from_path(out.join("runs.csv")).unwrap().records().count();
+    assert_eq!(runs, 18);
+    check_report(&out);
+    assert!(out.join("plots/sweep_att_rms_mean_arcsec.png").exists());
+    // A Latin hypercube: every point inside the ranges, one per stratum of each parameter.
+    let lhs = dir.path().join("lhs");
+    let code = attmc(&[
+        "sweep",
+        "--scenario",
+        f.to_str().unwrap(),
+        "--param",
+        "smo.switching_gain=0.01:0.3",
+        "--param",
+        "smo.boundary_layer=0.001:0.01",
+        "--lhs",
+        "5",
+        "--runs",
+        "1",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--out",
+        lhs.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0);
+    let pts: Vec<Vec<f64>> = csv::Reader::from_path(lhs.join("points.csv"))
+        .unwrap()
+        .records()
+        .map(|r| r.unwrap().iter().skip(1).take(2).map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(pts.len(), 5);
+    let mut strata: Vec<usize> = pts.iter().map(|p| ((p[0] - 0.01) / (0.29 / 5.0)) as usize).collect();
+    strata.sort_unstable();
+    assert_eq!(strata, [0, 1, 2, 3, 4]);
+}
+
+/// Every file of a finished directory exists and parses; report.html references only files
+/// that exist.
+fn check_report(dir: &Path) {
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap();
+    for k in [
+        "tool_version",
+        "git_revision",
+        "scenario_toml",
+        "seed",
+        "backend",
+        "adapter",
+        "precision",
+        "start_time",
+        "end_time",
+        "headline",
+        "files",
+    ] {
+        assert!(m.get(k).is_some(), "manifest field {k}");
+    }
+    Scenario::from_toml_str(m["scenario_toml"].as_str().unwrap(), "manifest").unwrap();
+    assert_eq!(m["headline"].as_array().unwrap().len(), 4);
+    for f in m["files"].as_array().unwrap() {
+        let f = f.as_str().unwrap();
+        let p = dir.join(f);
+        assert!(p.exists(), "listed file {f}");
+        let bytes = std::fs::read(&p).unwrap();
+        assert!(bytes.len() > 100, "{f} is not empty");
+        if f.ends_with(".png") {
+            assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{f} is a PNG");
+        }
+        if f.ends_with(".svg") {
+            let t = String::from_utf8(bytes).unwrap();
+            assert!(
+                t.contains("<svg")
+                    && t.contains("</svg>")
+                    && t.matches("<path").count() + t.matches("<rect").count() > 3,
+                "{f} draws something"
+            );
+        }
+    }
+    let stats = csv::Reader::from_path(dir.join("stats.csv")).unwrap().headers().unwrap().clone();
+    assert!(stats.iter().any(|c| c == "p99") && stats.iter().any(|c| c == "count"));
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(html.starts_with("<!DOCTYPE html>") && html.contains("Key figures") && html.contains("<svg"));
+    let mut refs = 0;
+    for attr in ["href=\"", "src=\""] {
+        for part in html.split(attr).skip(1) {
+            let target = &part[..part.find('"').unwrap()];
+            assert!(dir.join(target).exists(), "report.html references {target}, which does not exist");
+            refs += 1;
+        }
+    }
+    assert!(refs >= 2, "the report links its plots");
+    assert!(files_in(dir).iter().all(|f| !f.starts_with('.')), "no temporary or checkpoint files left");
+}
+
+#[test]
+fn run_directory_files_exist_and_parse_and_replay_matches() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = out.to_str().unwrap();
+    assert_eq!(
+        attmc(&["run", "--runs", "3", "--duration", "30", "--backend", "cpu", "--quiet", "--out", o]),
+        0
+    );
+    check_report(&out);
+    let st = read_state(&out.join(CAMPAIGN_FILE)).unwrap();
+    assert!(st.complete);
+    // Replay run 1: the trace has every step, and its summary equals the recorded one
+    // (both on the reference here: bit-identical).
+    assert_eq!(attmc(&["replay", "--run", "1", o]), 0);
+    let trace = out.join("replay/run-1.csv");
+    let mut rd = csv::Reader::from_path(&trace).unwrap();
+    assert!(rd.headers().unwrap().iter().any(|h| h == "smo_att_err_arcsec"));
+    assert_eq!(rd.records().count(), 300);
+    let s = st.identity.scenario().unwrap();
+    let (p, _) = s.instance(st.identity.seed, 1).unwrap();
+    let again = attmc_reference::run::simulate(&p, st.identity.seed, 1, &attmc::campaign::settings(&s));
+    let rec = attmc::output::read_runs(&out.join("runs.csv"), &s.dispersed_paths()).unwrap();
+    let paths = s.dispersed_paths();
+    let replayed = attmc::campaign::RunRecord {
+        run: 1,
+        draws: rec[1].draws.clone(),
+        summary: again.summary,
+        mekf_mis_err_arcsec: again.mekf_mis_err_arcsec,
+    };
+    assert_eq!(
+        rec[1].to_row(&paths).iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+        replayed.to_row(&paths).iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+    );
+    assert_eq!(attmc(&["replay", "--run", "3", o]), 2, "run 3 is not in the campaign");
+    assert_eq!(attmc(&["replay", "--run", "0", dir.path().to_str().unwrap()]), 2, "not a campaign directory");
+}
+
+/// Per-cell equality of two campaigns' exact statistics: counts, histograms, min and max
+/// equal; mean, M2 and Σx² within `tol` relative.
+fn assert_stats_match(a: &attmc::campaign::EnsembleStats, b: &attmc::campaign::EnsembleStats, tol: f64) {
+    assert_eq!(a.excluded, b.excluded);
+    assert_eq!(a.runs, b.runs);
+    for (ra, rb) in a.stats.iter().zip(&b.stats) {
+        for (x, y) in ra.iter().zip(rb) {
+            assert_eq!(x.moments.count, y.moments.count);
+            assert_eq!(x.hist, y.hist);
+            assert_eq!((x.moments.min, x.moments.max), (y.moments.min, y.moments.max));
+            for (p, q) in [
+                (x.moments.mean, y.moments.mean),
+                (x.moments.m2, y.moments.m2),
+                (x.moments.sum_sq, y.moments.sum_sq),
+            ] {
+                assert!(rel(p, q) <= tol, "{p} vs {q}");
+            }
+        }
+    }
+}
+
+#[test]
+fn shards_merge_into_the_single_machine_campaign() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |n: &str| dir.path().join(n);
+    let common = [
+        "--runs",
+        "7",
+        "--duration",
+        "20",
+        "--seed",
+        "5",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--block-runs",
+        "2",
+    ];
+    let run = |out: &Path, extra: &[&str]| {
+        let mut a = vec!["run"];
+        a.extend_from_slice(&common);
+        a.extend_from_slice(extra);
+        a.extend(["--out", out.to_str().unwrap()]);
+        attmc(&a)
+    };
+    assert_eq!(run(&d("whole"), &[]), 0);
+    for i in 0..3 {
+        assert_eq!(run(&d(&format!("s{i}")), &["--shard", &format!("{i}/3"), "--trace-runs", ""]), 0);
+    }
+    let (s0, s1, s2, m) = (d("s0"), d("s1"), d("s2"), d("merged"));
+    // Any order; a missing or doubled shard is refused with exit 2.
+    assert_eq!(
+        attmc(&["merge", s0.to_str().unwrap(), s1.to_str().unwrap(), "--out", m.to_str().unwrap()]),
+        2
+    );
+    assert_eq!(
+        attmc(&[
+            "merge",
+            s0.to_str().unwrap(),
+            s1.to_str().unwrap(),
+            s1.to_str().unwrap(),
+            "--out",
+            m.to_str().unwrap()
+        ]),
+        2
+    );
+    assert_eq!(
+        attmc(&["merge", d("whole").to_str().unwrap(), s1.to_str().unwrap(), "--out", m.to_str().unwrap()]),
+        2
+    );
+    assert!(!m.exists());
+    assert_eq!(
+        attmc(&[
+            "merge",
+            s2.to_str().unwrap(),
+            s0.to_str().unwrap(),
+            s1.to_str().unwrap(),
+            "--quiet",
+            "--out",
+            m.to_str().unwrap()
+        ]),
+        0
+    );
+    assert_eq!(
+        std::fs::read(m.join("runs.csv")).unwrap(),
+        std::fs::read(d("whole").join("runs.csv")).unwrap()
+    );
+    let whole = read_state(&d("whole").join(CAMPAIGN_FILE)).unwrap().stats.to_stats().unwrap();
+    let merged = read_state(&m.join(CAMPAIGN_FILE)).unwrap().stats.to_stats().unwrap();
+    assert_stats_match(&whole, &merged, MERGE_MOMENTS_REL);
+    check_report(&m);
+}
+
+fn attmc_binary() -> PathBuf {
+    // target/<profile>/deps/integration-<hash> → target/<profile>/attmc
+    let exe = std::env::current_exe().unwrap();
+    let bin = exe.parent().unwrap().parent().unwrap().join(format!("attmc{}", std::env::consts::EXE_SUFFIX));
+    assert!(bin.exists(), "{} not built (cargo test --workspace builds it)", bin.display());
+    bin
+}
+
+/// A campaign killed with SIGKILL after some checkpointed blocks, then resumed, writes the
+/// same files (stats.csv, runs.csv, campaign statistics) as one that ran through.
+#[test]
+fn kill_9_and_resume_equals_an_uninterrupted_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("through"), dir.path().join("killed"));
+    let args = [
+        "run",
+        "--runs",
+        "40",
+        "--duration",
+        "300",
+        "--seed",
+        "11",
+        "--backend",
+        "cpu",
+        "--block-runs",
+        "2",
+        "--quiet",
+        "--trace-runs",
+        "",
+    ];
+    let bin = attmc_binary();
+    let st = std::process::Command::new(&bin).args(args).arg("--out").arg(&a).status().unwrap();
+    assert!(st.success());
+    let mut child = std::process::Command::new(&bin).args(args).arg("--out").arg(&b).spawn().unwrap();
+    let state = b.join(attmc::job::PARTIAL_DIR).join("state.json");
+    let t0 = std::time::Instant::now();
+    let done_at_kill = loop {
+        if let Ok(s) = read_state(&state)
+            && s.blocks_done >= 3
+        {
+            break s.blocks_done;
+        }
+        assert!(t0.elapsed().as_secs() < 120, "no checkpoint appeared");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(done_at_kill < 20, "killed before the end ({done_at_kill} of 20 blocks)");
+    assert!(!b.join("manifest.json").exists(), "nothing final after the kill");
+    assert!(!b.join("stats.csv").exists(), "nothing final after the kill");
+    // Another campaign cannot be resumed into it, nor a fresh one started over it.
+    let bs = b.to_str().unwrap();
+    assert_eq!(attmc(&["run", "--resume", bs, "--scenario", "thesis-case2"]), 2);
+    assert_eq!(attmc(&["run", "--resume", bs, "--seed", "12"]), 2);
+    assert_eq!(attmc(&["run", "--runs", "40", "--out", bs]), 2);
+    assert_eq!(attmc(&["run", "--resume", bs, "--quiet", "--trace-runs", ""]), 0);
+    for f in ["stats.csv", "runs.csv"] {
+        assert_eq!(std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap(), "{f} identical");
+    }
+    let (sa, sb) = (read_state(&a.join(CAMPAIGN_FILE)).unwrap(), read_state(&b.join(CAMPAIGN_FILE)).unwrap());
+    assert_eq!(sa.stats, sb.stats, "bit-identical statistics");
+    assert!(!b.join(attmc::job::PARTIAL_DIR).exists(), "checkpoint removed");
+    assert_eq!(attmc(&["run", "--resume", bs]), 2, "nothing left to resume");
+}
+
+/// The Slurm job-array and Kubernetes Indexed-Job recipes of docs/cluster.md: their shared
+/// entry script run as each array task / completion index, then merged.
+#[test]
+fn cluster_recipes_run_shards_that_merge() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let script = root.join("docs/cluster/attmc-shard.sh");
+    let dir = tempfile::tempdir().unwrap();
+    let bin = attmc_binary();
+    for (var, base) in [("SLURM_ARRAY_TASK_ID", "slurm"), ("JOB_COMPLETION_INDEX", "k8s")] {
+        for i in 0..2 {
+            let st = std::process::Command::new("bash")
+                .arg(&script)
+                .env(var, i.to_string())
+                .env("ATTMC", &bin)
+                .env("ATTMC_SHARDS", "2")
+                .env("ATTMC_RUNS", "4")
+                .env("ATTMC_ARGS", "--duration 10 --backend cpu --quiet")
+                .env("ATTMC_OUT", dir.path().join(base))
+                .status()
+                .unwrap();
+            assert!(st.success(), "{var}={i}");
+        }
+        let shards: Vec<String> = (0..2)
+            .map(|i| dir.path().join(base).join(format!("shard-{i}")).to_str().unwrap().to_string())
+            .collect();
+        let out = dir.path().join(format!("{base}-merged"));
+        assert_eq!(attmc(&["merge", &shards[0], &shards[1], "--quiet", "--out", out.to_str().unwrap()]), 0);
+        assert_eq!(read_state(&out.join(CAMPAIGN_FILE)).unwrap().stats.to_stats().unwrap().runs, 4);
+    }
+    // The job files call the script with the documented variables.
+    let sbatch = std::fs::read_to_string(root.join("docs/cluster/attmc-array.sbatch")).unwrap();
+    assert!(sbatch.contains("#SBATCH --array=0-") && sbatch.contains("attmc-shard.sh"));
+    let job = std::fs::read_to_string(root.join("docs/cluster/attmc-indexed-job.yaml")).unwrap();
+    assert!(job.contains("completionMode: Indexed") && job.contains("attmc-shard.sh"));
+}
+
+#[test]
+fn campaign_tool_bad_inputs_exit_2_and_write_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = out.to_str().unwrap();
+    let sweep = |extra: &[&str]| {
+        let mut a = vec!["sweep", "--runs", "1", "--duration", "5", "--backend", "cpu", "--out", o];
+        a.extend_from_slice(extra);
+        attmc(&a)
+    };
+    assert_eq!(sweep(&["--scenario", "no-such", "--param", K]), 2, "unknown preset");
+    assert_eq!(sweep(&["--param", "smo.switching_gain"]), 2, "no =");
+    assert_eq!(sweep(&["--param", "smo.switching_gain=1:x:3"]), 2, "not a number");
+    assert_eq!(sweep(&["--param", "smo.switching_gain=1:2:0"]), 2, "zero values");
+    assert_eq!(sweep(&["--param", "smo.switching_gain=3:1"]), 2, "LO > HI");
+    assert_eq!(sweep(&["--param", "smo.no_such_gain=1:2:2"]), 2, "path not in the scenario");
+    assert_eq!(sweep(&["--param", "name=1:2:2"]), 2, "not numeric");
+    assert_eq!(sweep(&["--param", "dt_s=0.1,0.2"]), 2, "timing");
+    assert_eq!(sweep(&["--param", "smo.switching_gain[9]=1,2"]), 2, "index out of range");
+    assert_eq!(sweep(&["--param", "smo.substeps=1.5"]), 2, "integer field");
+    assert_eq!(sweep(&["--param", "smo.boundary_layer=-1,1"]), 2, "invalid value");
+    assert_eq!(sweep(&["--param", K, "--param", K]), 2, "swept twice");
+    assert_eq!(sweep(&["--param", K, "--lhs", "0"]), 2);
+    for shard in ["2/2", "1", "a/b", "0/0", "-1/2"] {
+        assert_eq!(attmc(&["run", "--shard", shard, "--out", o]), 2, "--shard {shard}");
+    }
+    assert_eq!(attmc(&["run", "--block-runs", "0", "--out", o]), 2);
+    assert_eq!(attmc(&["run", "--resume", o]), 2, "nothing to resume");
+    assert_eq!(attmc(&["merge", o, "--out", dir.path().join("m").to_str().unwrap()]), 2, "not a campaign");
+    assert!(!out.exists(), "nothing created for bad input");
+    assert!(!dir.path().join("m").exists());
+    // An output directory that cannot be written.
+    let file = dir.path().join("plain");
+    std::fs::write(&file, b"x").unwrap();
+    let sub = file.join("sub");
+    let code = attmc(&[
+        "sweep",
+        "--runs",
+        "1",
+        "--duration",
+        "5",
+        "--backend",
+        "cpu",
+        "--param",
+        K,
+        "--out",
+        sub.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2);
+}
