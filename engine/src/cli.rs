@@ -741,7 +741,7 @@ fn run(a: RunArgs) -> Result<(), CliError> {
         .filter(|r| shard_runs.contains(r))
         .collect();
     let device = match &gpu {
-        Some(g) => format!("{}", g.report.name),
+        Some(g) => g.report.name.clone(),
         None => format!("reference ({} threads)", rayon::current_num_threads()),
     };
     if !a.quiet {

@@ -295,7 +295,10 @@ pub fn write_plot(dir: &Path, stem: &str, panels: &[Panel], cols: usize) -> anyh
     Ok(out)
 }
 
-fn column(st: &EnsembleStats, k: usize) -> (Vec<(f64, f64)>, Vec<(f64, f64, f64)>, Vec<(f64, f64)>) {
+/// (t, mean), (t, lo, hi) of the ±3σ band, (t, p95) of one metric column.
+type Envelope = (Vec<(f64, f64)>, Vec<(f64, f64, f64)>, Vec<(f64, f64)>);
+
+fn column(st: &EnsembleStats, k: usize) -> Envelope {
     let mut mean = Vec::new();
     let mut band = Vec::new();
     let mut p95 = Vec::new();
