@@ -266,33 +266,43 @@ fn draw_panels<DB: DrawingBackend>(
     root.present().map_err(|e| e.to_string())
 }
 
+/// Draw a figure twice, into `plots/<stem>.svg` and `plots/<stem>.png`, each under a temporary
+/// name then renamed (plotters picks the bitmap encoder from the extension, so the PNG's
+/// temporary name ends in .png); evaluates to the two relative paths. A macro because the
+/// drawing code is generic over the backend.
+macro_rules! write_svg_png {
+    ($dir:expr, $stem:expr, $size:expr, |$root:ident| $draw:expr) => {{
+        let (dir, stem, size): (&Path, &str, (u32, u32)) = ($dir, $stem, $size);
+        let plots = dir.join("plots");
+        std::fs::create_dir_all(&plots)?;
+        let mut svg = String::new();
+        {
+            let $root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+            $draw.map_err(anyhow::Error::msg)?;
+        }
+        let mut f = AtomicFile::create(&plots.join(format!("{stem}.svg")))?;
+        f.writer().write_all(svg.as_bytes())?;
+        f.commit()?;
+        let png_path = plots.join(format!("{stem}.png"));
+        let tmp = plots.join(format!(".{stem}.tmp.{}.png", std::process::id()));
+        let drawn = {
+            let $root = BitMapBackend::new(&tmp, size).into_drawing_area();
+            $draw
+        };
+        if let Err(e) = drawn.and_then(|()| std::fs::rename(&tmp, &png_path).map_err(|e| e.to_string())) {
+            let _ = std::fs::remove_file(&tmp);
+            anyhow::bail!("{}: {e}", png_path.display());
+        }
+        Ok(vec![format!("plots/{stem}.svg"), format!("plots/{stem}.png")])
+    }};
+}
+
 /// Write `plots/<stem>.svg` and `.png` of the panels (in a grid of `cols` columns), each
 /// atomically; returns the two relative paths.
 pub fn write_plot(dir: &Path, stem: &str, panels: &[Panel], cols: usize) -> anyhow::Result<Vec<String>> {
-    let plots = dir.join("plots");
-    std::fs::create_dir_all(&plots)?;
     let rows = panels.len().div_ceil(cols) as u32;
     let size = (520 * cols as u32, 340 * rows);
-    let mut out = Vec::new();
-    // SVG into a string, then an atomic file.
-    let mut svg = String::new();
-    draw_panels(SVGBackend::with_string(&mut svg, size).into_drawing_area(), panels, cols)
-        .map_err(anyhow::Error::msg)?;
-    let svg_path = plots.join(format!("{stem}.svg"));
-    let mut f = AtomicFile::create(&svg_path)?;
-    f.writer().write_all(svg.as_bytes())?;
-    f.commit()?;
-    out.push(format!("plots/{stem}.svg"));
-    // PNG: plotters encodes by the file's extension, so the temporary name ends in .png.
-    let png_path = plots.join(format!("{stem}.png"));
-    let tmp = plots.join(format!(".{stem}.tmp.{}.png", std::process::id()));
-    let drawn = draw_panels(BitMapBackend::new(&tmp, size).into_drawing_area(), panels, cols);
-    if let Err(e) = drawn.and_then(|()| std::fs::rename(&tmp, &png_path).map_err(|e| e.to_string())) {
-        let _ = std::fs::remove_file(&tmp);
-        anyhow::bail!("{}: {e}", png_path.display());
-    }
-    out.push(format!("plots/{stem}.png"));
-    Ok(out)
+    write_svg_png!(dir, stem, size, |root| draw_panels(root, panels, cols))
 }
 
 /// (t, mean), (t, lo, hi) of the ±3σ band, (t, p95) of one metric column.
@@ -595,30 +605,5 @@ pub fn sweep_plot(
         };
         return write_plot(dir, stem, &[panel], 1);
     }
-    let plots = dir.join("plots");
-    std::fs::create_dir_all(&plots)?;
-    let size = (720, 560);
-    let mut svg = String::new();
-    draw_heatmap(
-        SVGBackend::with_string(&mut svg, size).into_drawing_area(),
-        names,
-        pts,
-        values,
-        title,
-        best,
-    )
-    .map_err(anyhow::Error::msg)?;
-    let svg_path = plots.join(format!("{stem}.svg"));
-    let mut f = AtomicFile::create(&svg_path)?;
-    f.writer().write_all(svg.as_bytes())?;
-    f.commit()?;
-    let png_path = plots.join(format!("{stem}.png"));
-    let tmp = plots.join(format!(".{stem}.tmp.{}.png", std::process::id()));
-    let drawn =
-        draw_heatmap(BitMapBackend::new(&tmp, size).into_drawing_area(), names, pts, values, title, best);
-    if let Err(e) = drawn.and_then(|()| std::fs::rename(&tmp, &png_path).map_err(|e| e.to_string())) {
-        let _ = std::fs::remove_file(&tmp);
-        anyhow::bail!("{}: {e}", png_path.display());
-    }
-    Ok(vec![format!("plots/{stem}.svg"), format!("plots/{stem}.png")])
+    write_svg_png!(dir, stem, (720, 560), |root| draw_heatmap(root, names, pts, values, title, best))
 }
