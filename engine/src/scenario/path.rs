@@ -28,18 +28,33 @@ impl std::fmt::Display for ParamPath {
 }
 
 fn leaf_paths(v: &toml::Value, prefix: &str, out: &mut Vec<(String, toml::Value)>) {
-    if let toml::Value::Table(t) = v {
+    match v {
         // A dispersion declaration (a table with `dist`) is a leaf: a parameter.
-        if !prefix.is_empty() && t.contains_key("dist") {
-            out.push((prefix.to_string(), v.clone()));
-            return;
+        toml::Value::Table(t) if prefix.is_empty() || !is_dist(v) => {
+            for (k, child) in t {
+                let p = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                leaf_paths(child, &p, out);
+            }
         }
-        for (k, child) in t {
-            let p = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-            leaf_paths(child, &p, out);
+        // An array of tables (`[[star_tracker.heads]]`): each element by its index.
+        toml::Value::Array(a) if !a.is_empty() && a.iter().all(|x| x.is_table() && !is_dist(x)) => {
+            for (i, child) in a.iter().enumerate() {
+                leaf_paths(child, &format!("{prefix}[{i}]"), out);
+            }
         }
-    } else {
-        out.push((prefix.to_string(), v.clone()));
+        _ => out.push((prefix.to_string(), v.clone())),
+    }
+}
+
+fn is_dist(v: &toml::Value) -> bool {
+    v.as_table().is_some_and(|t| t.contains_key("dist"))
+}
+
+/// `key` or `key[i]` of one path segment.
+fn segment(seg: &str) -> (&str, Option<usize>) {
+    match seg.strip_suffix(']').and_then(|t| t.split_once('[')) {
+        Some((k, i)) => (k, i.parse().ok()),
+        None => (seg, None),
     }
 }
 
@@ -50,9 +65,7 @@ fn is_numeric(v: &toml::Value) -> bool {
             t.contains_key("dist")
                 && !matches!(t.get("dist"), Some(toml::Value::String(d)) if d.contains("attitude") || d == "perturbed")
         }
-        toml::Value::Array(a) => {
-            !a.is_empty() && a.iter().all(|x| matches!(x, toml::Value::Integer(_) | toml::Value::Float(_)))
-        }
+        toml::Value::Array(a) => !a.is_empty() && a.iter().all(|x| !x.is_array() && is_numeric(x)),
         _ => false,
     }
 }
@@ -62,13 +75,15 @@ impl Scenario {
     /// (`smo.switching_gain`), optionally with `[i]`. Errors say why and list close matches.
     pub fn resolve_param(&self, text: &str) -> Result<ParamPath, String> {
         let text = text.trim();
-        let (name, index) = match text.strip_suffix(']').and_then(|t| t.split_once('[')) {
-            Some((n, i)) => {
-                let i: usize = i.parse().map_err(|_| format!("`{text}`: `[{i}]` is not an array index"))?;
-                (n, Some(i))
-            }
-            None => (text, None),
-        };
+        let (name, index) =
+            match text.strip_suffix(']').and_then(|t| t.rsplit_once('[')).filter(|(_, i)| !i.contains('.')) {
+                Some((n, i)) => {
+                    let i: usize =
+                        i.parse().map_err(|_| format!("`{text}`: `[{i}]` is not an array index"))?;
+                    (n, Some(i))
+                }
+                None => (text, None),
+            };
         if name.is_empty() {
             return Err("the parameter path is empty".into());
         }
@@ -122,8 +137,12 @@ impl Scenario {
         let err = |reason: String| ScenarioError::one(&self.name, path.to_string(), reason);
         let mut tree = toml::Value::try_from(self).expect("a scenario serialises");
         let mut node = &mut tree;
-        for key in path.field.split('.') {
+        for seg in path.field.split('.') {
+            let (key, index) = segment(seg);
             node = node.get_mut(key).ok_or_else(|| err(format!("`{key}` not found")))?;
+            if let Some(i) = index {
+                node = node.get_mut(i).ok_or_else(|| err(format!("`{seg}` not found")))?;
+            }
         }
         let set = |slot: &mut toml::Value| -> Result<(), ScenarioError> {
             *slot = match slot {
@@ -144,5 +163,48 @@ impl Scenario {
         }
         let text = toml::to_string(&tree).expect("a TOML tree serialises");
         Scenario::from_toml_str(&text, &format!("{} with {path} = {value}", self.name))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn case1() -> Scenario {
+        Scenario::load("thesis-case1").unwrap()
+    }
+
+    #[test]
+    fn suffixes_indices_and_tables_of_arrays_resolve() {
+        let s = case1();
+        let p = s.resolve_param("smo.switching_gain").unwrap();
+        assert_eq!(p, ParamPath { field: "estimators.smo.switching_gain".into(), index: None });
+        let p = s.resolve_param("heads[1].misalignment_arcsec[2]").unwrap();
+        assert_eq!(
+            p,
+            ParamPath { field: "star_tracker.heads[1].misalignment_arcsec".into(), index: Some(2) }
+        );
+        let t = s.with_param(&p, 42.0).unwrap();
+        let mut tree = toml::Value::try_from(&t).unwrap();
+        let v = tree["star_tracker"]["heads"][1]["misalignment_arcsec"][2].clone();
+        assert_eq!(v.as_float(), Some(42.0));
+        // Only that element changed.
+        tree["star_tracker"]["heads"][1]["misalignment_arcsec"][2] =
+            toml::Value::try_from(&s).unwrap()["star_tracker"]["heads"][1]["misalignment_arcsec"][2].clone();
+        assert_eq!(tree, toml::Value::try_from(&s).unwrap());
+        let all = s.with_param(&s.resolve_param("smo.switching_gain").unwrap(), 0.5).unwrap();
+        assert_eq!(all.estimators.smo.switching_gain, [0.5; 7]);
+    }
+
+    #[test]
+    fn bad_paths_say_why() {
+        let s = case1();
+        assert!(s.resolve_param("misalignment_arcsec").unwrap_err().contains("ambiguous"));
+        assert!(s.resolve_param("no_such").unwrap_err().contains("not a parameter"));
+        assert!(s.resolve_param("dt_s").unwrap_err().contains("timing"));
+        assert!(s.resolve_param("description").unwrap_err().contains("not a numeric"));
+        assert!(s.resolve_param("name").unwrap_err().contains("ambiguous"), "scenario and head names");
+        assert!(s.resolve_param("smo.switching_gain[7]").unwrap_err().contains("out of range"));
+        assert!(s.resolve_param("smo.boundary_layer[0]").unwrap_err().contains("not an array"));
     }
 }
