@@ -177,8 +177,9 @@ pub fn run_cpu_instances(
     (stats, records)
 }
 
-/// Headline figures per estimator over a campaign's runs (non-diverged ones).
-#[derive(Clone, Debug, PartialEq)]
+/// Headline figures per estimator over a campaign's runs (non-diverged ones); `manifest.json`
+/// stores them as they are (serde_json writes NaN as null).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Headline {
     /// Estimator name.
     pub estimator: &'static str,
@@ -193,6 +194,7 @@ pub struct Headline {
     /// Median convergence time, s (NaN if fewer than half converged).
     pub convergence_median_s: f64,
     /// Runs that never converged below the threshold.
+    #[serde(skip)]
     pub not_converged: usize,
     /// Mean over runs of the chattering measure (SPEC §5 extension, `EstimatorSummary`), arcsec.
     pub chatter_mean_arcsec: f64,

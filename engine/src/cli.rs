@@ -3,7 +3,6 @@
 //! Exit codes: 0 success; 2 bad input (arguments, scenario, output directory); 1 anything else.
 
 use crate::campaign::{Backend as CampaignBackend, Campaign};
-use crate::cpu;
 use crate::gpu;
 use crate::output::{self, AtomicFile};
 use crate::scenario::{PRESETS, Scenario};
@@ -538,94 +537,6 @@ fn input_err(e: crate::job::JobError) -> CliError {
     }
 }
 
-/// Everything a finished campaign directory holds, written file by file under temporary
-/// names; `manifest.json` comes last, then the checkpoint goes.
-pub(crate) struct DirOutputs<'a> {
-    pub kind: &'a str,
-    pub dir: &'a Path,
-    pub scenario: &'a Scenario,
-    pub state: &'a crate::job::State,
-    pub stats: &'a crate::campaign::EnsembleStats,
-    pub records: &'a [crate::campaign::RunRecord],
-    /// A runs file to move into place as runs.csv (else runs.csv is written from `records`).
-    pub runs_file: Option<&'a Path>,
-    pub traced: &'a [u32],
-    pub precision: &'a str,
-}
-
-pub(crate) fn write_dir(o: &DirOutputs) -> Result<crate::report::Manifest, CliError> {
-    let dir = o.dir;
-    let mut files: Vec<String> = Vec::new();
-    let stats_path = dir.join("stats.csv");
-    let mut f = AtomicFile::create(&stats_path).map_err(io_err(&stats_path))?;
-    output::write_stats(f.writer(), o.stats).map_err(anyhow::Error::from)?;
-    f.commit().map_err(io_err(&stats_path))?;
-    files.push("stats.csv".into());
-    let runs_path = dir.join("runs.csv");
-    match o.runs_file {
-        Some(src) => std::fs::rename(src, &runs_path).map_err(io_err(&runs_path))?,
-        None => {
-            let mut f = AtomicFile::create(&runs_path).map_err(io_err(&runs_path))?;
-            output::write_runs(f.writer(), o.records, &o.scenario.dispersed_paths())
-                .map_err(anyhow::Error::from)?;
-            f.commit().map_err(io_err(&runs_path))?;
-        }
-    }
-    files.push("runs.csv".into());
-    if !o.traced.is_empty() {
-        let ts_path = dir.join("timeseries.csv");
-        let mut f = AtomicFile::create(&ts_path).map_err(io_err(&ts_path))?;
-        {
-            let n_heads = o.scenario.star_tracker.heads.len();
-            let mut w = csv::Writer::from_writer(f.writer());
-            w.write_record(output::timeseries_header(n_heads)).map_err(anyhow::Error::from)?;
-            for &r in o.traced {
-                for (run, samples) in cpu::truth_runs(o.scenario, o.state.identity.seed, r..r + 1)? {
-                    for s in &samples {
-                        w.write_record(output::timeseries_row(run, s, n_heads))
-                            .map_err(anyhow::Error::from)?;
-                    }
-                }
-            }
-            w.flush().map_err(anyhow::Error::from)?;
-        }
-        f.commit().map_err(io_err(&ts_path))?;
-        files.push("timeseries.csv".into());
-    }
-    let plots = crate::report::campaign_plots(dir, o.stats).map_err(CliError::Other)?;
-    files.extend(plots.iter().cloned());
-    crate::job::write_json(&dir.join(crate::job::CAMPAIGN_FILE), o.state).map_err(input_err)?;
-    files.push(crate::job::CAMPAIGN_FILE.into());
-    files.push("report.html".into());
-    files.push("manifest.json".into());
-    let id = &o.state.identity;
-    let steps = o.records.len() as f64 * f64::from(o.scenario.timing().steps);
-    let headline = crate::campaign::headline(o.records);
-    let manifest = crate::report::Manifest {
-        kind: o.kind.into(),
-        tool_version: env!("CARGO_PKG_VERSION").into(),
-        git_revision: crate::report::GIT_REVISION.into(),
-        scenario_name: o.scenario.name.clone(),
-        scenario_toml: id.scenario_toml.clone(),
-        seed: id.seed,
-        runs: o.records.len() as u32,
-        shard: format!("{}/{}", o.state.shard.index, o.state.shard.count),
-        backend: id.backend.clone(),
-        adapter: o.state.device.clone(),
-        precision: o.precision.into(),
-        start_time: o.state.started.clone(),
-        end_time: jiff::Timestamp::now().to_string(),
-        compute_s: o.state.compute_s,
-        instance_steps_per_s: steps / o.state.compute_s.max(1e-9),
-        headline: headline.iter().map(Into::into).collect(),
-        files,
-    };
-    crate::report::write_report(dir, &manifest, &[], &plots).map_err(CliError::Other)?;
-    crate::report::write_json_pretty(&dir.join("manifest.json"), &manifest).map_err(CliError::Other)?;
-    crate::job::finish(dir).map_err(input_err)?;
-    Ok(manifest)
-}
-
 fn print_headline(records: &[crate::campaign::RunRecord]) {
     eprintln!(
         "  {:<5} {:>8} {:>14} {:>14} {:>12} {:>12} {:>14} {:>14}",
@@ -692,9 +603,12 @@ fn run(a: RunArgs) -> Result<(), CliError> {
         agree("--block-runs", a.block_runs, id.block_runs, rdir)?;
         let shard = a.shard.as_deref().map(crate::job::Shard::parse).transpose().map_err(CliError::Input)?;
         agree("--shard", shard, st.shard, rdir)?;
-        let stored_backend = if id.backend == "gpu" { Backend::Gpu } else { Backend::Cpu };
+        let stored_backend = match id.backend() {
+            CampaignBackend::Gpu => Backend::Gpu,
+            CampaignBackend::Cpu => Backend::Cpu,
+        };
         agree("--backend", a.backend.filter(|b| *b != Backend::Auto), stored_backend, rdir)?;
-        if id.backend == "gpu" {
+        if stored_backend == Backend::Gpu {
             agree("--precision", a.precision.map(|p| p.precision().to_string()), id.precision.clone(), rdir)?;
         }
         let gpu = open_gpu(stored_backend)?;
@@ -777,7 +691,7 @@ fn run(a: RunArgs) -> Result<(), CliError> {
         .run(gpu.as_ref(), &device, resume_from, |done| progress.set(u64::from(done)))
         .map_err(input_err)?;
     progress.finish();
-    let manifest = write_dir(&DirOutputs {
+    let manifest = crate::report::write_campaign_dir(&crate::report::CampaignDir {
         kind: "run",
         dir: &dir,
         scenario: &scenario,
@@ -786,7 +700,6 @@ fn run(a: RunArgs) -> Result<(), CliError> {
         records: &fin.records,
         runs_file: Some(&fin.runs_file),
         traced: &traced,
-        precision: &job.identity.precision,
     })?;
     if !a.quiet {
         eprintln!(
@@ -803,7 +716,7 @@ fn merge(a: MergeArgs) -> Result<(), CliError> {
     let (state, stats, records) = crate::job::merge(&a.dirs).map_err(input_err)?;
     let scenario = state.identity.scenario()?;
     prepare_out_dir(&a.out)?;
-    let manifest = write_dir(&DirOutputs {
+    let manifest = crate::report::write_campaign_dir(&crate::report::CampaignDir {
         kind: "merge",
         dir: &a.out,
         scenario: &scenario,
@@ -812,7 +725,6 @@ fn merge(a: MergeArgs) -> Result<(), CliError> {
         records: &records,
         runs_file: None,
         traced: &[],
-        precision: &state.identity.precision,
     })?;
     if !a.quiet {
         eprintln!("attmc merge: {} shard(s), {} runs of {}", a.dirs.len(), records.len(), scenario.name);
@@ -910,12 +822,10 @@ fn sweep(a: SweepArgs) -> Result<(), CliError> {
     }
     let pts = sw::points(&params, a.lhs, a.seed).map_err(CliError::Input)?;
     // Every point's scenario and every run's draws must be valid before any work starts.
-    let scenarios = sw::point_scenarios(&scenario, &params, &pts)?;
-    sw::instances(&scenarios, a.runs, a.seed)?;
+    let plan = sw::Plan::new(scenario, params, pts, a.runs, a.seed)?;
     prepare_out_dir(&a.out)?;
     let gpu = open_gpu(a.backend)?;
     let precision = a.precision.precision();
-    let total = pts.len() as u64 * u64::from(a.runs);
     if !a.quiet {
         let how = match &gpu {
             Some(g) => format!("GPU adapter {} ({precision})", g.report.name),
@@ -923,182 +833,31 @@ fn sweep(a: SweepArgs) -> Result<(), CliError> {
         };
         eprintln!(
             "attmc sweep: {} — {} point(s) × {} run(s) of {} s, seed {}, {how}",
-            scenario.name,
-            pts.len(),
+            plan.base.name,
+            plan.points.len(),
             a.runs,
-            scenario.duration_s,
+            plan.base.duration_s,
             a.seed
         );
     }
-    let started = jiff::Timestamp::now().to_string();
-    let mut progress = Progress::new(total, 0, scenario.timing().steps, a.quiet);
-    let out = sw::run(&scenario, &params, pts, a.runs, a.seed, gpu.as_ref().map(|g| (g, precision)), |d| {
-        progress.set(u64::from(d))
-    })?;
+    let total = plan.points.len() as u64 * u64::from(a.runs);
+    let mut progress = Progress::new(total, 0, plan.base.timing().steps, a.quiet);
+    let out = plan.run(gpu.as_ref().map(|g| (g, precision)), |d| progress.set(u64::from(d)))?;
     progress.finish();
     let e = a.estimator.index();
-    let names: Vec<String> = params.iter().map(|p| p.path.to_string()).collect();
-    let dir = &a.out;
-    let mut files = Vec::new();
-
-    // points.csv
-    let pareto = sw::pareto(&out.results, e);
-    let path = dir.join("points.csv");
-    let mut f = AtomicFile::create(&path).map_err(io_err(&path))?;
-    {
-        let mut w = csv::Writer::from_writer(f.writer());
-        let mut h: Vec<String> = vec!["point".into()];
-        h.extend(names.iter().cloned());
-        for est in attmc_reference::bank::NAMES {
-            h.extend(CRITERIA.iter().map(|c| format!("{est}_{c}")));
-        }
-        h.push(format!("pareto_{}", attmc_reference::bank::NAMES[e]));
-        w.write_record(&h).map_err(anyhow::Error::from)?;
-        for (i, r) in out.results.iter().enumerate() {
-            let mut row = vec![i.to_string()];
-            row.extend(r.values.iter().map(|v| format!("{v:e}")));
-            for k in 0..4 {
-                row.extend(r.criteria(k).iter().map(|v| format!("{v:e}")));
-            }
-            row.push(u8::from(pareto.contains(&i)).to_string());
-            w.write_record(&row).map_err(anyhow::Error::from)?;
-        }
-        w.flush().map_err(anyhow::Error::from)?;
-    }
-    f.commit().map_err(io_err(&path))?;
-    files.push("points.csv".to_string());
-
-    // stats.csv (per point) and runs.csv (point and swept values first).
-    let path = dir.join("stats.csv");
-    let mut f = AtomicFile::create(&path).map_err(io_err(&path))?;
-    output::write_stats_points(f.writer(), &out.stats).map_err(anyhow::Error::from)?;
-    f.commit().map_err(io_err(&path))?;
-    files.push("stats.csv".into());
-    let path = dir.join("runs.csv");
-    let mut f = AtomicFile::create(&path).map_err(io_err(&path))?;
-    {
-        let draw_paths = scenario.dispersed_paths();
-        let mut w = csv::Writer::from_writer(f.writer());
-        let mut h = vec!["point".to_string()];
-        h.extend(names.iter().cloned());
-        h.extend(output::runs_header(&draw_paths));
-        w.write_record(&h).map_err(anyhow::Error::from)?;
-        for (k, r) in out.records.iter().enumerate() {
-            let p = k / a.runs as usize;
-            let mut row = vec![p.to_string()];
-            row.extend(out.results[p].values.iter().map(|v| format!("{v:e}")));
-            row.extend(output::runs_row(r, &draw_paths));
-            w.write_record(&row).map_err(anyhow::Error::from)?;
-        }
-        w.flush().map_err(anyhow::Error::from)?;
-    }
-    f.commit().map_err(io_err(&path))?;
-    files.push("runs.csv".into());
-
-    // Plots: one per criterion.
-    let mut plots = Vec::new();
-    let best: Vec<usize> = (0..CRITERIA.len()).map(|c| sw::best(&out.results, e, c)).collect();
-    for (c, crit) in CRITERIA.iter().enumerate().filter(|(c, _)| *c != 4) {
-        let vals: Vec<f64> = out.results.iter().map(|r| r.criteria(e)[c]).collect();
-        let title = format!("{} {crit}", attmc_reference::bank::NAMES[e].to_uppercase());
-        plots.extend(
-            crate::report::sweep_plot(
-                dir,
-                &format!("sweep_{crit}"),
-                &names,
-                &out.points,
-                &vals,
-                &title,
-                best[c],
-            )
-            .map_err(CliError::Other)?,
-        );
-    }
-    files.extend(plots.iter().cloned());
-    files.push("report.html".into());
-    files.push("manifest.json".into());
-
-    // Report sections: the best points and the Pareto front.
-    let point_desc = |i: usize| {
-        names
-            .iter()
-            .zip(&out.results[i].values)
-            .map(|(n, v)| format!("{n} = {v:.6}"))
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    let mut best_html =
-        String::from("<table><tr><th>criterion</th><th>point</th><th>parameters</th><th>value</th></tr>\n");
-    for (c, crit) in CRITERIA.iter().enumerate() {
-        best_html += &format!(
-            "<tr><td>{crit}</td><td>{}</td><td>{}</td><td>{:.4}</td></tr>\n",
-            best[c],
-            crate::report::esc(&point_desc(best[c])),
-            out.results[best[c]].criteria(e)[c]
-        );
-    }
-    best_html += "</table>\n";
-    let mut front = String::from("<table><tr><th>point</th><th>parameters</th>");
-    for c in CRITERIA {
-        front += &format!("<th>{c}</th>");
-    }
-    front += "</tr>\n";
-    for &i in &pareto {
-        front += &format!("<tr><td>{i}</td><td>{}</td>", crate::report::esc(&point_desc(i)));
-        for v in out.results[i].criteria(e) {
-            front += &format!("<td>{v:.4}</td>");
-        }
-        front += "</tr>\n";
-    }
-    front += "</table>\n";
-    let est_name = attmc_reference::bank::NAMES[e];
-    let steps = out.records.len() as f64 * f64::from(scenario.timing().steps);
-    let bh = &out.results[best[0]].headline;
-    let manifest = crate::report::Manifest {
-        kind: "sweep".into(),
-        tool_version: env!("CARGO_PKG_VERSION").into(),
-        git_revision: crate::report::GIT_REVISION.into(),
-        scenario_name: scenario.name.clone(),
-        scenario_toml: scenario.to_toml(),
-        seed: a.seed,
-        runs: out.records.len() as u32,
-        shard: "0/1".into(),
-        backend: if gpu.is_some() { "gpu".into() } else { "cpu".into() },
-        adapter: out.device.clone(),
-        precision: out.precision.clone(),
-        start_time: started,
-        end_time: jiff::Timestamp::now().to_string(),
-        compute_s: out.compute_s,
-        instance_steps_per_s: steps / out.compute_s.max(1e-9),
-        headline: bh.iter().map(Into::into).collect(),
-        files,
-    };
-    let sections = vec![
-        (
-            format!("Sweep: {} point(s) × {} run(s), ranked by the {est_name}", out.points.len(), a.runs),
-            format!(
-                "<p>Swept: {}. The key figures above are those of the best point by {}.</p>",
-                crate::report::esc(&names.join(", ")),
-                CRITERIA[0]
-            ),
-        ),
-        ("Best point by each criterion".to_string(), best_html),
-        (format!("Pareto front ({} point(s))", pareto.len()), front),
-    ];
-    crate::report::write_report(dir, &manifest, &sections, &plots).map_err(CliError::Other)?;
-    crate::report::write_json_pretty(&dir.join("manifest.json"), &manifest).map_err(CliError::Other)?;
+    let rank = out.write(&a.out, e).map_err(CliError::Other)?;
     if !a.quiet {
-        eprintln!("  best {est_name} point by criterion:");
+        eprintln!("  best {} point by criterion:", attmc_reference::bank::NAMES[e]);
         for (c, crit) in CRITERIA.iter().enumerate() {
+            let b = rank.best[c];
             eprintln!(
-                "    {crit:<22} point {:>3}: {} ({:.4})",
-                best[c],
-                point_desc(best[c]),
-                out.results[best[c]].criteria(e)[c]
+                "    {crit:<22} point {b:>3}: {} ({:.4})",
+                out.describe(b),
+                out.results[b].criteria(e)[c]
             );
         }
-        eprintln!("  Pareto front: points {pareto:?}");
-        eprintln!("attmc: wrote {} in {}", manifest.files.join(", "), dir.display());
+        eprintln!("  Pareto front: points {:?}", rank.pareto);
+        eprintln!("attmc: wrote {} in {}", rank.manifest.files.join(", "), a.out.display());
     }
     Ok(())
 }

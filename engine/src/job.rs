@@ -45,6 +45,16 @@ impl Identity {
         Scenario::from_toml_str(&self.scenario_toml, "campaign.json scenario")
     }
 
+    /// The backend it names.
+    pub fn backend(&self) -> Backend {
+        if self.backend == "gpu" { Backend::Gpu } else { Backend::Cpu }
+    }
+
+    /// The precision it names.
+    pub fn precision(&self) -> attmc_shaders::Precision {
+        if self.precision == "f64" { attmc_shaders::Precision::F64 } else { attmc_shaders::Precision::F32 }
+    }
+
     /// Run indices of shard `i` of `n`: [i N / n, (i + 1) N / n).
     pub fn shard_range(&self, shard: Shard) -> std::ops::Range<u32> {
         let n = u64::from(self.runs);
@@ -289,9 +299,8 @@ impl Job {
         let scenario = id.scenario().map_err(|e| JobError::Input(e.to_string()))?;
         let mut campaign = Campaign::new(scenario, 0);
         campaign.seed = id.seed;
-        campaign.backend = if id.backend == "gpu" { Backend::Gpu } else { Backend::Cpu };
-        campaign.precision =
-            if id.precision == "f64" { attmc_shaders::Precision::F64 } else { attmc_shaders::Precision::F32 };
+        campaign.backend = id.backend();
+        campaign.precision = id.precision();
         campaign.gpu_options = gpu_options;
         campaign.runs = id.shard_range(st.shard);
         Ok((Job { campaign, identity: id.clone(), shard: st.shard, dir: dir.to_path_buf() }, st))
@@ -305,7 +314,7 @@ impl Job {
     }
 
     /// Run the blocks not yet done (all of them unless `resume_from` is the checkpoint),
-    /// checkpointing after each; `progress` gets (runs done in the shard, total).
+    /// checkpointing after each; `progress` is told the runs done in the shard.
     pub fn run(
         &self,
         gpu: Option<&crate::gpu::GpuContext>,

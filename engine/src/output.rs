@@ -49,6 +49,18 @@ impl Drop for AtomicFile {
     }
 }
 
+/// Write `path` through an [`AtomicFile`]: `body` writes the contents, and the file appears
+/// under its name only when all of it succeeded. Errors name the path.
+pub fn write_file(
+    path: &Path,
+    body: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    let named = |e: &dyn std::fmt::Display| anyhow::anyhow!("{}: {e}", path.display());
+    let mut f = AtomicFile::create(path).map_err(|e| named(&e))?;
+    body(f.writer()).map_err(|e| named(&e))?;
+    f.commit().map_err(|e| named(&e))
+}
+
 /// Column names of `timeseries.csv` for `n_heads` heads.
 pub fn timeseries_header(n_heads: usize) -> Vec<String> {
     let mut h: Vec<String> = ["run", "t_s"].map(String::from).to_vec();

@@ -3,63 +3,21 @@
 //! `report.html` that shows them. Every file is written under a temporary name and renamed.
 
 use crate::campaign::{EnsembleStats, Headline};
-use crate::output::AtomicFile;
+use crate::output::write_file;
+use crate::scenario::Scenario;
 use attmc_reference::bank::NAMES;
 use attmc_reference::run::{MEKF_EXTRA, PER_ESTIMATOR, metric_index};
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Git revision of the build (from build.rs; `unknown` outside a git checkout).
 pub const GIT_REVISION: &str = env!("ATTMC_GIT_REVISION");
 
-/// Headline figures of one estimator, as the manifest stores them.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct HeadlineJson {
-    /// Estimator.
-    pub estimator: String,
-    /// Runs.
-    pub runs: usize,
-    /// Diverged runs (excluded from every statistic of this estimator).
-    pub diverged: usize,
-    /// Mean over runs of the steady-state RMS attitude error, arcsec.
-    pub att_rms_mean_arcsec: Option<f64>,
-    /// 95th percentile over runs of it, arcsec.
-    pub att_rms_p95_arcsec: Option<f64>,
-    /// Median convergence time, s.
-    pub convergence_median_s: Option<f64>,
-    /// Mean chattering measure, arcsec.
-    pub chatter_mean_arcsec: Option<f64>,
-    /// RMS of the thesis-method misalignment error, arcsec.
-    pub thesis_mis_rms_arcsec: Option<f64>,
-    /// RMS of the MEKF misalignment error, arcsec (MEKF only).
-    pub mekf_mis_rms_arcsec: Option<f64>,
-}
-
-fn finite(v: f64) -> Option<f64> {
-    v.is_finite().then_some(v)
-}
-
-impl From<&Headline> for HeadlineJson {
-    fn from(h: &Headline) -> Self {
-        HeadlineJson {
-            estimator: h.estimator.to_string(),
-            runs: h.runs,
-            diverged: h.diverged,
-            att_rms_mean_arcsec: finite(h.att_rms_mean_arcsec),
-            att_rms_p95_arcsec: finite(h.att_rms_p95_arcsec),
-            convergence_median_s: finite(h.convergence_median_s),
-            chatter_mean_arcsec: finite(h.chatter_mean_arcsec),
-            thesis_mis_rms_arcsec: finite(h.thesis_mis_rms_arcsec),
-            mekf_mis_rms_arcsec: finite(h.mekf_mis_rms_arcsec),
-        }
-    }
-}
-
 /// `manifest.json`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Manifest {
     /// `run`, `sweep` or `merge`.
     pub kind: String,
@@ -92,18 +50,45 @@ pub struct Manifest {
     /// Instance-steps per second of computation.
     pub instance_steps_per_s: f64,
     /// Headline figures per estimator.
-    pub headline: Vec<HeadlineJson>,
+    pub headline: Vec<Headline>,
     /// Files in the directory, relative paths.
     pub files: Vec<String>,
 }
 
+impl Manifest {
+    /// A manifest's fields that every kind fills the same way (tool version, git revision,
+    /// scenario, end time now, throughput of `runs` runs in `compute_s`); the caller sets the
+    /// rest with struct-update syntax.
+    pub fn new(kind: &str, scenario: &Scenario, runs: usize, compute_s: f64) -> Manifest {
+        let steps = runs as f64 * f64::from(scenario.timing().steps);
+        Manifest {
+            kind: kind.into(),
+            tool_version: env!("CARGO_PKG_VERSION").into(),
+            git_revision: GIT_REVISION.into(),
+            scenario_name: scenario.name.clone(),
+            scenario_toml: scenario.to_toml(),
+            seed: 0,
+            runs: runs as u32,
+            shard: "0/1".into(),
+            backend: String::new(),
+            adapter: String::new(),
+            precision: String::new(),
+            start_time: String::new(),
+            end_time: jiff::Timestamp::now().to_string(),
+            compute_s,
+            instance_steps_per_s: steps / compute_s.max(1e-9),
+            headline: Vec::new(),
+            files: Vec::new(),
+        }
+    }
+}
+
 /// Write `value` pretty-printed as JSON, atomically.
 pub fn write_json_pretty<T: Serialize>(path: &Path, value: &T) -> anyhow::Result<()> {
-    let mut f = AtomicFile::create(path)?;
-    serde_json::to_writer_pretty(f.writer(), value)?;
-    writeln!(f.writer())?;
-    f.commit()?;
-    Ok(())
+    write_file(path, |w| {
+        serde_json::to_writer_pretty(&mut *w, value)?;
+        Ok(writeln!(w)?)
+    })
 }
 
 /// Whether a TrueType font was found for plot text (`ATTMC_FONT`, then common system paths);
@@ -280,9 +265,7 @@ macro_rules! write_svg_png {
             let $root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
             $draw.map_err(anyhow::Error::msg)?;
         }
-        let mut f = AtomicFile::create(&plots.join(format!("{stem}.svg")))?;
-        f.writer().write_all(svg.as_bytes())?;
-        f.commit()?;
+        write_file(&plots.join(format!("{stem}.svg")), |w| Ok(w.write_all(svg.as_bytes())?))?;
         let png_path = plots.join(format!("{stem}.png"));
         let tmp = plots.join(format!(".{stem}.tmp.{}.png", std::process::id()));
         let drawn = {
@@ -374,12 +357,12 @@ pub fn esc(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 
-fn fmt_opt(v: Option<f64>, prec: usize) -> String {
-    v.map_or("–".into(), |v| format!("{v:.prec$}"))
+fn fmt_opt(v: f64, prec: usize) -> String {
+    if v.is_finite() { format!("{v:.prec$}") } else { "–".into() }
 }
 
 /// The headline table as HTML.
-pub fn headline_table(h: &[HeadlineJson]) -> String {
+pub fn headline_table(h: &[Headline]) -> String {
     let mut s = String::from(
         "<table><tr><th>estimator</th><th>runs</th><th>diverged</th><th>att RMS mean (″)</th><th>att RMS p95 (″)</th>\
          <th>convergence median (s)</th><th>chatter mean (″)</th><th>thesis mis RMS (″)</th><th>MEKF mis RMS (″)</th></tr>\n",
@@ -387,7 +370,7 @@ pub fn headline_table(h: &[HeadlineJson]) -> String {
     for r in h {
         s += &format!(
             "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
-            esc(&r.estimator),
+            esc(r.estimator),
             r.runs,
             r.diverged,
             fmt_opt(r.att_rms_mean_arcsec, 3),
@@ -458,11 +441,7 @@ pub fn write_report(
         .collect::<Vec<_>>()
         .join(" · ");
     h += "</p>\n</body></html>\n";
-    let path = dir.join("report.html");
-    let mut f = AtomicFile::create(&path)?;
-    f.writer().write_all(h.as_bytes())?;
-    f.commit()?;
-    Ok(())
+    write_file(&dir.join("report.html"), |w| Ok(w.write_all(h.as_bytes())?))
 }
 
 /// A colour for t ∈ [0, 1] on a viridis-like ramp (grey for NaN).
@@ -606,4 +585,79 @@ pub fn sweep_plot(
         return write_plot(dir, stem, &[panel], 1);
     }
     write_svg_png!(dir, stem, (720, 560), |root| draw_heatmap(root, names, pts, values, title, best))
+}
+
+/// What a finished campaign (a run, a shard, or merged shards) leaves in its directory.
+pub struct CampaignDir<'a> {
+    /// `run` or `merge`.
+    pub kind: &'a str,
+    /// The directory.
+    pub dir: &'a Path,
+    /// The scenario.
+    pub scenario: &'a Scenario,
+    /// The final state (written as `campaign.json`).
+    pub state: &'a crate::job::State,
+    /// Statistics.
+    pub stats: &'a EnsembleStats,
+    /// Per-run records in run order.
+    pub records: &'a [crate::campaign::RunRecord],
+    /// A runs file to move into place as runs.csv (else runs.csv is written from `records`).
+    pub runs_file: Option<&'a Path>,
+    /// Runs whose reference truth and sensor outputs go to timeseries.csv.
+    pub traced: &'a [u32],
+}
+
+/// Write a campaign directory file by file, each under a temporary name then renamed:
+/// stats.csv, runs.csv, timeseries.csv, plots, campaign.json, report.html and last
+/// manifest.json; then remove the checkpoint.
+pub fn write_campaign_dir(o: &CampaignDir) -> anyhow::Result<Manifest> {
+    use crate::output;
+    let dir = o.dir;
+    let mut files: Vec<String> = vec!["stats.csv".into(), "runs.csv".into()];
+    write_file(&dir.join("stats.csv"), |w| Ok(output::write_stats(w, o.stats)?))?;
+    let runs_path = dir.join("runs.csv");
+    match o.runs_file {
+        Some(src) => {
+            std::fs::rename(src, &runs_path).map_err(|e| anyhow::anyhow!("{}: {e}", runs_path.display()))?
+        }
+        None => {
+            write_file(&runs_path, |w| Ok(output::write_runs(w, o.records, &o.scenario.dispersed_paths())?))?
+        }
+    }
+    let id = &o.state.identity;
+    if !o.traced.is_empty() {
+        write_file(&dir.join("timeseries.csv"), |f| {
+            let n_heads = o.scenario.star_tracker.heads.len();
+            let mut w = csv::Writer::from_writer(f);
+            w.write_record(output::timeseries_header(n_heads))?;
+            for &r in o.traced {
+                for (run, samples) in crate::cpu::truth_runs(o.scenario, id.seed, r..r + 1)? {
+                    for s in &samples {
+                        w.write_record(output::timeseries_row(run, s, n_heads))?;
+                    }
+                }
+            }
+            Ok(w.flush()?)
+        })?;
+        files.push("timeseries.csv".into());
+    }
+    let plots = campaign_plots(dir, o.stats)?;
+    files.extend(plots.iter().cloned());
+    crate::job::write_json(&dir.join(crate::job::CAMPAIGN_FILE), o.state)?;
+    files.extend([crate::job::CAMPAIGN_FILE.into(), "report.html".into(), "manifest.json".into()]);
+    let manifest = Manifest {
+        seed: id.seed,
+        shard: format!("{}/{}", o.state.shard.index, o.state.shard.count),
+        backend: id.backend.clone(),
+        adapter: o.state.device.clone(),
+        precision: id.precision.clone(),
+        start_time: o.state.started.clone(),
+        headline: crate::campaign::headline(o.records),
+        files,
+        ..Manifest::new(o.kind, o.scenario, o.records.len(), o.state.compute_s)
+    };
+    write_report(dir, &manifest, &[], &plots)?;
+    write_json_pretty(&dir.join("manifest.json"), &manifest)?;
+    crate::job::finish(dir)?;
+    Ok(manifest)
 }

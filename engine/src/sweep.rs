@@ -7,13 +7,15 @@
 
 use crate::campaign::{EnsembleStats, Headline, Instance, RunRecord, headline};
 use crate::scenario::{ParamPath, Scenario, ScenarioError};
+use attmc_reference::bank::NAMES;
+use std::path::Path;
 
 /// How one swept parameter takes its values.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Axis {
     /// These values (a grid axis).
     Values(Vec<f64>),
-    /// A range [lo, hi] (a Latin-hypercube dimension; as a grid axis: its two ends).
+    /// A range [lo, hi] (a Latin-hypercube dimension; a grid needs a count of values).
     Range(f64, f64),
 }
 
@@ -144,34 +146,88 @@ pub fn points(params: &[SweptParam], lhs: Option<u32>, seed: u64) -> Result<Vec<
     }
 }
 
-/// The scenario of each point.
-pub fn point_scenarios(
-    base: &Scenario,
-    params: &[SweptParam],
-    pts: &[Vec<f64>],
-) -> Result<Vec<Scenario>, ScenarioError> {
-    pts.iter()
-        .map(|pt| {
+/// A sweep ready to run: every point's scenario built and validated and every instance drawn,
+/// before any work starts. Point p's run m (group p) has run index m.
+pub struct Plan {
+    /// The scenario the points edit.
+    pub base: Scenario,
+    /// The swept parameters.
+    pub params: Vec<SweptParam>,
+    /// Parameter values per point.
+    pub points: Vec<Vec<f64>>,
+    /// Runs per point.
+    pub runs: u32,
+    /// Campaign seed.
+    pub seed: u64,
+    instances: Vec<Instance>,
+}
+
+impl Plan {
+    /// Build every point's scenario and draw every instance (errors name the field and point).
+    pub fn new(
+        base: Scenario,
+        params: Vec<SweptParam>,
+        points: Vec<Vec<f64>>,
+        runs: u32,
+        seed: u64,
+    ) -> Result<Plan, ScenarioError> {
+        let mut instances = Vec::with_capacity(points.len() * runs as usize);
+        for (g, pt) in points.iter().enumerate() {
             let mut s = base.clone();
             for (p, v) in params.iter().zip(pt) {
                 s = s.with_param(&p.path, *v)?;
             }
-            s.name = base.name.clone();
-            Ok(s)
-        })
-        .collect()
-}
-
-/// The instances of a sweep: point p's run m (group p, run index m), in point order.
-pub fn instances(scenarios: &[Scenario], runs: u32, seed: u64) -> Result<Vec<Instance>, ScenarioError> {
-    let mut out = Vec::with_capacity(scenarios.len() * runs as usize);
-    for (g, s) in scenarios.iter().enumerate() {
-        for m in 0..runs {
-            let (params, draws) = s.instance(seed, m)?;
-            out.push(Instance { run: m, group: g, params, draws });
+            for m in 0..runs {
+                let (params, draws) = s.instance(seed, m)?;
+                instances.push(Instance { run: m, group: g, params, draws });
+            }
         }
+        Ok(Plan { base, params, points, runs, seed, instances })
     }
-    Ok(out)
+
+    /// Run every point × its runs in one campaign on the CPU reference or the GPU.
+    pub fn run(
+        self,
+        gpu: Option<(&crate::gpu::GpuContext, attmc_shaders::Precision)>,
+        progress: impl FnMut(u32),
+    ) -> Result<SweepOutput, crate::campaign::CampaignError> {
+        let Plan { base, params, points, runs, seed, instances } = self;
+        let started = jiff::Timestamp::now().to_string();
+        let t0 = std::time::Instant::now();
+        let groups = points.len();
+        let (stats, records, device, precision) = match gpu {
+            None => {
+                let (s, r) = crate::campaign::run_cpu_instances(&base, seed, instances, groups, progress);
+                (s, r, format!("reference ({} threads)", rayon::current_num_threads()), "f64".to_string())
+            }
+            Some((g, p)) => {
+                use crate::gpu_campaign::{GpuOptions, run_gpu_instances};
+                let o = GpuOptions::default();
+                let (s, r) = match p {
+                    attmc_shaders::Precision::F32 => {
+                        run_gpu_instances::<f32>(g, &base, seed, instances, groups, &o, progress)?
+                    }
+                    attmc_shaders::Precision::F64 => {
+                        run_gpu_instances::<f64>(g, &base, seed, instances, groups, &o, progress)?
+                    }
+                };
+                (s, r, g.report.name.clone(), p.to_string())
+            }
+        };
+        let results = results(&points, &records, runs);
+        let backend = if gpu.is_some() { "gpu" } else { "cpu" };
+        Ok(SweepOutput {
+            plan: Plan { base, params, points, runs, seed, instances: Vec::new() },
+            stats,
+            records,
+            results,
+            backend: backend.into(),
+            device,
+            precision,
+            started,
+            compute_s: t0.elapsed().as_secs_f64(),
+        })
+    }
 }
 
 /// The ranking criteria, all minimised.
@@ -243,63 +299,171 @@ pub fn pareto(res: &[PointResult], e: usize) -> Vec<usize> {
 
 /// Everything a sweep produced.
 pub struct SweepOutput {
-    /// Point values.
-    pub points: Vec<Vec<f64>>,
+    /// What was swept (its instances spent).
+    pub plan: Plan,
     /// Statistics per point.
     pub stats: Vec<EnsembleStats>,
     /// Records in point order.
     pub records: Vec<RunRecord>,
     /// Per-point figures.
     pub results: Vec<PointResult>,
+    /// `gpu` or `cpu`.
+    pub backend: String,
     /// Where it ran.
     pub device: String,
     /// Precision.
     pub precision: String,
+    /// When it started (RFC 3339).
+    pub started: String,
     /// Seconds of computation.
     pub compute_s: f64,
 }
 
-/// Run a sweep on the CPU reference or the GPU.
-pub fn run(
-    base: &Scenario,
-    params: &[SweptParam],
-    pts: Vec<Vec<f64>>,
-    runs: u32,
-    seed: u64,
-    gpu: Option<(&crate::gpu::GpuContext, attmc_shaders::Precision)>,
-    progress: impl FnMut(u32),
-) -> Result<SweepOutput, crate::campaign::CampaignError> {
-    let scenarios = point_scenarios(base, params, &pts)?;
-    let inst = instances(&scenarios, runs, seed)?;
-    let t0 = std::time::Instant::now();
-    let groups = pts.len();
-    let (stats, records, device, precision) = match gpu {
-        None => {
-            let (s, r) = crate::campaign::run_cpu_instances(base, seed, inst, groups, progress);
-            (s, r, format!("reference ({} threads)", rayon::current_num_threads()), "f64".to_string())
-        }
-        Some((g, p)) => {
-            use crate::gpu_campaign::{GpuOptions, run_gpu_instances};
-            let o = GpuOptions::default();
-            let (s, r) = match p {
-                attmc_shaders::Precision::F32 => {
-                    run_gpu_instances::<f32>(g, base, seed, inst, groups, &o, progress)?
+/// The best points and the Pareto front of a written sweep, for the caller to print.
+pub struct Ranking {
+    /// The manifest written.
+    pub manifest: crate::report::Manifest,
+    /// Best point by each of [`CRITERIA`].
+    pub best: Vec<usize>,
+    /// The Pareto front.
+    pub pareto: Vec<usize>,
+}
+
+impl SweepOutput {
+    /// The swept parameters' full paths.
+    pub fn names(&self) -> Vec<String> {
+        self.plan.params.iter().map(|p| p.path.to_string()).collect()
+    }
+
+    /// "path = value, ..." of point i.
+    pub fn describe(&self, i: usize) -> String {
+        self.names()
+            .iter()
+            .zip(&self.results[i].values)
+            .map(|(n, v)| format!("{n} = {v:.6}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// Write the sweep's directory (each file under a temporary name, then renamed):
+    /// points.csv, stats.csv and runs.csv with a leading point column, one plot per criterion,
+    /// report.html and last manifest.json. Points are ranked by estimator `e`.
+    pub fn write(&self, dir: &Path, e: usize) -> anyhow::Result<Ranking> {
+        use crate::output::{self, write_file};
+        use crate::report::esc;
+        let names = self.names();
+        let est = NAMES[e];
+        let pareto = pareto(&self.results, e);
+        let best: Vec<usize> = (0..CRITERIA.len()).map(|c| best(&self.results, e, c)).collect();
+        let mut files = vec!["points.csv".to_string(), "stats.csv".into(), "runs.csv".into()];
+        write_file(&dir.join("points.csv"), |f| {
+            let mut w = csv::Writer::from_writer(f);
+            let mut h: Vec<String> = vec!["point".into()];
+            h.extend(names.iter().cloned());
+            for n in NAMES {
+                h.extend(CRITERIA.iter().map(|c| format!("{n}_{c}")));
+            }
+            h.push(format!("pareto_{est}"));
+            w.write_record(&h)?;
+            for (i, r) in self.results.iter().enumerate() {
+                let mut row = vec![i.to_string()];
+                row.extend(r.values.iter().map(|v| format!("{v:e}")));
+                for k in 0..4 {
+                    row.extend(r.criteria(k).iter().map(|v| format!("{v:e}")));
                 }
-                attmc_shaders::Precision::F64 => {
-                    run_gpu_instances::<f64>(g, base, seed, inst, groups, &o, progress)?
-                }
-            };
-            (s, r, g.report.name.clone(), p.to_string())
+                row.push(u8::from(pareto.contains(&i)).to_string());
+                w.write_record(&row)?;
+            }
+            Ok(w.flush()?)
+        })?;
+        write_file(&dir.join("stats.csv"), |w| Ok(output::write_stats_points(w, &self.stats)?))?;
+        write_file(&dir.join("runs.csv"), |f| {
+            let draw_paths = self.plan.base.dispersed_paths();
+            let mut w = csv::Writer::from_writer(f);
+            let mut h = vec!["point".to_string()];
+            h.extend(names.iter().cloned());
+            h.extend(output::runs_header(&draw_paths));
+            w.write_record(&h)?;
+            for (k, r) in self.records.iter().enumerate() {
+                let p = k / self.plan.runs as usize;
+                let mut row = vec![p.to_string()];
+                row.extend(self.results[p].values.iter().map(|v| format!("{v:e}")));
+                row.extend(output::runs_row(r, &draw_paths));
+                w.write_record(&row)?;
+            }
+            Ok(w.flush()?)
+        })?;
+        // One plot per criterion but the divergence rate.
+        let mut plots = Vec::new();
+        for (c, crit) in CRITERIA.iter().enumerate().take(4) {
+            let vals: Vec<f64> = self.results.iter().map(|r| r.criteria(e)[c]).collect();
+            let title = format!("{} {crit}", est.to_uppercase());
+            let stem = format!("sweep_{crit}");
+            plots.extend(crate::report::sweep_plot(
+                dir,
+                &stem,
+                &names,
+                &self.plan.points,
+                &vals,
+                &title,
+                best[c],
+            )?);
         }
-    };
-    let results = results(&pts, &records, runs);
-    Ok(SweepOutput {
-        points: pts,
-        stats,
-        records,
-        results,
-        device,
-        precision,
-        compute_s: t0.elapsed().as_secs_f64(),
-    })
+        files.extend(plots.iter().cloned());
+        files.extend(["report.html".into(), "manifest.json".into()]);
+        let mut best_html = String::from(
+            "<table><tr><th>criterion</th><th>point</th><th>parameters</th><th>value</th></tr>\n",
+        );
+        for (c, crit) in CRITERIA.iter().enumerate() {
+            best_html += &format!(
+                "<tr><td>{crit}</td><td>{}</td><td>{}</td><td>{:.4}</td></tr>\n",
+                best[c],
+                esc(&self.describe(best[c])),
+                self.results[best[c]].criteria(e)[c]
+            );
+        }
+        best_html += "</table>\n";
+        let mut front = String::from("<table><tr><th>point</th><th>parameters</th>");
+        for c in CRITERIA {
+            front += &format!("<th>{c}</th>");
+        }
+        front += "</tr>\n";
+        for &i in &pareto {
+            front += &format!("<tr><td>{i}</td><td>{}</td>", esc(&self.describe(i)));
+            for v in self.results[i].criteria(e) {
+                front += &format!("<td>{v:.4}</td>");
+            }
+            front += "</tr>\n";
+        }
+        front += "</table>\n";
+        let manifest = crate::report::Manifest {
+            seed: self.plan.seed,
+            backend: self.backend.clone(),
+            adapter: self.device.clone(),
+            precision: self.precision.clone(),
+            start_time: self.started.clone(),
+            headline: self.results[best[0]].headline.clone(),
+            files,
+            ..crate::report::Manifest::new("sweep", &self.plan.base, self.records.len(), self.compute_s)
+        };
+        let sections = vec![
+            (
+                format!(
+                    "Sweep: {} point(s) × {} run(s), ranked by the {est}",
+                    self.plan.points.len(),
+                    self.plan.runs
+                ),
+                format!(
+                    "<p>Swept: {}. The key figures above are those of the best point by {}.</p>",
+                    esc(&names.join(", ")),
+                    CRITERIA[0]
+                ),
+            ),
+            ("Best point by each criterion".to_string(), best_html),
+            (format!("Pareto front ({} point(s))", pareto.len()), front),
+        ];
+        crate::report::write_report(dir, &manifest, &sections, &plots)?;
+        crate::report::write_json_pretty(&dir.join("manifest.json"), &manifest)?;
+        Ok(Ranking { manifest, best, pareto })
+    }
 }

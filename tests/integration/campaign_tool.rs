@@ -47,9 +47,9 @@ fn a_3x3_smo_sweep_picks_the_same_best_points_on_gpu_and_reference() {
     let pts = sweep::points(&params, None, 3).unwrap();
     assert_eq!(pts.len(), 9);
     let runs = 4;
-    let cpu = sweep::run(&s, &params, pts.clone(), runs, 3, None, |_| {}).unwrap();
-    let g =
-        sweep::run(&s, &params, pts, runs, 3, Some((gpu, attmc_shaders::Precision::F64)), |_| {}).unwrap();
+    let plan = || sweep::Plan::new(s.clone(), params.clone(), pts.clone(), runs, 3).unwrap();
+    let cpu = plan().run(None, |_| {}).unwrap();
+    let g = plan().run(Some((gpu, attmc_shaders::Precision::F64)), |_| {}).unwrap();
     let smo = attmc_reference::bank::SMO;
     // The sweep is not degenerate: points differ in error and in chattering.
     let errs: Vec<f64> = cpu.results.iter().map(|r| r.criteria(smo)[0]).collect();
