@@ -263,12 +263,15 @@ impl RunRecord {
     }
 }
 
+/// A number as `runs.csv` writes it: integral values as integers (`diverged` reads 0 or 1),
+/// others in the shortest exponent form; either reads back to the same f64.
+fn exact(v: f64) -> String {
+    if v.fract() == 0.0 && v.abs() < 1e16 { format!("{v}") } else { format!("{v:e}") }
+}
+
 /// One `runs.csv` row as text.
 pub fn runs_row(r: &RunRecord, draw_paths: &[String]) -> Vec<String> {
-    let row = r.to_row(draw_paths);
-    let mut out = vec![r.run.to_string()];
-    out.extend(row[1..].iter().map(|v| format!("{v:e}")));
-    out
+    r.to_row(draw_paths).into_iter().map(exact).collect()
 }
 
 /// Write `runs.csv`: one row per run, its drawn values and per-estimator summary.
@@ -300,4 +303,33 @@ pub fn read_runs(path: &Path, draw_paths: &[String]) -> Result<Vec<RunRecord>, S
         out.push(r);
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    /// Every value `runs.csv` can hold reads back to the same bits.
+    #[test]
+    fn runs_csv_numbers_read_back_exactly() {
+        for v in [
+            0.0,
+            -0.0,
+            1.0,
+            3.0,
+            1e15,
+            1e16,
+            1e300,
+            1e-12,
+            0.1,
+            -2.5,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ] {
+            let t = super::exact(v);
+            let back: f64 = t.parse().unwrap();
+            assert!(back.to_bits() == v.to_bits() || (v.is_nan() && back.is_nan()), "{v} wrote {t}");
+        }
+        assert_eq!(super::exact(1.0), "1");
+        assert_eq!(super::exact(0.0), "0");
+    }
 }

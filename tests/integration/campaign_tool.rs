@@ -207,6 +207,9 @@ fn run_directory_files_exist_and_parse_and_replay_matches() {
     check_report(&out);
     let st = read_state(&out.join(CAMPAIGN_FILE)).unwrap();
     assert!(st.complete);
+    let mut rd = csv::Reader::from_path(out.join("runs.csv")).unwrap();
+    let col = rd.headers().unwrap().iter().position(|h| h == "kf_diverged").unwrap();
+    assert!(rd.records().all(|r| matches!(&r.unwrap()[col], "0" | "1")), "diverged columns read 0 or 1");
     // Replay run 1: the trace has every step, and its summary equals the recorded one
     // (both on the reference here: bit-identical).
     assert_eq!(attmc(&["replay", "--run", "1", o]), 0);
@@ -381,7 +384,12 @@ fn kill_9_and_resume_equals_an_uninterrupted_run() {
     assert_eq!(attmc(&["run", "--resume", bs, "--scenario", "thesis-case2"]), 2);
     assert_eq!(attmc(&["run", "--resume", bs, "--seed", "12"]), 2);
     assert_eq!(attmc(&["run", "--runs", "40", "--out", bs]), 2);
-    assert_eq!(attmc(&["run", "--resume", bs, "--quiet", "--trace-runs", ""]), 0);
+    // The same binary as the uninterrupted run (the one `cargo build --workspace` made).
+    let st = std::process::Command::new(&bin)
+        .args(["run", "--resume", bs, "--quiet", "--trace-runs", ""])
+        .status()
+        .unwrap();
+    assert!(st.success());
     for f in ["stats.csv", "runs.csv"] {
         assert_eq!(std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap(), "{f} identical");
     }
