@@ -1,135 +1,653 @@
-//! attmc throughput harness (first part): instance-steps per second of the truth-and-sensor
-//! model and of the full pipeline (truth, sensors, KF, EKF, 27-state MEKF, SMO), on the
-//! reference (one thread, all threads) and on the GPU adapter (f32, f64), side by side in one
-//! run. Writes `benchmarks/results/throughput.csv`.
+//! attmc throughput harness: instance-steps per second of the thesis case-1 workload, in one
+//! run on one machine, on every backend it finds, written to `benchmarks/results/`
+//! (throughput.csv, summary.md, plots/throughput.svg|png). benchmarks/README.md says what each
+//! section measures and what the figures were.
 //!
-//! Usage: `cargo run --profile ci -p attmc-benchmarks -- [--runs N] [--steps K] [--gpu-instances M] [--gpu-steps S]`
-//! (a `--release` build currently stalls in the lavapipe leg: benchmarks/README.md).
+//! Usage: `cargo run --release -p attmc-benchmarks -- [--quick] [--n 100,1000,...] [--help]`
+//!
+//! Sections: `scaling` (full pipeline against N, reference on 1 and all threads, GPU f32/f64),
+//! `stage` (truth+sensors and each estimator alone), `dispatch` (time per submission against
+//! steps per dispatch), `workgroup` (invocations per workgroup), `campaign` (the end-to-end
+//! `Campaign` API, metrics included), `peer` (benchmarks/peers: numpy MEKF, Basilisk).
 
+mod gpu;
+mod peers;
+mod reference;
+
+use anyhow::Context;
 use attmc::gpu::GpuContext;
-use attmc::gpu_pipeline::run_pipeline;
+use attmc::report::{Panel, Series, write_plot};
 use attmc::scenario::Scenario;
-use attmc_reference::InstanceParams;
-use attmc_reference::bank::Bank;
-use attmc_reference::estimator::StepInputs;
-use attmc_reference::truth::{self, RunStreams};
-use rayon::prelude::*;
+use attmc_shaders::Precision;
+use clap::Parser;
 use std::io::Write;
+use std::path::PathBuf;
 use std::time::Instant;
 
-fn arg(args: &[String], name: &str, default: f64) -> f64 {
-    args.windows(2).find(|w| w[0] == name).and_then(|w| w[1].parse().ok()).unwrap_or(default)
+#[derive(Parser)]
+#[command(about = "attmc throughput harness: every backend side by side, in one run")]
+struct Args {
+    /// Instance counts of the scaling sweep.
+    #[arg(long, value_delimiter = ',', default_value = "100,1000,10000,100000,1000000")]
+    n: Vec<u64>,
+    /// Instance-steps per scaling point: each point runs clamp(work / N, 2, 64) steps.
+    #[arg(long, default_value_t = 200_000.0)]
+    work: f64,
+    /// GPU precisions to time (f64 only where the adapter offers SHADER_F64).
+    #[arg(long, value_delimiter = ',', default_value = "f32,f64")]
+    precision: Vec<String>,
+    /// Instances of the stage, dispatch and workgroup sections.
+    #[arg(long, default_value_t = 1000)]
+    stage_n: u64,
+    /// Steps of the stage section.
+    #[arg(long, default_value_t = 32)]
+    stage_steps: u32,
+    /// Steps per dispatch in the scaling sweep (capped at 8 on llvmpipe: docs/gpu.md).
+    #[arg(long, default_value_t = 256)]
+    chunk: u32,
+    /// Workgroup sizes to compare (each one compiles the pipeline again: minutes on llvmpipe
+    /// when Mesa's shader cache is cold).
+    #[arg(long, value_delimiter = ',', default_value = "64")]
+    workgroup_sizes: Vec<u32>,
+    /// Runs of the end-to-end campaign section.
+    #[arg(long, default_value_t = 256)]
+    campaign_runs: u32,
+    /// Simulated seconds per run of the end-to-end campaign section.
+    #[arg(long, default_value_t = 30.0)]
+    campaign_duration_s: f64,
+    /// Python with numpy and bsk for the peers (benchmarks/peers/requirements.txt); `none`
+    /// skips them.
+    #[arg(long, default_value = "benchmarks/peers/.venv/bin/python")]
+    python: String,
+    /// Instances of the numpy-MEKF peer (and of the reference MEKF it is compared with).
+    #[arg(long, value_delimiter = ',', default_value = "1000,10000")]
+    numpy_n: Vec<u64>,
+    /// Runs × simulated seconds of the Basilisk peer.
+    #[arg(long, default_value_t = 4)]
+    basilisk_runs: u32,
+    /// Simulated seconds per Basilisk run.
+    #[arg(long, default_value_t = 60.0)]
+    basilisk_duration_s: f64,
+    /// Do not open a GPU adapter.
+    #[arg(long)]
+    no_gpu: bool,
+    /// Output directory.
+    #[arg(long, default_value = "benchmarks/results")]
+    out: PathBuf,
+    /// A quick pass (N ≤ 1000, small sections) to check the harness, not to quote.
+    #[arg(long)]
+    quick: bool,
 }
 
-/// Advance one run; the checksum keeps the work from being optimised away.
-fn one_run(r: usize, p: &InstanceParams, steps: u32, estimators: bool) -> f64 {
-    let rng = RunStreams::new(1, r as u32);
-    let mut s = truth::initial_state(p);
-    let mut bank = Bank::new(p);
-    for _ in 0..steps {
-        let u = truth::control_torque(p, &s, None);
-        let m = truth::step(p, &mut s, &u, &rng);
-        if estimators {
-            let inputs =
-                StepInputs { t_s: truth::time_of(p, s.step), control_nm: u, gyro: m.gyro, heads: m.heads };
-            bank.step(p, &inputs);
+/// One measurement (a line of throughput.csv).
+#[derive(serde::Serialize, Clone)]
+struct Row {
+    section: &'static str,
+    workload: String,
+    backend: String,
+    precision: String,
+    threads: usize,
+    workgroup_size: u32,
+    steps_per_dispatch: u32,
+    instances: u64,
+    steps: u64,
+    seconds: f64,
+    instance_steps_per_s: f64,
+    bytes_per_instance: usize,
+    note: String,
+}
+
+struct Out {
+    rows: Vec<Row>,
+}
+
+impl Out {
+    #[allow(clippy::too_many_arguments)]
+    fn add(
+        &mut self,
+        section: &'static str,
+        workload: &str,
+        backend: &str,
+        precision: &str,
+        threads: usize,
+        (workgroup_size, steps_per_dispatch): (u32, u32),
+        (instances, steps, seconds): (u64, u64, f64),
+        bytes_per_instance: usize,
+        note: String,
+    ) -> f64 {
+        let rate = instances as f64 * steps as f64 / seconds;
+        println!(
+            "{section:<9} {workload:<22} {backend:<24} {precision:<4} {instances:>8} × {steps:>4} {seconds:9.3} s {rate:11.3e}/s {note}"
+        );
+        self.rows.push(Row {
+            section,
+            workload: workload.into(),
+            backend: backend.into(),
+            precision: precision.into(),
+            threads,
+            workgroup_size,
+            steps_per_dispatch,
+            instances,
+            steps,
+            seconds,
+            instance_steps_per_s: rate,
+            bytes_per_instance,
+            note,
+        });
+        rate
+    }
+
+    fn best(&self, section: &str, workload: &str, backend_prefix: &str, precision: &str) -> Option<&Row> {
+        self.rows
+            .iter()
+            .filter(|r| {
+                r.section == section
+                    && r.workload == workload
+                    && r.backend.starts_with(backend_prefix)
+                    && r.precision == precision
+            })
+            .max_by(|a, b| a.instance_steps_per_s.total_cmp(&b.instance_steps_per_s))
+    }
+}
+
+fn steps_for(work: f64, n: u64) -> u32 {
+    (work / n as f64).round().clamp(2.0, 64.0) as u32
+}
+
+macro_rules! by_precision {
+    ($prec:expr, $f:ident :: <R> ($($a:expr),*)) => {
+        match $prec {
+            Precision::F32 => $f::<f32>($($a),*),
+            Precision::F64 => $f::<f64>($($a),*),
         }
-    }
-    s.q_bi.0[0] + bank.mekf.q.0[0]
-}
-
-fn reference(params: &[InstanceParams], steps: u32, parallel: bool, estimators: bool) -> f64 {
-    if parallel {
-        params.par_iter().enumerate().map(|(r, p)| one_run(r, p, steps, estimators)).sum()
-    } else {
-        params.iter().enumerate().map(|(r, p)| one_run(r, p, steps, estimators)).sum()
-    }
+    };
 }
 
 fn main() -> anyhow::Result<()> {
-    let args: Vec<String> = std::env::args().collect();
-    let runs = arg(&args, "--runs", 32.0) as u32;
-    let steps = arg(&args, "--steps", 600.0) as u32;
-    let gpu_instances = arg(&args, "--gpu-instances", 64.0) as u32;
-    let scenario = Scenario::load("thesis-case1")?;
-    let params: Vec<_> =
-        (0..runs).map(|r| scenario.instance(1, r).map(|(p, _)| p)).collect::<Result<_, _>>()?;
+    let mut a = Args::parse();
+    if a.quick {
+        a.n = vec![100, 1000];
+        a.work = 2e4;
+        a.stage_n = 100;
+        a.stage_steps = 8;
+        a.campaign_runs = 16;
+        a.campaign_duration_s = 10.0;
+        a.numpy_n = vec![100];
+        a.basilisk_runs = 1;
+        a.basilisk_duration_s = 10.0;
+    }
+    let sc = Scenario::load("thesis-case1")?;
     let threads = rayon::current_num_threads();
-    std::fs::create_dir_all("benchmarks/results")?;
-    let mut csv = std::fs::File::create("benchmarks/results/throughput.csv")?;
-    writeln!(csv, "workload,backend,precision,threads,instances,steps,seconds,instance_steps_per_s")?;
-    println!("thesis-case1, reference: {runs} instances × {steps} steps; GPU: {gpu_instances} instances");
-    let mut line = |w: &str,
-                    b: &str,
-                    prec: &str,
-                    th: usize,
-                    n: u32,
-                    k: u32,
-                    secs: f64|
-     -> anyhow::Result<f64> {
-        let rate = f64::from(n) * f64::from(k) / secs;
-        println!(
-            "{w:<9} {b:<26} {prec:<4} {th:>2} thr {n:>6} × {k:>5}  {secs:8.3} s  {rate:12.4e} instance-steps/s"
-        );
-        writeln!(csv, "{w},{b},{prec},{th},{n},{k},{secs},{rate}")?;
-        Ok(rate)
-    };
-    for (w, est) in [("truth", false), ("pipeline", true)] {
-        for (b, par, th) in [("reference-1-thread", false, 1), ("reference-all-threads", true, threads)] {
-            let t0 = Instant::now();
-            let chk = reference(&params, steps, par, est);
-            let secs = t0.elapsed().as_secs_f64();
-            std::hint::black_box(chk);
-            line(w, b, "f64", th, runs, steps, secs)?;
+    let mut o = Out { rows: Vec::new() };
+    let t_start = Instant::now();
+    println!("attmc benchmarks: thesis-case1, {threads} rayon threads, reference f64");
+
+    // Reference: full pipeline against N.
+    let ref_bytes = reference::bytes_per_instance();
+    for &n in &a.n {
+        let steps = steps_for(a.work, n);
+        for (backend, par, th) in [("reference-1-thread", false, 1), ("reference-all-threads", true, threads)]
+        {
+            let secs = reference::pipeline(&sc, n, steps, par)?;
+            o.add(
+                "scaling",
+                "pipeline",
+                backend,
+                "f64",
+                th,
+                (0, 0),
+                (n, steps.into(), secs),
+                ref_bytes,
+                String::new(),
+            );
         }
     }
-    match GpuContext::new() {
-        Err(e) => println!("GPU: not measured ({e})"),
-        Ok(gpu) => {
-            let name = format!("gpu:{}", gpu.report.name.replace(',', " "));
-            let gparams: Vec<_> = (0..gpu_instances)
-                .map(|r| scenario.instance(1, r).map(|(p, _)| p))
-                .collect::<Result<_, _>>()?;
-            let gsteps = arg(&args, "--gpu-steps", 16.0) as u32;
-            let precisions = args
-                .iter()
-                .position(|a| a == "--precision")
-                .and_then(|i| args.get(i + 1))
-                .map_or("f32,f64", |s| s.as_str());
-            for prec in precisions.split(',') {
-                if prec == "f64" && !gpu.report.shader_f64 {
-                    continue;
+    // Reference: per stage, one thread.
+    for (name, secs) in reference::stages(&sc, a.stage_n, a.stage_steps)? {
+        o.add(
+            "stage",
+            name,
+            "reference-1-thread",
+            "f64",
+            1,
+            (0, 0),
+            (a.stage_n, a.stage_steps.into(), secs),
+            0,
+            String::new(),
+        );
+    }
+    let secs = reference::pipeline(&sc, a.stage_n, a.stage_steps, false)?;
+    o.add(
+        "stage",
+        "pipeline",
+        "reference-1-thread",
+        "f64",
+        1,
+        (0, 0),
+        (a.stage_n, a.stage_steps.into(), secs),
+        ref_bytes,
+        String::new(),
+    );
+
+    // GPU.
+    let gpu = if a.no_gpu {
+        None
+    } else {
+        match GpuContext::new() {
+            Ok(g) => Some(g),
+            Err(e) => {
+                println!("GPU: not measured ({e})");
+                None
+            }
+        }
+    };
+    let precisions: Vec<Precision> = a
+        .precision
+        .iter()
+        .map(|p| match p.as_str() {
+            "f32" => Ok(Precision::F32),
+            "f64" => Ok(Precision::F64),
+            other => Err(anyhow::anyhow!("--precision: {other:?} is neither f32 nor f64")),
+        })
+        .collect::<Result<_, _>>()?;
+    if let Some(gpu) = &gpu {
+        let name = format!("gpu:{}", gpu.report.name.replace(',', " "));
+        println!("GPU adapter: {}", gpu.report);
+        let ks: Vec<u32> = [0u32, 1, 2, 4, 8, 16, 32, 64, 128, 256]
+            .into_iter()
+            .filter(|&k| k == 0 || gpu.pipeline_chunk(k) == k)
+            .collect();
+        for &prec in &precisions {
+            if prec == Precision::F64 && !gpu.report.shader_f64 {
+                println!("GPU f64: adapter has no SHADER_F64");
+                continue;
+            }
+            let pname = if prec == Precision::F32 { "f32" } else { "f64" };
+            let bytes = by_precision!(prec, gpu_bytes::<R>());
+            let wg0 = a.workgroup_sizes[0];
+            let t0 = Instant::now();
+            by_precision!(prec, gpu_pipeline::<R>(gpu, &sc, 64, 1, 1, wg0))?;
+            let compile = t0.elapsed().as_secs_f64();
+            println!("GPU {pname}: pipeline compiled and first dispatch in {compile:.1} s");
+            for &n in &a.n {
+                let steps = steps_for(a.work, n);
+                let t = by_precision!(prec, gpu_pipeline::<R>(gpu, &sc, n, steps, a.chunk, wg0))?;
+                let k = gpu.pipeline_chunk(a.chunk).min(steps);
+                let note = format!("{} dispatches, {} batches", t.dispatches, t.batches);
+                o.add(
+                    "scaling",
+                    "pipeline",
+                    &name,
+                    pname,
+                    0,
+                    (wg0, k),
+                    (n, steps.into(), t.secs),
+                    bytes,
+                    note,
+                );
+            }
+            let secs = by_precision!(prec, gpu_truth::<R>(gpu, &sc, a.stage_n, a.stage_steps))?;
+            o.add(
+                "stage",
+                "truth+sensors",
+                &name,
+                pname,
+                0,
+                (wg0, 32),
+                (a.stage_n, a.stage_steps.into(), secs),
+                0,
+                "upload and read-back included".into(),
+            );
+            let t = by_precision!(prec, gpu_pipeline::<R>(gpu, &sc, a.stage_n, a.stage_steps, a.chunk, wg0))?;
+            let k = gpu.pipeline_chunk(a.chunk).min(a.stage_steps);
+            o.add(
+                "stage",
+                "pipeline",
+                &name,
+                pname,
+                0,
+                (wg0, k),
+                (a.stage_n, a.stage_steps.into(), t.secs),
+                bytes,
+                String::new(),
+            );
+            let total = *ks.last().unwrap_or(&8) * 4;
+            for (k, count, secs) in
+                by_precision!(prec, gpu_dispatch::<R>(gpu, &sc, a.stage_n, total, &ks, wg0))?
+            {
+                let steps = u64::from(k) * u64::from(count);
+                let note =
+                    format!("{count} dispatches, {:.3} ms per dispatch", 1e3 * secs / f64::from(count));
+                if k == 0 {
+                    println!("dispatch  empty dispatches: {note}");
+                    o.rows.push(Row {
+                        section: "dispatch",
+                        workload: "pipeline (0 steps)".into(),
+                        backend: name.clone(),
+                        precision: pname.into(),
+                        threads: 0,
+                        workgroup_size: wg0,
+                        steps_per_dispatch: 0,
+                        instances: a.stage_n,
+                        steps: 0,
+                        seconds: secs,
+                        instance_steps_per_s: 0.0,
+                        bytes_per_instance: bytes,
+                        note,
+                    });
+                } else {
+                    o.add(
+                        "dispatch",
+                        "pipeline",
+                        &name,
+                        pname,
+                        0,
+                        (wg0, k),
+                        (a.stage_n, steps, secs),
+                        bytes,
+                        note,
+                    );
                 }
-                // Warm up (compiles the pipeline), then time.
-                let run = |k: u32| match prec {
-                    "f32" => run_pipeline::<f32>(
-                        &gpu,
-                        &gparams,
-                        1,
+            }
+            if prec == Precision::F32 {
+                for &wg in &a.workgroup_sizes {
+                    let t0 = Instant::now();
+                    by_precision!(prec, gpu_pipeline::<R>(gpu, &sc, 64, 1, 1, wg))?;
+                    let compile = t0.elapsed().as_secs_f64();
+                    let n = 4 * a.stage_n;
+                    let t = by_precision!(prec, gpu_pipeline::<R>(gpu, &sc, n, a.stage_steps, a.chunk, wg))?;
+                    let k = gpu.pipeline_chunk(a.chunk).min(a.stage_steps);
+                    let note = format!("compile + first dispatch {compile:.1} s");
+                    o.add(
+                        "workgroup",
+                        "pipeline",
+                        &name,
+                        pname,
                         0,
-                        attmc::gpu_truth::Dispatch::new(k, 1024),
-                        false,
-                    )
-                    .map(|_| ()),
-                    _ => run_pipeline::<f64>(
-                        &gpu,
-                        &gparams,
-                        1,
-                        0,
-                        attmc::gpu_truth::Dispatch::new(k, 1024),
-                        false,
-                    )
-                    .map(|_| ()),
-                };
-                let t0 = Instant::now();
-                run(8)?;
-                eprintln!("{prec} warm-up (pipeline compile + 8 steps): {:.1} s", t0.elapsed().as_secs_f64());
-                let t0 = Instant::now();
-                run(gsteps)?;
-                let secs = t0.elapsed().as_secs_f64();
-                line("pipeline", &name, prec, 0, gpu_instances, gsteps, secs)?;
+                        (wg, k),
+                        (n, a.stage_steps.into(), t.secs),
+                        bytes,
+                        note,
+                    );
+                }
             }
         }
     }
+
+    // End to end: the Campaign API (host metrics, statistics, records included).
+    {
+        let mut csc = sc.clone();
+        csc.duration_s = a.campaign_duration_s;
+        let steps = (a.campaign_duration_s / csc.dt_s).round() as u64;
+        let mut backends = vec![(attmc::campaign::Backend::Cpu, Precision::F64)];
+        if gpu.is_some() {
+            backends.extend(precisions.iter().map(|&p| (attmc::campaign::Backend::Gpu, p)));
+        }
+        for (backend, prec) in backends {
+            if backend == attmc::campaign::Backend::Gpu
+                && prec == Precision::F64
+                && !gpu.as_ref().is_some_and(|g| g.report.shader_f64)
+            {
+                continue;
+            }
+            let mut c = attmc::campaign::Campaign::new(csc.clone(), a.campaign_runs);
+            c.backend = backend;
+            c.precision = prec;
+            let t0 = Instant::now();
+            let out = c.run(gpu.as_ref(), |_| {})?;
+            let secs = t0.elapsed().as_secs_f64();
+            let pname = if prec == Precision::F32 { "f32" } else { "f64" };
+            let th = if backend == attmc::campaign::Backend::Cpu { threads } else { 0 };
+            o.add(
+                "campaign",
+                "Campaign::run",
+                &format!("campaign:{}", out.device.replace(',', " ")),
+                pname,
+                th,
+                (0, 0),
+                (u64::from(a.campaign_runs), steps, secs),
+                0,
+                format!("{} s per run, metrics every {} s", a.campaign_duration_s, csc.log_interval_s),
+            );
+        }
+    }
+
+    // Peers.
+    if a.python != "none" {
+        for &n in &a.numpy_n {
+            let steps = 10;
+            match peers::run(
+                &a.python,
+                "benchmarks/peers/numpy_mekf.py",
+                &["--instances".into(), n.to_string(), "--steps".into(), steps.to_string()],
+            ) {
+                Ok(v) => {
+                    let secs = peers::num(&v, "seconds")?;
+                    let note = format!(
+                        "numpy {}, BLAS {}, {} flop/instance-step (dense)",
+                        peers::text(&v, "numpy"),
+                        peers::text(&v, "blas"),
+                        peers::text(&v, "flops_per_instance_step")
+                    );
+                    o.add("peer", "mekf", "numpy-vectorised", "f64", 0, (0, 0), (n, steps, secs), 0, note);
+                }
+                Err(e) => println!("peer numpy-mekf: not measured ({e:#})"),
+            }
+        }
+        match peers::run(
+            &a.python,
+            "benchmarks/peers/basilisk_case1.py",
+            &[
+                "--runs".into(),
+                a.basilisk_runs.to_string(),
+                "--duration-s".into(),
+                a.basilisk_duration_s.to_string(),
+            ],
+        ) {
+            Ok(v) => {
+                let secs = peers::num(&v, "sim_seconds")?;
+                let steps = peers::num(&v, "steps_per_run")? as u64;
+                let note = format!(
+                    "bsk {}, {} processes, setup {:.2} s",
+                    peers::text(&v, "bsk"),
+                    peers::text(&v, "processes"),
+                    peers::num(&v, "setup_seconds").unwrap_or(f64::NAN)
+                );
+                o.add(
+                    "peer",
+                    "case1 Monte Carlo",
+                    "basilisk",
+                    "f64",
+                    0,
+                    (0, 0),
+                    (u64::from(a.basilisk_runs), steps, secs),
+                    0,
+                    note,
+                );
+            }
+            Err(e) => println!("peer basilisk: not measured ({e:#})"),
+        }
+    }
+    println!("harness wall time {:.0} s", t_start.elapsed().as_secs_f64());
+    write_outputs(&a, &o)
+}
+
+fn gpu_bytes<R: attmc::gpu_truth::Real>() -> usize {
+    gpu::bytes_per_instance::<R>()
+}
+fn gpu_pipeline<R: attmc::gpu_truth::Real>(
+    g: &GpuContext,
+    sc: &Scenario,
+    n: u64,
+    steps: u32,
+    chunk: u32,
+    wg: u32,
+) -> anyhow::Result<gpu::Timed> {
+    gpu::pipeline::<R>(g, sc, n, steps, chunk, wg)
+}
+fn gpu_truth<R: attmc::gpu_truth::Real>(
+    g: &GpuContext,
+    sc: &Scenario,
+    n: u64,
+    steps: u32,
+) -> anyhow::Result<f64> {
+    gpu::truth::<R>(g, sc, n, steps)
+}
+fn gpu_dispatch<R: attmc::gpu_truth::Real>(
+    g: &GpuContext,
+    sc: &Scenario,
+    n: u64,
+    total: u32,
+    ks: &[u32],
+    wg: u32,
+) -> anyhow::Result<Vec<(u32, u32, f64)>> {
+    gpu::dispatch_cost::<R>(g, sc, n, total, ks, wg)
+}
+
+/// Ratios the issues' targets are stated in, from the rows of this run.
+fn ratios(o: &Out) -> Vec<String> {
+    let mut lines = Vec::new();
+    let rate = |r: Option<&Row>| r.map(|r| r.instance_steps_per_s);
+    let ref_all = rate(o.best("scaling", "pipeline", "reference-all-threads", "f64"));
+    for prec in ["f32", "f64"] {
+        if let (Some(g), Some(r)) = (o.best("scaling", "pipeline", "gpu:", prec), ref_all) {
+            lines.push(format!(
+                "GPU {prec} pipeline (best, N = {}) / reference on all threads (best): {:.3}×",
+                g.instances,
+                g.instance_steps_per_s / r
+            ));
+        }
+    }
+    let mekf_ref = rate(o.best("stage", "mekf", "reference-1-thread", "f64"));
+    let numpy = rate(o.best("peer", "mekf", "numpy", "f64"));
+    if let (Some(np), Some(m)) = (numpy, mekf_ref) {
+        lines.push(format!("reference MEKF alone, 1 thread / numpy-vectorised MEKF (best): {:.2}×", m / np));
+    }
+    if let (Some(np), Some(g)) = (numpy, rate(o.best("scaling", "pipeline", "gpu:", "f32"))) {
+        lines.push(format!(
+            "GPU f32 full pipeline (best) / numpy-vectorised MEKF alone (best): {:.2}×",
+            g / np
+        ));
+    }
+    if let Some(b) = rate(o.best("peer", "case1 Monte Carlo", "basilisk", "f64")) {
+        for (what, row) in [
+            (
+                "reference pipeline, all threads (best)",
+                o.best("scaling", "pipeline", "reference-all-threads", "f64"),
+            ),
+            ("GPU f32 pipeline (best)", o.best("scaling", "pipeline", "gpu:", "f32")),
+            ("Campaign::run on the CPU", o.best("campaign", "Campaign::run", "campaign:reference", "f64")),
+            ("Campaign::run on the GPU, f32", o.best("campaign", "Campaign::run", "campaign:", "f32")),
+        ] {
+            if let Some(r) = row {
+                lines.push(format!("{what} / Basilisk Monte Carlo: {:.1}×", r.instance_steps_per_s / b));
+            }
+        }
+    }
+    lines
+}
+
+fn write_outputs(a: &Args, o: &Out) -> anyhow::Result<()> {
+    std::fs::create_dir_all(&a.out).with_context(|| a.out.display().to_string())?;
+    let csv_path = a.out.join("throughput.csv");
+    attmc::output::write_file(&csv_path, |w| {
+        let mut c = csv::Writer::from_writer(w);
+        for r in &o.rows {
+            c.serialize(r)?;
+        }
+        c.flush()?;
+        Ok(())
+    })?;
+    let ratio_lines = ratios(o);
+    let mut md = String::new();
+    md.push_str("| section | workload | backend | prec | wg | K | instances | steps | s | instance-steps/s | bytes/inst | note |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for r in &o.rows {
+        md.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.3} | {:.3e} | {} | {} |\n",
+            r.section,
+            r.workload,
+            r.backend,
+            r.precision,
+            r.workgroup_size,
+            r.steps_per_dispatch,
+            r.instances,
+            r.steps,
+            r.seconds,
+            r.instance_steps_per_s,
+            r.bytes_per_instance,
+            r.note
+        ));
+    }
+    md.push('\n');
+    for l in &ratio_lines {
+        md.push_str(&format!("- {l}\n"));
+    }
+    attmc::output::write_file(&a.out.join("summary.md"), |w| Ok(w.write_all(md.as_bytes())?))?;
+
+    // Throughput against N, one line per backend and precision; time per step against K.
+    let mut keys: Vec<(String, String)> = Vec::new();
+    for r in o.rows.iter().filter(|r| r.section == "scaling") {
+        let k = (r.backend.clone(), r.precision.clone());
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    let series = keys
+        .iter()
+        .map(|(b, p)| Series {
+            label: format!("{b} {p}"),
+            points: o
+                .rows
+                .iter()
+                .filter(|r| r.section == "scaling" && &r.backend == b && &r.precision == p)
+                .map(|r| (r.instances as f64, r.instance_steps_per_s))
+                .collect(),
+            band: vec![],
+            thin: b.starts_with("reference-1"),
+        })
+        .collect();
+    let mut panels = vec![Panel {
+        title: "full pipeline, thesis case 1".into(),
+        x_label: "instances".into(),
+        y_label: "instance-steps / s".into(),
+        log_x: true,
+        log_y: true,
+        series,
+    }];
+    let disp: Vec<Series> = ["f32", "f64"]
+        .iter()
+        .filter_map(|p| {
+            let pts: Vec<(f64, f64)> = o
+                .rows
+                .iter()
+                .filter(|r| r.section == "dispatch" && r.precision == *p && r.steps_per_dispatch > 0)
+                .map(|r| (f64::from(r.steps_per_dispatch), 1e3 * r.seconds / r.steps as f64))
+                .collect();
+            (!pts.is_empty()).then(|| Series {
+                label: format!("GPU {p}"),
+                points: pts,
+                band: vec![],
+                thin: false,
+            })
+        })
+        .collect();
+    if !disp.is_empty() {
+        panels.push(Panel {
+            title: "GPU pipeline: time per step against steps per dispatch".into(),
+            x_label: "steps per dispatch K".into(),
+            y_label: "ms per step".into(),
+            log_x: true,
+            log_y: false,
+            series: disp,
+        });
+    }
+    let cols = panels.len();
+    let files = write_plot(&a.out, "throughput", &panels, cols)?;
+    println!();
+    for l in &ratio_lines {
+        println!("{l}");
+    }
+    println!("wrote {} and {}", csv_path.display(), files.join(", "));
     Ok(())
 }

@@ -143,6 +143,8 @@ pub struct Panel {
     pub x_label: String,
     /// Y label.
     pub y_label: String,
+    /// Logarithmic x axis (all x must be positive).
+    pub log_x: bool,
     /// Logarithmic y axis.
     pub log_y: bool,
     /// Series.
@@ -164,7 +166,11 @@ fn draw_panel<DB: DrawingBackend>(
     text: bool,
 ) -> Result<(), String> {
     let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
-    let xs = p.series.iter().flat_map(|s| s.points.iter().map(|q| q.0).chain(s.band.iter().map(|b| b.0)));
+    let xs = p
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|q| q.0).chain(s.band.iter().map(|b| b.0)))
+        .filter(|x| !p.log_x || *x > 0.0);
     let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
     let ys = p
         .series
@@ -227,11 +233,14 @@ fn draw_panel<DB: DrawingBackend>(
             }
         }};
     }
-    if p.log_y {
-        finish!(b.build_cartesian_2d(x0..x1, (y0..y1).log_scale()).map_err(e)?);
-    } else {
-        let pad = 0.05 * (y1 - y0);
-        finish!(b.build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad)).map_err(e)?);
+    let pad = 0.05 * (y1 - y0);
+    match (p.log_x, p.log_y) {
+        (false, true) => finish!(b.build_cartesian_2d(x0..x1, (y0..y1).log_scale()).map_err(e)?),
+        (false, false) => finish!(b.build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad)).map_err(e)?),
+        (true, true) => finish!(b.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale()).map_err(e)?),
+        (true, false) => {
+            finish!(b.build_cartesian_2d((x0..x1).log_scale(), (y0 - pad)..(y1 + pad)).map_err(e)?)
+        }
     }
     Ok(())
 }
@@ -320,6 +329,7 @@ pub fn campaign_plots(dir: &Path, st: &EnsembleStats) -> anyhow::Result<Vec<Stri
                     title: format!("{} {what}", NAMES[e].to_uppercase()),
                     x_label: "t (s)".into(),
                     y_label: unit.into(),
+                    log_x: false,
                     log_y: true,
                     series: vec![
                         Series { label: "mean, ±3σ band".into(), points: mean, band, thin: false },
@@ -340,6 +350,7 @@ pub fn campaign_plots(dir: &Path, st: &EnsembleStats) -> anyhow::Result<Vec<Stri
                 title: format!("MEKF {}", MEKF_EXTRA[j]),
                 x_label: "t (s)".into(),
                 y_label: "misalignment error (arcsec)".into(),
+                log_x: false,
                 log_y: true,
                 series: vec![
                     Series { label: "mean, ±3σ band".into(), points: mean, band, thin: false },
@@ -579,6 +590,7 @@ pub fn sweep_plot(
             title: title.into(),
             x_label: names[0].clone(),
             y_label: title.into(),
+            log_x: false,
             log_y: values.iter().all(|v| *v > 0.0),
             series: vec![Series { label: title.into(), points: line, band: vec![], thin: false }],
         };
