@@ -62,12 +62,15 @@ struct Args {
     /// Instances of the numpy-MEKF peer (and of the reference MEKF it is compared with).
     #[arg(long, value_delimiter = ',', default_value = "1000,10000")]
     numpy_n: Vec<u64>,
-    /// Runs × simulated seconds of the Basilisk peer.
-    #[arg(long, default_value_t = 4)]
+    /// Runs of the Basilisk peer (timed in one process, then in one per rayon thread).
+    #[arg(long, default_value_t = 8)]
     basilisk_runs: u32,
     /// Simulated seconds per Basilisk run.
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 600.0)]
     basilisk_duration_s: f64,
+    /// Sections to run (scaling, stage, dispatch, workgroup, campaign, peer).
+    #[arg(long, value_delimiter = ',', default_value = "scaling,stage,dispatch,workgroup,campaign,peer")]
+    sections: Vec<String>,
     /// Do not open a GPU adapter.
     #[arg(long)]
     no_gpu: bool,
@@ -179,12 +182,13 @@ fn main() -> anyhow::Result<()> {
     let sc = Scenario::load("thesis-case1")?;
     let threads = rayon::current_num_threads();
     let mut o = Out { rows: Vec::new() };
+    let on = |name: &str| a.sections.iter().any(|s| s == name);
     let t_start = Instant::now();
     println!("attmc benchmarks: thesis-case1, {threads} rayon threads, reference f64");
 
     // Reference: full pipeline against N.
     let ref_bytes = reference::bytes_per_instance();
-    for &n in &a.n {
+    for &n in a.n.iter().filter(|_| on("scaling")) {
         let steps = steps_for(a.work, n);
         for (backend, par, th) in [("reference-1-thread", false, 1), ("reference-all-threads", true, threads)]
         {
@@ -203,7 +207,8 @@ fn main() -> anyhow::Result<()> {
         }
     }
     // Reference: per stage, one thread.
-    for (name, secs) in reference::stages(&sc, a.stage_n, a.stage_steps)? {
+    let stages = if on("stage") { reference::stages(&sc, a.stage_n, a.stage_steps)? } else { Vec::new() };
+    for (name, secs) in stages {
         o.add(
             "stage",
             name,
@@ -216,18 +221,20 @@ fn main() -> anyhow::Result<()> {
             String::new(),
         );
     }
-    let secs = reference::pipeline(&sc, a.stage_n, a.stage_steps, false)?;
-    o.add(
-        "stage",
-        "pipeline",
-        "reference-1-thread",
-        "f64",
-        1,
-        (0, 0),
-        (a.stage_n, a.stage_steps.into(), secs),
-        ref_bytes,
-        String::new(),
-    );
+    if on("stage") {
+        let secs = reference::pipeline(&sc, a.stage_n, a.stage_steps, false)?;
+        o.add(
+            "stage",
+            "pipeline",
+            "reference-1-thread",
+            "f64",
+            1,
+            (0, 0),
+            (a.stage_n, a.stage_steps.into(), secs),
+            ref_bytes,
+            String::new(),
+        );
+    }
 
     // GPU.
     let gpu = if a.no_gpu {
@@ -269,7 +276,7 @@ fn main() -> anyhow::Result<()> {
             by_precision!(prec, gpu_pipeline::<R>(gpu, &sc, 64, 1, 1, wg0))?;
             let compile = t0.elapsed().as_secs_f64();
             println!("GPU {pname}: pipeline compiled and first dispatch in {compile:.1} s");
-            for &n in &a.n {
+            for &n in a.n.iter().filter(|_| on("scaling")) {
                 let steps = steps_for(a.work, n);
                 let t = by_precision!(prec, gpu_pipeline::<R>(gpu, &sc, n, steps, a.chunk, wg0))?;
                 let k = gpu.pipeline_chunk(a.chunk).min(steps);
@@ -286,70 +293,75 @@ fn main() -> anyhow::Result<()> {
                     note,
                 );
             }
-            let secs = by_precision!(prec, gpu_truth::<R>(gpu, &sc, a.stage_n, a.stage_steps))?;
-            o.add(
-                "stage",
-                "truth+sensors",
-                &name,
-                pname,
-                0,
-                (wg0, 32),
-                (a.stage_n, a.stage_steps.into(), secs),
-                0,
-                "upload and read-back included".into(),
-            );
-            let t = by_precision!(prec, gpu_pipeline::<R>(gpu, &sc, a.stage_n, a.stage_steps, a.chunk, wg0))?;
-            let k = gpu.pipeline_chunk(a.chunk).min(a.stage_steps);
-            o.add(
-                "stage",
-                "pipeline",
-                &name,
-                pname,
-                0,
-                (wg0, k),
-                (a.stage_n, a.stage_steps.into(), t.secs),
-                bytes,
-                String::new(),
-            );
+            if on("stage") {
+                let secs = by_precision!(prec, gpu_truth::<R>(gpu, &sc, a.stage_n, a.stage_steps))?;
+                o.add(
+                    "stage",
+                    "truth+sensors",
+                    &name,
+                    pname,
+                    0,
+                    (wg0, 32),
+                    (a.stage_n, a.stage_steps.into(), secs),
+                    0,
+                    "upload and read-back included".into(),
+                );
+                let t =
+                    by_precision!(prec, gpu_pipeline::<R>(gpu, &sc, a.stage_n, a.stage_steps, a.chunk, wg0))?;
+                let k = gpu.pipeline_chunk(a.chunk).min(a.stage_steps);
+                o.add(
+                    "stage",
+                    "pipeline",
+                    &name,
+                    pname,
+                    0,
+                    (wg0, k),
+                    (a.stage_n, a.stage_steps.into(), t.secs),
+                    bytes,
+                    String::new(),
+                );
+            }
             let total = *ks.last().unwrap_or(&8) * 4;
-            for (k, count, secs) in
-                by_precision!(prec, gpu_dispatch::<R>(gpu, &sc, a.stage_n, total, &ks, wg0))?
-            {
-                let steps = u64::from(k) * u64::from(count);
-                let note =
-                    format!("{count} dispatches, {:.3} ms per dispatch", 1e3 * secs / f64::from(count));
-                if k == 0 {
-                    println!("dispatch  empty dispatches: {note}");
-                    o.rows.push(Row {
-                        section: "dispatch",
-                        workload: "pipeline (0 steps)".into(),
-                        backend: name.clone(),
-                        precision: pname.into(),
-                        threads: 0,
-                        workgroup_size: wg0,
-                        steps_per_dispatch: 0,
-                        instances: a.stage_n,
-                        steps: 0,
-                        seconds: secs,
-                        instance_steps_per_s: 0.0,
-                        bytes_per_instance: bytes,
-                        note,
-                    });
-                } else {
-                    o.add(
-                        "dispatch",
-                        "pipeline",
-                        &name,
-                        pname,
-                        0,
-                        (wg0, k),
-                        (a.stage_n, steps, secs),
-                        bytes,
-                        note,
-                    );
+            if on("dispatch") {
+                for (k, count, secs) in
+                    by_precision!(prec, gpu_dispatch::<R>(gpu, &sc, a.stage_n, total, &ks, wg0))?
+                {
+                    let steps = u64::from(k) * u64::from(count);
+                    let note =
+                        format!("{count} dispatches, {:.3} ms per dispatch", 1e3 * secs / f64::from(count));
+                    if k == 0 {
+                        println!("dispatch  empty dispatches: {note}");
+                        o.rows.push(Row {
+                            section: "dispatch",
+                            workload: "pipeline (0 steps)".into(),
+                            backend: name.clone(),
+                            precision: pname.into(),
+                            threads: 0,
+                            workgroup_size: wg0,
+                            steps_per_dispatch: 0,
+                            instances: a.stage_n,
+                            steps: 0,
+                            seconds: secs,
+                            instance_steps_per_s: 0.0,
+                            bytes_per_instance: bytes,
+                            note,
+                        });
+                    } else {
+                        o.add(
+                            "dispatch",
+                            "pipeline",
+                            &name,
+                            pname,
+                            0,
+                            (wg0, k),
+                            (a.stage_n, steps, secs),
+                            bytes,
+                            note,
+                        );
+                    }
                 }
             }
-            if prec == Precision::F32 {
+            if prec == Precision::F32 && on("workgroup") {
                 for &wg in &a.workgroup_sizes {
                     let t0 = Instant::now();
                     by_precision!(prec, gpu_pipeline::<R>(gpu, &sc, 64, 1, 1, wg))?;
@@ -375,7 +387,7 @@ fn main() -> anyhow::Result<()> {
     }
 
     // End to end: the Campaign API (host metrics, statistics, records included).
-    {
+    if on("campaign") {
         let mut csc = sc.clone();
         csc.duration_s = a.campaign_duration_s;
         let steps = (a.campaign_duration_s / csc.dt_s).round() as u64;
@@ -413,7 +425,7 @@ fn main() -> anyhow::Result<()> {
     }
 
     // Peers.
-    if a.python != "none" {
+    if a.python != "none" && on("peer") {
         for &n in &a.numpy_n {
             let steps = 10;
             match peers::run(
@@ -434,38 +446,41 @@ fn main() -> anyhow::Result<()> {
                 Err(e) => println!("peer numpy-mekf: not measured ({e:#})"),
             }
         }
-        match peers::run(
-            &a.python,
-            "benchmarks/peers/basilisk_case1.py",
-            &[
-                "--runs".into(),
-                a.basilisk_runs.to_string(),
-                "--duration-s".into(),
-                a.basilisk_duration_s.to_string(),
-            ],
-        ) {
-            Ok(v) => {
-                let secs = peers::num(&v, "sim_seconds")?;
-                let steps = peers::num(&v, "steps_per_run")? as u64;
-                let note = format!(
-                    "bsk {}, {} processes, setup {:.2} s",
-                    peers::text(&v, "bsk"),
-                    peers::text(&v, "processes"),
-                    peers::num(&v, "setup_seconds").unwrap_or(f64::NAN)
-                );
-                o.add(
-                    "peer",
-                    "case1 Monte Carlo",
-                    "basilisk",
-                    "f64",
-                    0,
-                    (0, 0),
-                    (u64::from(a.basilisk_runs), steps, secs),
-                    0,
-                    note,
-                );
+        for procs in [1, threads] {
+            match peers::run(
+                &a.python,
+                "benchmarks/peers/basilisk_case1.py",
+                &[
+                    "--runs".into(),
+                    a.basilisk_runs.to_string(),
+                    "--duration-s".into(),
+                    a.basilisk_duration_s.to_string(),
+                    "--processes".into(),
+                    procs.to_string(),
+                ],
+            ) {
+                Ok(v) => {
+                    let secs = peers::num(&v, "sim_seconds")?;
+                    let steps = peers::num(&v, "steps_per_run")? as u64;
+                    let note = format!(
+                        "bsk {}, {procs} processes, setup {:.2} s",
+                        peers::text(&v, "bsk"),
+                        peers::num(&v, "setup_seconds").unwrap_or(f64::NAN)
+                    );
+                    o.add(
+                        "peer",
+                        "case1 Monte Carlo",
+                        "basilisk",
+                        "f64",
+                        procs,
+                        (0, 0),
+                        (u64::from(a.basilisk_runs), steps, secs),
+                        0,
+                        note,
+                    );
+                }
+                Err(e) => println!("peer basilisk: not measured ({e:#})"),
             }
-            Err(e) => println!("peer basilisk: not measured ({e:#})"),
         }
     }
     println!("harness wall time {:.0} s", t_start.elapsed().as_secs_f64());
