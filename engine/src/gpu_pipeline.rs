@@ -144,7 +144,10 @@ fn mekf<R: Real>(m: &Mekf) -> MekfGpu<R> {
     }
 }
 
-const _: () = assert!(N == 27 && LF0 == 15 && CALIBRATED_HEADS == 2, "WGSL mekf.wgsl hard-codes this layout");
+const _: () = assert!(
+    N == 27 && LF0 == 15 && CALIBRATED_HEADS == 2 && attmc_reference::constants::MAX_HEADS == 3,
+    "WGSL mekf.wgsl and shaders/codegen/mekf_cov.rs hard-code this layout"
+);
 
 /// The pipeline's outputs.
 pub struct PipelineRun {

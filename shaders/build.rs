@@ -1,0 +1,10 @@
+//! Writes the generated shader modules into OUT_DIR (see codegen/).
+
+#[path = "codegen/mekf_cov.rs"]
+mod mekf_cov;
+
+fn main() {
+    println!("cargo::rerun-if-changed=codegen/mekf_cov.rs");
+    let out = std::path::PathBuf::from(std::env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
+    std::fs::write(out.join("mekf_cov.wgsl"), mekf_cov::generate()).expect("write mekf_cov.wgsl");
+}
