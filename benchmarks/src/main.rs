@@ -157,11 +157,12 @@ fn steps_for(work: f64, n: u64) -> u32 {
     (work / n as f64).round().clamp(2.0, 64.0) as u32
 }
 
+/// `f::<f32>(args)` or `f::<f64>(args)` as the run-time precision says.
 macro_rules! by_precision {
-    ($prec:expr, $f:ident :: <R> ($($a:expr),*)) => {
+    ($prec:expr, $($f:ident)::+ ($($a:expr),*)) => {
         match $prec {
-            Precision::F32 => $f::<f32>($($a),*),
-            Precision::F64 => $f::<f64>($($a),*),
+            Precision::F32 => $($f)::+::<f32>($($a),*),
+            Precision::F64 => $($f)::+::<f64>($($a),*),
         }
     };
 }
@@ -270,15 +271,15 @@ fn main() -> anyhow::Result<()> {
                 continue;
             }
             let pname = if prec == Precision::F32 { "f32" } else { "f64" };
-            let bytes = by_precision!(prec, gpu_bytes::<R>());
+            let bytes = by_precision!(prec, gpu::bytes_per_instance());
             let wg0 = a.workgroup_sizes[0];
             let t0 = Instant::now();
-            by_precision!(prec, gpu_pipeline::<R>(gpu, &sc, 64, 1, 1, wg0))?;
+            by_precision!(prec, gpu::pipeline(gpu, &sc, 64, 1, 1, wg0))?;
             let compile = t0.elapsed().as_secs_f64();
             println!("GPU {pname}: pipeline compiled and first dispatch in {compile:.1} s");
             for &n in a.n.iter().filter(|_| on("scaling")) {
                 let steps = steps_for(a.work, n);
-                let t = by_precision!(prec, gpu_pipeline::<R>(gpu, &sc, n, steps, a.chunk, wg0))?;
+                let t = by_precision!(prec, gpu::pipeline(gpu, &sc, n, steps, a.chunk, wg0))?;
                 let k = gpu.pipeline_chunk(a.chunk).min(steps);
                 let note = format!("{} dispatches, {} batches", t.dispatches, t.batches);
                 o.add(
@@ -294,7 +295,7 @@ fn main() -> anyhow::Result<()> {
                 );
             }
             if on("stage") {
-                let secs = by_precision!(prec, gpu_truth::<R>(gpu, &sc, a.stage_n, a.stage_steps))?;
+                let secs = by_precision!(prec, gpu::truth(gpu, &sc, a.stage_n, a.stage_steps))?;
                 o.add(
                     "stage",
                     "truth+sensors",
@@ -306,8 +307,7 @@ fn main() -> anyhow::Result<()> {
                     0,
                     "upload and read-back included".into(),
                 );
-                let t =
-                    by_precision!(prec, gpu_pipeline::<R>(gpu, &sc, a.stage_n, a.stage_steps, a.chunk, wg0))?;
+                let t = by_precision!(prec, gpu::pipeline(gpu, &sc, a.stage_n, a.stage_steps, a.chunk, wg0))?;
                 let k = gpu.pipeline_chunk(a.chunk).min(a.stage_steps);
                 o.add(
                     "stage",
@@ -324,7 +324,7 @@ fn main() -> anyhow::Result<()> {
             let total = *ks.last().unwrap_or(&8) * 4;
             if on("dispatch") {
                 for (k, count, secs) in
-                    by_precision!(prec, gpu_dispatch::<R>(gpu, &sc, a.stage_n, total, &ks, wg0))?
+                    by_precision!(prec, gpu::dispatch_cost(gpu, &sc, a.stage_n, total, &ks, wg0))?
                 {
                     let steps = u64::from(k) * u64::from(count);
                     let note =
@@ -364,10 +364,10 @@ fn main() -> anyhow::Result<()> {
             if prec == Precision::F32 && on("workgroup") {
                 for &wg in &a.workgroup_sizes {
                     let t0 = Instant::now();
-                    by_precision!(prec, gpu_pipeline::<R>(gpu, &sc, 64, 1, 1, wg))?;
+                    by_precision!(prec, gpu::pipeline(gpu, &sc, 64, 1, 1, wg))?;
                     let compile = t0.elapsed().as_secs_f64();
                     let n = 4 * a.stage_n;
-                    let t = by_precision!(prec, gpu_pipeline::<R>(gpu, &sc, n, a.stage_steps, a.chunk, wg))?;
+                    let t = by_precision!(prec, gpu::pipeline(gpu, &sc, n, a.stage_steps, a.chunk, wg))?;
                     let k = gpu.pipeline_chunk(a.chunk).min(a.stage_steps);
                     let note = format!("compile + first dispatch {compile:.1} s");
                     o.add(
@@ -485,38 +485,6 @@ fn main() -> anyhow::Result<()> {
     }
     println!("harness wall time {:.0} s", t_start.elapsed().as_secs_f64());
     write_outputs(&a, &o)
-}
-
-fn gpu_bytes<R: attmc::gpu_truth::Real>() -> usize {
-    gpu::bytes_per_instance::<R>()
-}
-fn gpu_pipeline<R: attmc::gpu_truth::Real>(
-    g: &GpuContext,
-    sc: &Scenario,
-    n: u64,
-    steps: u32,
-    chunk: u32,
-    wg: u32,
-) -> anyhow::Result<gpu::Timed> {
-    gpu::pipeline::<R>(g, sc, n, steps, chunk, wg)
-}
-fn gpu_truth<R: attmc::gpu_truth::Real>(
-    g: &GpuContext,
-    sc: &Scenario,
-    n: u64,
-    steps: u32,
-) -> anyhow::Result<f64> {
-    gpu::truth::<R>(g, sc, n, steps)
-}
-fn gpu_dispatch<R: attmc::gpu_truth::Real>(
-    g: &GpuContext,
-    sc: &Scenario,
-    n: u64,
-    total: u32,
-    ks: &[u32],
-    wg: u32,
-) -> anyhow::Result<Vec<(u32, u32, f64)>> {
-    gpu::dispatch_cost::<R>(g, sc, n, total, ks, wg)
 }
 
 /// Ratios the issues' targets are stated in, from the rows of this run.
