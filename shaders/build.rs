@@ -1,10 +1,14 @@
 //! Writes the generated shader modules into OUT_DIR (see codegen/).
 
+#[path = "codegen/filter7_mat.rs"]
+mod filter7_mat;
 #[path = "codegen/mekf_cov.rs"]
 mod mekf_cov;
 
 fn main() {
     println!("cargo::rerun-if-changed=codegen/mekf_cov.rs");
+    println!("cargo::rerun-if-changed=codegen/filter7_mat.rs");
     let out = std::path::PathBuf::from(std::env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
     std::fs::write(out.join("mekf_cov.wgsl"), mekf_cov::generate()).expect("write mekf_cov.wgsl");
+    std::fs::write(out.join("filter7_mat.wgsl"), filter7_mat::generate()).expect("write filter7_mat.wgsl");
 }

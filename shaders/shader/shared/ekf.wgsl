@@ -1,6 +1,7 @@
 // The 7-state filter core and the EKF (thesis §3.3.2; SPEC §4). Twin of cpu-reference/src/ekf.rs.
 #import estimator
 #import dynamics
+#import filter7_mat
 
 /// x = [q (4); ω (3)], P row-major 7×7. Host twin: attmc::gpu_pipeline::Filter7Gpu.
 struct Filter7Gpu {
@@ -8,133 +9,11 @@ struct Filter7Gpu {
     p: array<real, 49>,
 }
 
-/// 7×7 product a·b (row-major).
-fn mul7(a: ptr<function, array<real, 49>>, b: ptr<function, array<real, 49>>) -> array<real, 49> {
-    var out: array<real, 49>;
-    for (var i = 0u; i < 7u; i = i + 1u) {
-        for (var j = 0u; j < 7u; j = j + 1u) {
-            var acc: real = 0.0;
-            for (var k = 0u; k < 7u; k = k + 1u) {
-                acc = acc + (*a)[i * 7u + k] * (*b)[k * 7u + j];
-            }
-            out[i * 7u + j] = acc;
-        }
-    }
-    return out;
-}
+// mul7 (7×7 product) and sandwich7 (a·b·aᵀ) are generated with literal indices (llvmpipe:
+// docs/gpu.md): filter7_mat.wgsl, from shaders/codegen/filter7_mat.rs.
 
-/// a·b·aᵀ.
-fn sandwich7(a: ptr<function, array<real, 49>>, b: ptr<function, array<real, 49>>) -> array<real, 49> {
-    var ab = mul7(a, b);
-    var out: array<real, 49>;
-    for (var i = 0u; i < 7u; i = i + 1u) {
-        for (var j = 0u; j < 7u; j = j + 1u) {
-            var acc: real = 0.0;
-            for (var k = 0u; k < 7u; k = k + 1u) {
-                acc = acc + ab[i * 7u + k] * (*a)[j * 7u + k];
-            }
-            out[i * 7u + j] = acc;
-        }
-    }
-    return out;
-}
-
-/// Inverse of a symmetric positive definite 4×4 by Gauss–Jordan without pivoting.
-fn inverse4(m_in: array<real, 16>) -> array<real, 16> {
-    var m = m_in;
-    var inv = array<real, 16>(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0);
-    for (var c = 0u; c < 4u; c = c + 1u) {
-        let d = 1.0 / m[c * 4u + c];
-        for (var j = 0u; j < 4u; j = j + 1u) {
-            m[c * 4u + j] = m[c * 4u + j] * d;
-            inv[c * 4u + j] = inv[c * 4u + j] * d;
-        }
-        for (var r = 0u; r < 4u; r = r + 1u) {
-            if (r != c) {
-                let f = m[r * 4u + c];
-                for (var j = 0u; j < 4u; j = j + 1u) {
-                    m[r * 4u + j] = m[r * 4u + j] - f * m[c * 4u + j];
-                    inv[r * 4u + j] = inv[r * 4u + j] - f * inv[c * 4u + j];
-                }
-            }
-        }
-    }
-    return inv;
-}
-
-/// Joseph update (eq 3.22/3.31) with H selecting `m` consecutive states from `off` (m = 3 or 4),
-/// R = r·I, y − h = res (first m entries).
-fn filter7_update(f: ptr<function, Filter7Gpu>, off: u32, m: u32, r: real, res: vec4<real>) {
-    // S = H P Hᵀ + R and its inverse.
-    var sinv: array<real, 16>;
-    if (m == 3u) {
-        var s3: array<real, 9>;
-        for (var i = 0u; i < 3u; i = i + 1u) {
-            for (var j = 0u; j < 3u; j = j + 1u) {
-                s3[i * 3u + j] = (*f).p[(off + i) * 7u + off + j] + select(real(0.0), r, i == j);
-            }
-        }
-        let inv = inverse3(s3);
-        for (var i = 0u; i < 3u; i = i + 1u) {
-            for (var j = 0u; j < 3u; j = j + 1u) {
-                sinv[i * 4u + j] = inv[i * 3u + j];
-            }
-        }
-    } else {
-        var s4: array<real, 16>;
-        for (var i = 0u; i < 4u; i = i + 1u) {
-            for (var j = 0u; j < 4u; j = j + 1u) {
-                s4[i * 4u + j] = (*f).p[(off + i) * 7u + off + j] + select(real(0.0), r, i == j);
-            }
-        }
-        sinv = inverse4(s4);
-    }
-    // K = P Hᵀ S⁻¹ (7 × m).
-    var k: array<real, 28>;
-    for (var i = 0u; i < 7u; i = i + 1u) {
-        for (var c = 0u; c < m; c = c + 1u) {
-            var acc: real = 0.0;
-            for (var d = 0u; d < m; d = d + 1u) {
-                acc = acc + (*f).p[i * 7u + off + d] * sinv[d * 4u + c];
-            }
-            k[i * 4u + c] = acc;
-        }
-    }
-    for (var i = 0u; i < 7u; i = i + 1u) {
-        var acc: real = 0.0;
-        for (var c = 0u; c < m; c = c + 1u) {
-            acc = acc + k[i * 4u + c] * res[c];
-        }
-        (*f).x[i] = (*f).x[i] + acc;
-    }
-    // P = (I − KH) P (I − KH)ᵀ + K R Kᵀ, then symmetrised.
-    var a: array<real, 49>;
-    for (var i = 0u; i < 7u; i = i + 1u) {
-        for (var j = 0u; j < 7u; j = j + 1u) {
-            var v: real = select(real(0.0), real(1.0), i == j);
-            if (j >= off && j < off + m) {
-                v = v - k[i * 4u + (j - off)];
-            }
-            a[i * 7u + j] = v;
-        }
-    }
-    var pp = (*f).p;
-    var np = sandwich7(&a, &pp);
-    for (var i = 0u; i < 7u; i = i + 1u) {
-        for (var j = 0u; j < 7u; j = j + 1u) {
-            var acc: real = 0.0;
-            for (var c = 0u; c < m; c = c + 1u) {
-                acc = acc + k[i * 4u + c] * r * k[j * 4u + c];
-            }
-            np[i * 7u + j] = np[i * 7u + j] + acc;
-        }
-    }
-    for (var i = 0u; i < 7u; i = i + 1u) {
-        for (var j = 0u; j < 7u; j = j + 1u) {
-            (*f).p[i * 7u + j] = 0.5 * (np[i * 7u + j] + np[j * 7u + i]);
-        }
-    }
-}
+// The Joseph updates (H selecting ω for the gyro, q for a head; R = r·I), with the 4×4
+// Gauss–Jordan inverse of S, are generated too: filter7_update_o4_m3, filter7_update_o0_m4.
 
 fn filter7_q(f: ptr<function, Filter7Gpu>) -> vec4<real> {
     return vec4<real>((*f).x[0], (*f).x[1], (*f).x[2], (*f).x[3]);
@@ -157,12 +36,12 @@ fn filter7_renormalise(f: ptr<function, Filter7Gpu>) {
 fn filter7_update_all(f: ptr<function, Filter7Gpu>, p: TruthParamsGpu, tuning: array<real, 5>, inp: StepInputs) {
     if (inp.has_gyro) {
         let res = inp.gyro - filter7_w(f);
-        filter7_update(f, 4u, 3u, tuning[3], vec4<real>(res, 0.0));
+        filter7_update_o4_m3(f, tuning[3], vec4<real>(res, 0.0));
     }
     for (var h = 0u; h < u32(p.n_heads); h = h + 1u) {
         if (inp.has_head[h]) {
             let q_m = match_hemisphere(body_lvlh_attitude(p, h, inp.heads[h], inp.t), filter7_q(f));
-            filter7_update(f, 0u, 4u, tuning[4], q_m - filter7_q(f));
+            filter7_update_o0_m4(f, tuning[4], q_m - filter7_q(f));
             filter7_renormalise(f);
         }
     }
@@ -170,12 +49,16 @@ fn filter7_update_all(f: ptr<function, Filter7Gpu>, p: TruthParamsGpu, tuning: a
 
 /// P += Q: q_quat·dt on q, q_rate·dt on ω.
 fn filter7_add_q(f: ptr<function, Filter7Gpu>, tuning: array<real, 5>, dt: real) {
-    for (var i = 0u; i < 4u; i = i + 1u) {
-        (*f).p[i * 8u] = (*f).p[i * 8u] + tuning[1] * dt;
-    }
-    for (var i = 4u; i < 7u; i = i + 1u) {
-        (*f).p[i * 8u] = (*f).p[i * 8u] + tuning[2] * dt;
-    }
+    // Literal indices only: see filter7_mat.wgsl.
+    let qq = tuning[1] * dt;
+    let qw = tuning[2] * dt;
+    (*f).p[0u] = (*f).p[0u] + qq;
+    (*f).p[8u] = (*f).p[8u] + qq;
+    (*f).p[16u] = (*f).p[16u] + qq;
+    (*f).p[24u] = (*f).p[24u] + qq;
+    (*f).p[32u] = (*f).p[32u] + qw;
+    (*f).p[40u] = (*f).p[40u] + qw;
+    (*f).p[48u] = (*f).p[48u] + qw;
 }
 
 /// The EKF model f(x, u): q̇ = ½[0; ω] ⊗ q − ½ q ⊗ [0; ω_LI], J ω̇ = −ω × Jω + u.
