@@ -1,11 +1,14 @@
 //! Writes the generated shader modules into OUT_DIR (see codegen/).
 
+#[path = "codegen/common.rs"]
+mod common;
 #[path = "codegen/filter7_mat.rs"]
 mod filter7_mat;
 #[path = "codegen/mekf_cov.rs"]
 mod mekf_cov;
 
 fn main() {
+    println!("cargo::rerun-if-changed=codegen/common.rs");
     println!("cargo::rerun-if-changed=codegen/mekf_cov.rs");
     println!("cargo::rerun-if-changed=codegen/filter7_mat.rs");
     let out = std::path::PathBuf::from(std::env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));

@@ -4,17 +4,10 @@
 //! mekf_cov.rs (llvmpipe addresses run-time-indexed arrays lane by lane). Same arithmetic in
 //! the same order as the loops they replace (twin: cpu-reference/src/ekf.rs).
 
+use crate::common::acc;
 use std::fmt::Write;
 
 const N: usize = 7;
-
-fn acc(terms: &[String]) -> String {
-    let mut s = "real(0.0)".to_string();
-    for t in terms {
-        s = format!("({s} + {t})");
-    }
-    s
-}
 
 /// The WGSL source of module `filter7_mat`.
 pub fn generate() -> String {

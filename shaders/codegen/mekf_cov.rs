@@ -12,6 +12,7 @@
 //! δθ 0..3, bias 3..6, scale 6..9, misalignments of the calibrated heads 9..15, oscillator
 //! pairs 15..27; heads 0 and 1 are calibrated, head 2 is not.
 
+use crate::common::acc;
 use std::fmt::Write;
 
 const N: usize = 27;
@@ -21,15 +22,6 @@ const MAX_HEADS: usize = 3;
 
 fn p(i: usize, j: usize) -> String {
     format!("(*m).p[{}u]", i * N + j)
-}
-
-/// Sum of `terms` in the loops' order: ((0 + t0) + t1) + …
-fn acc(terms: &[String]) -> String {
-    let mut s = "real(0.0)".to_string();
-    for t in terms {
-        s = format!("({s} + {t})");
-    }
-    s
 }
 
 /// The WGSL source of module `mekf_cov`.
