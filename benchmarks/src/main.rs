@@ -118,7 +118,8 @@ impl Out {
         bytes_per_instance: usize,
         note: String,
     ) -> f64 {
-        let rate = instances as f64 * steps as f64 / seconds;
+        // Empty dispatches (0 steps) time overhead only: no rate.
+        let rate = if steps == 0 { 0.0 } else { instances as f64 * steps as f64 / seconds };
         println!(
             "{section:<9} {workload:<22} {backend:<24} {precision:<4} {instances:>8} × {steps:>4} {seconds:9.3} s {rate:11.3e}/s {note}"
         );
@@ -329,36 +330,18 @@ fn main() -> anyhow::Result<()> {
                     let steps = u64::from(k) * u64::from(count);
                     let note =
                         format!("{count} dispatches, {:.3} ms per dispatch", 1e3 * secs / f64::from(count));
-                    if k == 0 {
-                        println!("dispatch  empty dispatches: {note}");
-                        o.rows.push(Row {
-                            section: "dispatch",
-                            workload: "pipeline (0 steps)".into(),
-                            backend: name.clone(),
-                            precision: pname.into(),
-                            threads: 0,
-                            workgroup_size: wg0,
-                            steps_per_dispatch: 0,
-                            instances: a.stage_n,
-                            steps: 0,
-                            seconds: secs,
-                            instance_steps_per_s: 0.0,
-                            bytes_per_instance: bytes,
-                            note,
-                        });
-                    } else {
-                        o.add(
-                            "dispatch",
-                            "pipeline",
-                            &name,
-                            pname,
-                            0,
-                            (wg0, k),
-                            (a.stage_n, steps, secs),
-                            bytes,
-                            note,
-                        );
-                    }
+                    let workload = if k == 0 { "pipeline (0 steps)" } else { "pipeline" };
+                    o.add(
+                        "dispatch",
+                        workload,
+                        &name,
+                        pname,
+                        0,
+                        (wg0, k),
+                        (a.stage_n, steps, secs),
+                        bytes,
+                        note,
+                    );
                 }
             }
             if prec == Precision::F32 && on("workgroup") {

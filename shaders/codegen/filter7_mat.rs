@@ -76,7 +76,7 @@ fn update(o: &mut String, off: usize, m: usize) {
             }
         }
     } else {
-        // inverse4 of ekf.wgsl (Gauss–Jordan without pivoting), written out.
+        // Gauss–Jordan without pivoting (ekf.wgsl's former inverse4), written out.
         writeln!(o, "    var g: array<real, 16>;").unwrap();
         for i in 0..4 {
             for j in 0..4 {

@@ -24,6 +24,12 @@ fn p(i: usize, j: usize) -> String {
     format!("(*m).p[{}u]", i * N + j)
 }
 
+/// One oscillator pair (a, b) ← (α a + β b, α b − β a), through locals `{v}a`, `{v}b`.
+fn rotate(o: &mut String, v: char, a: &str, b: &str) {
+    writeln!(o, "    {{ let {v}a = {a}; let {v}b = {b}; {a} = alpha * {v}a + beta * {v}b; {b} = alpha * {v}b - beta * {v}a; }}")
+        .unwrap();
+}
+
 /// The WGSL source of module `mekf_cov`.
 pub fn generate() -> String {
     let mut w = String::new();
@@ -80,15 +86,7 @@ pub fn generate() -> String {
             let ra = LF0 + 6 * hh + i;
             let rb = ra + 3;
             for j in 0..N {
-                writeln!(
-                    o,
-                    "    {{ let pa = {}; let pb = {}; {} = alpha * pa + beta * pb; {} = alpha * pb - beta * pa; }}",
-                    p(ra, j),
-                    p(rb, j),
-                    p(ra, j),
-                    p(rb, j)
-                )
-                .unwrap();
+                rotate(o, 'p', &p(ra, j), &p(rb, j));
             }
         }
     }
@@ -108,15 +106,7 @@ pub fn generate() -> String {
             let ca = LF0 + 6 * hh + k;
             let cb = ca + 3;
             for i in 0..N {
-                writeln!(
-                    o,
-                    "    {{ let xa = {}; let xb = {}; {} = alpha * xa + beta * xb; {} = alpha * xb - beta * xa; }}",
-                    p(i, ca),
-                    p(i, cb),
-                    p(i, ca),
-                    p(i, cb)
-                )
-                .unwrap();
+                rotate(o, 'x', &p(i, ca), &p(i, cb));
             }
         }
     }
