@@ -4,9 +4,9 @@
 
 use crate::reference::SEED;
 use attmc::gpu::GpuContext;
-use attmc::gpu_campaign::{GpuOptions, batch_size};
+use attmc::gpu_campaign::{GpuOptions, pipeline_batch_size};
 use attmc::gpu_pipeline::{EstimatorParamsGpu, Filter7Gpu, MekfGpu, PipelineBatch, SmoGpu};
-use attmc::gpu_truth::{Dispatch, Real, TruthParamsGpu, TruthStateGpu, run_truth};
+use attmc::gpu_truth::{Dispatch, NO_WINDOW, Real, TruthParamsGpu, TruthStateGpu, run_truth};
 use attmc::scenario::Scenario;
 use attmc_reference::InstanceParams;
 use attmc_shaders::PIPELINE;
@@ -43,19 +43,19 @@ pub fn pipeline<R: Real>(
 ) -> anyhow::Result<Timed> {
     let pipe = gpu.pipeline_wg(&PIPELINE, R::PRECISION, wg)?;
     let chunk = gpu.pipeline_chunk(chunk);
-    let per_batch = u64::from(batch_size::<R>(gpu, 1, &GpuOptions::default())?);
+    let per_batch = u64::from(pipeline_batch_size::<R>(gpu, &GpuOptions::default())?);
     let mut t = Timed { secs: 0.0, dispatches: 0, batches: 0 };
     let mut b0 = 0;
     while b0 < n {
         let b1 = (b0 + per_batch).min(n);
         let batch = PipelineBatch::<R>::new(gpu, &params(sc, b0, b1)?, 1);
-        batch.dispatch(gpu, &pipe, SEED, b0 as u32, 0, 1, wg, false)?;
+        batch.dispatch(gpu, &pipe, SEED, b0 as u32, 0, 1, wg, false, NO_WINDOW)?;
         gpu.wait()?;
         let t0 = Instant::now();
         let mut s = 1;
         while s < 1 + steps {
             let k = chunk.min(1 + steps - s);
-            batch.dispatch(gpu, &pipe, SEED, b0 as u32, s, k, wg, false)?;
+            batch.dispatch(gpu, &pipe, SEED, b0 as u32, s, k, wg, false, NO_WINDOW)?;
             t.dispatches += 1;
             s += k;
         }
@@ -91,7 +91,7 @@ pub fn dispatch_cost<R: Real>(
 ) -> anyhow::Result<Vec<(u32, u32, f64)>> {
     let pipe = gpu.pipeline_wg(&PIPELINE, R::PRECISION, wg)?;
     let batch = PipelineBatch::<R>::new(gpu, &params(sc, 0, n)?, 1);
-    batch.dispatch(gpu, &pipe, SEED, 0, 0, 1, wg, false)?;
+    batch.dispatch(gpu, &pipe, SEED, 0, 0, 1, wg, false, NO_WINDOW)?;
     gpu.wait()?;
     let mut step = 1;
     let mut out = Vec::new();
@@ -99,7 +99,7 @@ pub fn dispatch_cost<R: Real>(
         let count = if k == 0 { total } else { total.div_ceil(k) };
         let t0 = Instant::now();
         for _ in 0..count {
-            batch.dispatch(gpu, &pipe, SEED, 0, step, k, wg, false)?;
+            batch.dispatch(gpu, &pipe, SEED, 0, step, k, wg, false, NO_WINDOW)?;
             step += k;
         }
         gpu.wait()?;

@@ -164,16 +164,18 @@ shared_constants! {
     f64 INV_23 = 0.043478260869565216;
     /// 1/25: atanh series coefficient of s^24 in ln m = 2s·Σ s^2k/(2k+1).
     f64 INV_25 = 0.04;
+
+    // ---- Units of the metrics (SPEC §5) ----
+    /// Arcseconds per radian.
+    f64 ARCSEC_PER_RAD = 180.0 * 3600.0 / std::f64::consts::PI;
+    /// Degrees per radian.
+    f64 DEG_PER_RAD = 180.0 / std::f64::consts::PI;
 }
 
 /// Gravitational parameter of the Earth, m³/s² (SPEC §2).
 pub const EARTH_MU_M3_S2: f64 = 3.986004418e14;
 /// Equatorial radius of the Earth, m (SPEC §2).
 pub const EARTH_RADIUS_M: f64 = 6_378_137.0;
-/// Arcseconds per radian.
-pub const ARCSEC_PER_RAD: f64 = 180.0 * 3600.0 / std::f64::consts::PI;
-/// Degrees per radian.
-pub const DEG_PER_RAD: f64 = 180.0 / std::f64::consts::PI;
 
 #[cfg(test)]
 mod tests {

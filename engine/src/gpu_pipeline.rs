@@ -2,7 +2,10 @@
 //! twins of the WGSL estimator structs, their construction from the reference, and a runner.
 
 use crate::gpu::{GpuContext, GpuError};
-use crate::gpu_truth::{Chunk, Dispatch, Real, TruthParamsGpu, TruthStateGpu, dispatch_chunk, real_pod};
+use crate::gpu_campaign::RunAccGpu;
+use crate::gpu_truth::{
+    Chunk, Dispatch, NO_WINDOW, Real, TruthParamsGpu, TruthStateGpu, dispatch_chunk, real_pod,
+};
 use attmc_reference::bank::Bank;
 use attmc_reference::mekf::{CALIBRATED_HEADS, LF0, Mekf, N};
 use attmc_reference::params::{FilterTuning, InstanceParams};
@@ -156,10 +159,12 @@ pub struct PipelineRun {
 }
 
 /// One batch of instances in the `pipeline` stage: their device buffers, stepped a dispatch at
-/// a time, with the estimator states readable between dispatches.
+/// a time, with the estimator states readable between dispatches, and the run accumulators
+/// that the steady-window steps and the `run` stage fill.
 pub struct PipelineBatch<R> {
     n: usize,
-    bufs: [wgpu::Buffer; 6],
+    /// params, est_params, states, filters, smos, mekfs, accs (WGSL bindings 1 … 7).
+    bufs: [wgpu::Buffer; 7],
     trace: wgpu::Buffer,
     trace_steps: u32,
     _real: std::marker::PhantomData<R>,
@@ -194,6 +199,8 @@ impl<R: Real> PipelineBatch<R> {
                 gpu.storage_init("pipeline.filters", bytemuck::cast_slice(&filters)),
                 gpu.storage_init("pipeline.smos", bytemuck::cast_slice(&smos)),
                 gpu.storage_init("pipeline.mekfs", bytemuck::cast_slice(&mekfs)),
+                // Zero bits are RunAcc::default() (no estimate seen, nothing summed).
+                gpu.storage("pipeline.accs", (n * std::mem::size_of::<RunAccGpu<R>>()) as u64),
             ],
             trace: gpu.storage("pipeline.trace", trace_len as u64),
             trace_steps: trace_steps.max(1),
@@ -201,8 +208,10 @@ impl<R: Real> PipelineBatch<R> {
         }
     }
 
-    /// Steps `step0 .. step0 + n_steps` in one dispatch; with `trace`, returns the trace of
-    /// those steps (per instance, per step, [`PIPELINE_TRACE_WIDTH`] reals, widened to f64).
+    /// Steps `step0 .. step0 + n_steps` in one dispatch, folding the steps at or after
+    /// `window_start` ([`NO_WINDOW`]: none) into the run accumulators; with `trace`, returns
+    /// the trace of those steps (per instance, per step, [`PIPELINE_TRACE_WIDTH`] reals,
+    /// widened to f64).
     #[allow(clippy::too_many_arguments)]
     pub fn dispatch(
         &self,
@@ -214,10 +223,11 @@ impl<R: Real> PipelineBatch<R> {
         n_steps: u32,
         workgroup_size: u32,
         trace: bool,
+        window_start: u32,
     ) -> Result<Vec<f64>, GpuError> {
         assert!(!trace || n_steps <= self.trace_steps, "trace longer than its buffer");
         let refs: Vec<&wgpu::Buffer> = self.bufs.iter().collect();
-        let at = Chunk { seed, run_base, step0, n_steps, workgroup_size, trace };
+        let at = Chunk { seed, run_base, step0, n_steps, workgroup_size, trace, window_start };
         dispatch_chunk(gpu, pipeline, &refs, &self.trace, self.n, &at);
         if !trace {
             return Ok(Vec::new());
@@ -225,6 +235,29 @@ impl<R: Real> PipelineBatch<R> {
         let size = self.n * n_steps as usize * PIPELINE_TRACE_WIDTH * std::mem::size_of::<R>();
         let bytes = gpu.read(&self.trace, size as u64)?;
         Ok(bytemuck::cast_slice::<u8, R>(&bytes).iter().map(|v| v.to_f64()).collect())
+    }
+
+    /// Instances in the batch.
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// Whether the batch is empty.
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// The buffers the `run` stage reads and writes: params, states, filters, smos, mekfs,
+    /// accs (its bindings 1 … 6).
+    pub fn run_stage_buffers(&self) -> [&wgpu::Buffer; 6] {
+        let b = &self.bufs;
+        [&b[0], &b[2], &b[3], &b[4], &b[5], &b[6]]
+    }
+
+    /// The run accumulators of every instance.
+    pub fn read_accs(&self, gpu: &GpuContext) -> Result<Vec<RunAccGpu<R>>, GpuError> {
+        let size = self.n * std::mem::size_of::<RunAccGpu<R>>();
+        Ok(bytemuck::pod_collect_to_vec(&gpu.read(&self.bufs[6], size as u64)?))
     }
 
     /// The estimator bank of every instance as the reference types (widened to f64).
@@ -305,7 +338,8 @@ pub fn run_pipeline<R: Real>(
     let mut step0 = 0;
     while step0 < d.steps {
         let k = chunk.min(d.steps - step0);
-        let vals = batch.dispatch(gpu, &pipeline, seed, run_base, step0, k, d.workgroup_size, trace)?;
+        let vals =
+            batch.dispatch(gpu, &pipeline, seed, run_base, step0, k, d.workgroup_size, trace, NO_WINDOW)?;
         if trace {
             for i in 0..n {
                 for j in 0..k as usize {

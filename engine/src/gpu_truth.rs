@@ -165,9 +165,13 @@ pub struct TruthStepUniform {
     pub count: u32,
     /// Non-zero: write the trace.
     pub trace: u32,
-    /// Padding.
-    pub pad: u32,
+    /// First step of the steady-state window, whose steps the pipeline stage folds into the
+    /// run accumulators ([`NO_WINDOW`]: none; the truth stage ignores it).
+    pub window_start: u32,
 }
+
+/// `TruthStepUniform::window_start` for dispatches that accumulate nothing.
+pub const NO_WINDOW: u32 = u32::MAX;
 
 /// Reals per instance-step in the trace (WGSL `TRACE_WIDTH`).
 pub const TRACE_WIDTH: usize = 26;
@@ -303,6 +307,8 @@ pub(crate) struct Chunk {
     pub workgroup_size: u32,
     /// Write the per-step trace.
     pub trace: bool,
+    /// First step of the steady window ([`NO_WINDOW`]: none).
+    pub window_start: u32,
 }
 
 /// One dispatch of a stepping stage over `n` instances: binding 0 the [`TruthStepUniform`],
@@ -322,7 +328,7 @@ pub(crate) fn dispatch_chunk(
         n_steps: c.n_steps,
         count: n as u32,
         trace: u32::from(c.trace),
-        pad: 0,
+        window_start: c.window_start,
     };
     let ubuf = gpu.uniform("step.uniform", bytemuck::bytes_of(&u));
     let mut entries = vec![(0, &ubuf)];
@@ -356,7 +362,15 @@ pub(crate) fn dispatch_steps<R: Real>(
     let mut step0 = 0;
     while step0 < steps {
         let n_steps = chunk.min(steps - step0);
-        let at = Chunk { seed, run_base, step0, n_steps, workgroup_size: d.workgroup_size, trace };
+        let at = Chunk {
+            seed,
+            run_base,
+            step0,
+            n_steps,
+            workgroup_size: d.workgroup_size,
+            trace,
+            window_start: NO_WINDOW,
+        };
         dispatch_chunk(gpu, pipeline, buffers, &trace_buf, n, &at);
         if trace {
             let bytes =
@@ -493,7 +507,7 @@ mod tests {
                 TruthStepUniform,
                 "TruthStepUniform",
                 p,
-                [key, run_base, step0, n_steps, count, trace, pad]
+                [key, run_base, step0, n_steps, count, trace, window_start]
             );
         }
     }

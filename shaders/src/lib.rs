@@ -65,6 +65,7 @@ pub const SHARED: &[(&str, &str)] = &[
     ("mekf_cov", include_str!(concat!(env!("OUT_DIR"), "/mekf_cov.wgsl"))),
     ("mekf", include_str!("../shader/shared/mekf.wgsl")),
     ("truth_step", include_str!("../shader/shared/truth_step.wgsl")),
+    ("run_acc", include_str!("../shader/shared/run_acc.wgsl")),
 ];
 
 /// A pipeline stage: one compute shader file.
@@ -89,8 +90,16 @@ pub const TRUTH: Stage = Stage { name: "truth", source: include_str!("../shader/
 pub const PIPELINE: Stage =
     Stage { name: "pipeline", source: include_str!("../shader/pipeline.wgsl"), entry: "main" };
 
+/// The SPEC §5 metrics at a logged time and the run's summary accumulators (twin of
+/// `attmc_reference::run`).
+pub const RUN: Stage = Stage { name: "run", source: include_str!("../shader/run.wgsl"), entry: "main" };
+
+/// The ensemble reduction of a batch's metrics (twin of `attmc_reference::metrics`).
+pub const METRICS: Stage =
+    Stage { name: "metrics", source: include_str!("../shader/metrics.wgsl"), entry: "main" };
+
 /// Every stage.
-pub const STAGES: &[Stage] = &[RNG_FILL, TRUTH, PIPELINE];
+pub const STAGES: &[Stage] = &[RNG_FILL, TRUTH, PIPELINE, RUN, METRICS];
 
 /// Errors of composition and validation.
 #[derive(Debug, thiserror::Error)]
@@ -171,6 +180,12 @@ pub fn compose(stage: &Stage, precision: Precision) -> Result<String, ShaderErro
     let mut out = String::new();
     out.push_str(&attmc_reference::constants::wgsl_source());
     out.push_str(&format!("alias real = {};\n", precision.wgsl_type()));
+    // The largest finite `real` (f32::MAX / f64::MAX), for finiteness tests without NaN literals.
+    let real_max = match precision {
+        Precision::F32 => format!("{:?}", f64::from(f32::MAX)),
+        Precision::F64 => format!("{:?}", f64::MAX),
+    };
+    out.push_str(&format!("const REAL_MAX: real = {real_max};\n"));
     let mut done = Vec::new();
     visit(stage.name, stage.source, &mut done, &mut Vec::new(), &mut out)?;
     out.push_str(&format!("// ---- {}.wgsl ----\n", stage.name));
@@ -257,11 +272,12 @@ mod tests {
 
     /// The point of mekf_cov.wgsl and filter7_mat.wgsl (llvmpipe keeps an array indexed by a
     /// run-time value in memory, lane by lane): every access to a filter's covariance P (MEKF,
-    /// KF, EKF) has a literal index.
+    /// KF, EKF) has a literal index. The `run` stage is exempt: it runs once per logged sample,
+    /// not per step, and its NEES solver pivots by run-time index by nature.
     #[test]
     fn every_access_to_a_filter_covariance_has_a_literal_index() {
         let mut literal = 0;
-        let stages = STAGES.iter().map(|s| (s.name, s.source));
+        let stages = STAGES.iter().filter(|s| s.name != RUN.name).map(|s| (s.name, s.source));
         for (name, src) in SHARED.iter().copied().chain(stages) {
             // `m` is the MekfGpu pointer in mekf*.wgsl, `f` the 7-state filters' (Filter7Gpu).
             for (k, _) in src.match_indices("(*m).p[").chain(src.match_indices("(*f).p[")) {

@@ -105,21 +105,23 @@ fn runs_do_not_depend_on_how_the_campaign_is_cut() {
     assert_eq!(record_bits(&alone.1[0]), record_bits(&base.1[7]));
 }
 
-/// A campaign larger than one storage binding (forced to three MEKF states) runs in batches and
-/// gives the same statistics and records.
+/// A campaign larger than one storage binding (forced to two reduction blocks of the largest
+/// per-instance buffer) runs in batches of whole blocks and gives the same records and, since
+/// the blocks are the same, bit-identical statistics.
 #[test]
 fn a_campaign_larger_than_a_binding_batches_automatically() {
+    use attmc::gpu_campaign::{REDUCE_BLOCK, batch_size, largest_per_instance};
     let Some(gpu) = gpu_or_skip("a_campaign_larger_than_a_binding_batches_automatically") else { return };
     let s = scenario("thesis-case1", 30.0);
-    let whole = run_gpu::<f32>(gpu, &s, SEED, 0..8, &GpuOptions::default(), |_| {}).unwrap();
-    let limit = 3 * std::mem::size_of::<attmc::gpu_pipeline::MekfGpu<f32>>() as u64;
+    let set = attmc::campaign::settings(&s);
+    let whole = run_gpu::<f32>(gpu, &s, SEED, 0..300, &GpuOptions::default(), |_| {}).unwrap();
+    let limit = 2 * u64::from(REDUCE_BLOCK) * largest_per_instance::<f32>(&set) + 100;
     let o = GpuOptions { binding_limit_bytes: Some(limit), ..GpuOptions::default() };
-    assert_eq!(attmc::gpu_campaign::batch_size::<f32>(gpu, 8, &o).unwrap(), 3);
+    assert_eq!(batch_size::<f32>(gpu, &set, &o).unwrap(), 2 * REDUCE_BLOCK);
     let mut batches = Vec::new();
-    let cut = run_gpu::<f32>(gpu, &s, SEED, 0..8, &o, |done| batches.push(done)).unwrap();
-    assert_eq!(batches, vec![3, 6, 8]);
-    let rel = stats_rel(&whole.0, &cut.0);
-    assert!(rel <= STATS_REL_INVARIANCE, "stats rel {rel:e}");
+    let cut = run_gpu::<f32>(gpu, &s, SEED, 0..300, &o, |done| batches.push(done)).unwrap();
+    assert_eq!(batches, vec![128, 256, 300]);
+    assert_eq!(stats_rel(&whole.0, &cut.0), 0.0, "same blocks, same partials, same merge order");
     for (a, b) in whole.1.iter().zip(&cut.1) {
         assert_eq!(record_bits(a), record_bits(b), "run {}", a.run);
     }
@@ -157,10 +159,24 @@ fn a_poisoned_instance_is_excluded_and_touches_nothing_else() {
         assert_eq!(record_bits(a), record_bits(b), "run {}", a.run);
     }
     assert_eq!(ps.excluded[MEKF], cs.excluded[MEKF] + 1);
-    // MEKF columns: the poisoned run is left out, so they equal the clean campaign's.
+    // MEKF columns: the poisoned run is left out, so they equal the clean campaign's (the
+    // clean campaign is two batches, runs 0–1 and 3–4, so its moments are a Chan merge where
+    // the poisoned one folds 0, 1, 3, 4 in one block: equal to rounding).
     for (ra, rb) in ps.stats.iter().zip(&cs.stats) {
         for k in [6, 7, 8, 12, 13, 14, 15, 16] {
-            assert_eq!(ra[k].moments, rb[k].moments, "MEKF column {k}");
+            let (a, b) = (&ra[k], &rb[k]);
+            assert_eq!(
+                (a.moments.count, a.moments.min, a.moments.max),
+                (b.moments.count, b.moments.min, b.moments.max)
+            );
+            assert_eq!(a.hist, b.hist, "MEKF column {k}");
+            for (u, v) in [
+                (a.moments.mean, b.moments.mean),
+                (a.moments.m2, b.moments.m2),
+                (a.moments.sum_sq, b.moments.sum_sq),
+            ] {
+                assert!((u - v).abs() <= STATS_REL_INVARIANCE * v.abs(), "MEKF column {k}: {u} vs {v}");
+            }
         }
     }
 }

@@ -19,7 +19,8 @@ struct TruthStepUniform {
     count: u32,
     /// Non-zero: write every step's trace.
     trace: u32,
-    pad: u32,
+    /// First step of the steady-state window (pipeline stage; u32 max: none).
+    window_start: u32,
 }
 
 /// The truth state carried in registers through a dispatch.

@@ -1,0 +1,316 @@
+// The `run` stage: the SPEC §5 metrics at a logged time, against the GPU's own truth, folded
+// into each run's summary accumulators and written to the batch's metrics buffer (which the
+// `metrics` stage reduces at the end of the batch). Twin of cpu-reference/src/run.rs
+// (`metrics_at` and the logging branch of `simulate`). Finiteness of the estimator states is
+// checked here at logged times, and by the host at the end of the run (the reference checks
+// every step; a NaN or infinity in a filter never returns to finite values through its
+// arithmetic, so the flag is the same).
+//
+// The MEKF state is read in place from its storage buffer and the NEES systems are solved in a
+// per-instance storage workspace: a function-scope copy of the 27×27 covariance made
+// llvmpipe's JIT take minutes (docs/gpu.md), and this stage runs once per logged time, not per
+// step.
+#import run_acc
+#import truth_step
+#import kf
+#import smo
+#import mekf
+
+/// Per-dispatch uniform of the `run` stage. Host twin: attmc::gpu_campaign::LogUniformGpu.
+struct LogUniformGpu {
+    /// Instances.
+    count: u32,
+    /// The step just reached (a multiple of the log period).
+    step: u32,
+    /// Row of the metrics buffer (logged sample index).
+    slot: u32,
+    /// 1 when `step` is in the steady window.
+    in_window: u32,
+}
+
+/// Workspace reals per instance: an n×n matrix (n ≤ 27, row-major), the error vector e, and
+/// the solution (host twin: attmc::gpu_campaign::RUN_WORK_REALS).
+const RUN_WORK: u32 = 783u;
+const RUN_WORK_E: u32 = 729u;
+const RUN_WORK_X: u32 = 756u;
+
+@group(0) @binding(0) var<uniform> lu: LogUniformGpu;
+@group(0) @binding(1) var<storage, read> params: array<TruthParamsGpu>;
+@group(0) @binding(2) var<storage, read> states: array<TruthStateGpu>;
+@group(0) @binding(3) var<storage, read> filters: array<Filter7Gpu>;
+@group(0) @binding(4) var<storage, read> smos: array<SmoGpu>;
+@group(0) @binding(5) var<storage, read> mekfs: array<MekfGpu>;
+@group(0) @binding(6) var<storage, read_write> accs: array<RunAccGpu>;
+@group(0) @binding(7) var<uniform> ru: RunUniformGpu;
+/// Metric m of instance i at logged sample s: [(s · RUN_N_METRICS + m) · count + i].
+@group(0) @binding(8) var<storage, read_write> metrics: array<real>;
+/// RUN_WORK reals per instance.
+@group(0) @binding(9) var<storage, read_write> work: array<real>;
+
+/// Invocations per workgroup, set when the pipeline is built (results never depend on it).
+override WORKGROUP_SIZE: u32 = 64u;
+
+/// Every element of a 7-state filter finite (ekf.rs `Filter7::is_finite`).
+fn filter7_finite(f: ptr<function, Filter7Gpu>) -> bool {
+    var ok = true;
+    for (var k = 0u; k < 7u; k = k + 1u) {
+        ok = ok && is_finite_real((*f).x[k]);
+    }
+    for (var k = 0u; k < 49u; k = k + 1u) {
+        ok = ok && is_finite_real((*f).p[k]);
+    }
+    return ok;
+}
+
+/// smo.rs `Smo::is_finite`.
+fn smo_finite(o: SmoGpu) -> bool {
+    var ok = true;
+    for (var k = 0u; k < 3u; k = k + 1u) {
+        ok = ok && is_finite_real(o.w[k]);
+    }
+    for (var k = 0u; k < 4u; k = k + 1u) {
+        ok = ok && is_finite_real(o.q[k]);
+    }
+    return ok;
+}
+
+/// mekf.rs `Mekf::is_finite` (q, bias, scale factors, P) of instance i, in place.
+fn mekf_finite(i: u32) -> bool {
+    var ok = true;
+    for (var k = 0u; k < 4u; k = k + 1u) {
+        ok = ok && is_finite_real(mekfs[i].q[k]);
+    }
+    for (var k = 0u; k < 3u; k = k + 1u) {
+        ok = ok && is_finite_real(mekfs[i].bias[k]) && is_finite_real(mekfs[i].scale[k]);
+    }
+    for (var k = 0u; k < 729u; k = k + 1u) {
+        ok = ok && is_finite_real(mekfs[i].p[k]);
+    }
+    return ok;
+}
+
+/// eᵀ A⁻¹ e for the n×n matrix A at work[w …] (row-major, stride n) and e at
+/// work[w + RUN_WORK_E …], by Gaussian elimination with partial pivoting in place (the right-hand
+/// side at work[w + RUN_WORK_X …]); NaN when a pivot is exactly zero (run.rs: `try_inverse`
+/// fails). The reference inverts by LU, so the two agree to the conditioning of A times the
+/// rounding (attmc::validate OTHER_REL_*).
+fn run_quadratic_form(w: u32, n: u32, nan: real) -> real {
+    let a = w;
+    let y = w + RUN_WORK_X;
+    for (var k = 0u; k < n; k = k + 1u) {
+        work[y + k] = work[w + RUN_WORK_E + k];
+    }
+    for (var c = 0u; c < n; c = c + 1u) {
+        var piv = c;
+        var best = abs(work[a + c * n + c]);
+        for (var r = c + 1u; r < n; r = r + 1u) {
+            let v = abs(work[a + r * n + c]);
+            if (v > best) {
+                best = v;
+                piv = r;
+            }
+        }
+        if (!(best > 0.0)) {
+            return nan;
+        }
+        if (piv != c) {
+            for (var k = 0u; k < n; k = k + 1u) {
+                let t = work[a + c * n + k];
+                work[a + c * n + k] = work[a + piv * n + k];
+                work[a + piv * n + k] = t;
+            }
+            let t = work[y + c];
+            work[y + c] = work[y + piv];
+            work[y + piv] = t;
+        }
+        let inv = 1.0 / work[a + c * n + c];
+        for (var r = c + 1u; r < n; r = r + 1u) {
+            let f = work[a + r * n + c] * inv;
+            if (f != 0.0) {
+                for (var k = c; k < n; k = k + 1u) {
+                    work[a + r * n + k] = work[a + r * n + k] - f * work[a + c * n + k];
+                }
+                work[y + r] = work[y + r] - f * work[y + c];
+            }
+        }
+    }
+    // Back substitution x = A⁻¹ e, x overwriting y from the bottom up; the form is e·x.
+    var q: real = 0.0;
+    for (var ii = 0u; ii < n; ii = ii + 1u) {
+        let i = n - 1u - ii;
+        var s = work[y + i];
+        for (var k = i + 1u; k < n; k = k + 1u) {
+            s = s - work[a + i * n + k] * work[y + k];
+        }
+        work[y + i] = s / work[a + i * n + i];
+    }
+    for (var k = 0u; k < n; k = k + 1u) {
+        q = q + work[w + RUN_WORK_E + k] * work[y + k];
+    }
+    return q;
+}
+
+/// NEES of a 7-state filter on [δθ; δω] (run.rs `nees7`): δθ = 2 Ξ(q̂)ᵀ (q_true − q̂) with the
+/// hemisphere matched, covariance T P Tᵀ (ekf.rs `angle_rate_covariance`), solved at work[w …].
+fn run_nees7(f: ptr<function, Filter7Gpu>, q_true: vec4<real>, w_true: vec3<real>, w: u32, nan: real) -> real {
+    let qh = filter7_q(f);
+    let dq = match_hemisphere(q_true, qh) - qh;
+    let v = qh.yzw;
+    // Ξᵀ dq = −v dq0 + q0 dqv − v × dqv.
+    let dth = 2.0 * (-v * dq.x + qh.x * dq.yzw - cross3(v, dq.yzw));
+    let dw = w_true - filter7_w(f);
+    // T (6×7): rows 0..3 = 2 Ξᵀ on the quaternion columns, rows 3..6 = I on the rate columns;
+    // Ξ (4×3): row 0 = −vᵀ, rows 1..4 = q0 I + [v×].
+    var t: array<real, 42>;
+    for (var k = 0u; k < 42u; k = k + 1u) {
+        t[k] = 0.0;
+    }
+    let sv = array<real, 9>(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0);
+    for (var r = 0u; r < 3u; r = r + 1u) {
+        t[r * 7u] = 2.0 * (-v[r]);
+        for (var c = 0u; c < 3u; c = c + 1u) {
+            let xi = select(real(0.0), qh.x, r == c) + sv[c * 3u + r];
+            t[r * 7u + 1u + c] = 2.0 * xi;
+        }
+        t[(3u + r) * 7u + 4u + r] = 1.0;
+    }
+    var tp: array<real, 42>;
+    for (var r = 0u; r < 6u; r = r + 1u) {
+        for (var c = 0u; c < 7u; c = c + 1u) {
+            var acc: real = 0.0;
+            for (var k = 0u; k < 7u; k = k + 1u) {
+                acc = acc + t[r * 7u + k] * (*f).p[k * 7u + c];
+            }
+            tp[r * 7u + c] = acc;
+        }
+    }
+    for (var r = 0u; r < 6u; r = r + 1u) {
+        for (var c = 0u; c < 6u; c = c + 1u) {
+            var acc: real = 0.0;
+            for (var k = 0u; k < 7u; k = k + 1u) {
+                acc = acc + tp[r * 7u + k] * t[c * 7u + k];
+            }
+            work[w + r * 6u + c] = acc;
+        }
+    }
+    let e = array<real, 6>(dth.x, dth.y, dth.z, dw.x, dw.y, dw.z);
+    for (var k = 0u; k < 6u; k = k + 1u) {
+        work[w + RUN_WORK_E + k] = e[k];
+    }
+    return run_quadratic_form(w, 6u, nan);
+}
+
+/// The metric values of instance i at logged step `step` (run.rs `metrics_at`); NaN where not
+/// defined.
+fn run_metrics(
+    i: u32,
+    p: TruthParamsGpu,
+    c: TruthCarry,
+    step: u32,
+    kf: ptr<function, Filter7Gpu>,
+    ekf: ptr<function, Filter7Gpu>,
+    smo: SmoGpu,
+    nan: real,
+) -> array<real, 17> {
+    var m: array<real, 17>;
+    for (var k = 0u; k < RUN_N_METRICS; k = k + 1u) {
+        m[k] = nan;
+    }
+    let w = i * RUN_WORK;
+    let t = real(step) * p.dt;
+    let q_bl = quat_mul(c.q, quat_conj(q_li(p, t)));
+    let to_deg_h = real(DEG_PER_RAD * 3600.0);
+    m[0] = quat_angle_between(quat_normalize(filter7_q(kf)), q_bl) * ARCSEC_PER_RAD;
+    m[1] = norm3(filter7_w(kf) - c.w) * to_deg_h;
+    m[2] = run_nees7(kf, q_bl, c.w, w, nan);
+    m[3] = quat_angle_between(quat_normalize(filter7_q(ekf)), q_bl) * ARCSEC_PER_RAD;
+    m[4] = norm3(filter7_w(ekf) - c.w) * to_deg_h;
+    m[5] = run_nees7(ekf, q_bl, c.w, w, nan);
+    m[9] = quat_angle_between(v4(smo.q), q_bl) * ARCSEC_PER_RAD;
+    m[10] = norm3(v3(smo.w) - c.w) * to_deg_h;
+    if (mekfs[i].initialised != 0.0) {
+        let kq = v4(mekfs[i].q);
+        m[6] = quat_angle_between(kq, c.q) * ARCSEC_PER_RAD;
+        m[7] = norm3(v3(mekfs[i].w) - c.w) * to_deg_h;
+        let dth = quat_to_rotvec(quat_mul(c.q, quat_conj(kq)));
+        let db = c.bias - v3(mekfs[i].bias);
+        let dk = v3(p.scale_factor) - v3(mekfs[i].scale);
+        let e = w + RUN_WORK_E;
+        for (var k = 0u; k < MEKF_N; k = k + 1u) {
+            work[e + k] = 0.0;
+        }
+        for (var k = 0u; k < 3u; k = k + 1u) {
+            work[e + k] = dth[k];
+            work[e + 3u + k] = db[k];
+            work[e + 6u + k] = dk[k];
+        }
+        var mis_err = array<real, 2>(nan, nan);
+        for (var h = 0u; h < min(MEKF_CAL_HEADS, u32(p.n_heads)); h = h + 1u) {
+            // run.rs `true_misalignment`: rotvec(q_bias ⊗ q_mis) in sensor axes.
+            let tm = quat_to_rotvec(quat_mul(v4(p.heads[h].q_bias), v4(p.heads[h].q_mis)));
+            var dm = vec3<real>(0.0, 0.0, 0.0);
+            for (var k = 0u; k < 3u; k = k + 1u) {
+                dm[k] = tm[k] - mekfs[i].mis[3u * h + k];
+                work[e + 9u + 3u * h + k] = dm[k];
+            }
+            mis_err[h] = norm3(dm) * ARCSEC_PER_RAD;
+            // The true low-frequency oscillator (a, b) = A (sin, cos)(ω0 t + φ).
+            for (var k = 0u; k < 3u; k = k + 1u) {
+                let sc = sincos_real(p.lf_omega * t + p.heads[h].lf_phase[k]);
+                let amp = p.heads[h].lf_amplitude[k];
+                work[e + MEKF_LF0 + 6u * h + k] = amp * sc.x - mekfs[i].lf_a[3u * h + k];
+                work[e + MEKF_LF0 + 6u * h + 3u + k] = amp * sc.y - mekfs[i].lf_b[3u * h + k];
+            }
+        }
+        for (var k = 0u; k < 729u; k = k + 1u) {
+            work[w + k] = mekfs[i].p[k];
+        }
+        m[8] = run_quadratic_form(w, MEKF_N, nan);
+        m[12] = norm3(db) * to_deg_h;
+        m[13] = norm3(dk) * 1e6;
+        m[14] = mis_err[0];
+        m[15] = mis_err[1];
+        // Attitude-only NEES on the leading 3×3 block of P.
+        for (var r = 0u; r < 3u; r = r + 1u) {
+            for (var cc = 0u; cc < 3u; cc = cc + 1u) {
+                work[w + r * 3u + cc] = mekfs[i].p[r * MEKF_N + cc];
+            }
+            work[e + r] = dth[r];
+        }
+        m[16] = run_quadratic_form(w, 3u, nan);
+    }
+    return m;
+}
+
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = gid.x + gid.y * nwg.x * WORKGROUP_SIZE;
+    if (i >= lu.count) {
+        return;
+    }
+    let p = params[i];
+    let c = truth_load(states[i]);
+    var kf = filters[2u * i];
+    var ekf = filters[2u * i + 1u];
+    let smo = smos[i];
+    var acc = accs[i];
+    // run.rs `RunAcc::note_finite`, then the metrics and `log_sample`.
+    if (!filter7_finite(&kf)) {
+        acc.non_finite[0] = 1.0;
+    }
+    if (!filter7_finite(&ekf)) {
+        acc.non_finite[1] = 1.0;
+    }
+    if (!mekf_finite(i)) {
+        acc.non_finite[2] = 1.0;
+    }
+    if (!smo_finite(smo)) {
+        acc.non_finite[3] = 1.0;
+    }
+    let m = run_metrics(i, p, c, lu.step, &kf, &ekf, smo, ru.nan);
+    run_log_sample(&acc, m, real(lu.step) * p.dt, lu.in_window != 0u, ru);
+    for (var k = 0u; k < RUN_N_METRICS; k = k + 1u) {
+        metrics[(lu.slot * RUN_N_METRICS + k) * lu.count + i] = m[k];
+    }
+    accs[i] = acc;
+}

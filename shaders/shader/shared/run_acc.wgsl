@@ -1,0 +1,148 @@
+// A run's summary accumulators and the steady-window part of a step: the `RunAcc` part of
+// cpu-reference/src/run.rs (`add_residuals`, `add_step_errors`, `log_sample`, `note_finite`),
+// shared by the `pipeline` stage (every window step) and the `run` stage (logged times).
+#import estimator
+
+/// Metrics per logged time (run.rs N_METRICS): per estimator (KF, EKF, MEKF, SMO) attitude
+/// error ″, rate error °/h, NEES; then MEKF bias °/h, scale ppm, mis1 ″, mis2 ″, attitude NEES.
+const RUN_N_METRICS: u32 = 17u;
+
+/// Settings of the metrics (run.rs RunSettings) for one campaign. Host twin:
+/// attmc::gpu_campaign::RunUniformGpu.
+struct RunUniformGpu {
+    /// Logged samples per run (the rows of the metrics buffer).
+    n_log: u32,
+    pad_u: u32,
+    convergence_rad: real,
+    /// A quiet NaN, written by the host (WGSL has no NaN literal).
+    nan: real,
+}
+
+/// Per-instance accumulators of run.rs `RunAcc`, estimator-major (KF, EKF, MEKF, SMO); flags
+/// and counts as reals (exact up to 2^24 in f32). Host twin: attmc::gpu_campaign::RunAccGpu.
+struct RunAccGpu {
+    sum_sq: array<real, 4>,
+    n_win: array<real, 4>,
+    max_err: array<real, 4>,
+    last_above: array<real, 4>,
+    /// 1 when the latest logged error was at or above the convergence threshold (or NaN).
+    above_now: array<real, 4>,
+    /// 1 once the estimator's state was seen non-finite.
+    non_finite: array<real, 4>,
+    /// Σ of the thesis misalignment residual per estimator, head and axis ((e·2 + h)·3 + axis).
+    mis_sum: array<real, 24>,
+    /// Number of residuals per estimator and head (e·2 + h).
+    mis_n: array<real, 8>,
+    /// Σ |e_k − e_(k−1)|² of the attitude-error vector over consecutive window steps.
+    chat_sum_sq: array<real, 4>,
+    chat_n: array<real, 4>,
+    /// The previous window step's attitude-error vector (e·3 + axis), valid where has_prev = 1.
+    prev_err: array<real, 12>,
+    has_prev: array<real, 4>,
+}
+
+/// NaN test that needs no NaN literal: a NaN is neither ≤ nor > anything.
+fn is_nan_real(x: real) -> bool {
+    return !(x <= REAL_MAX) && !(x > REAL_MAX);
+}
+
+/// |x| ≤ the largest finite value: false for NaN and ±∞ (f64::is_finite).
+fn is_finite_real(x: real) -> bool {
+    return abs(x) <= REAL_MAX;
+}
+
+/// Rust's f64::max: a NaN operand yields the other one.
+fn max_like_rust(a: real, b: real) -> real {
+    if (is_nan_real(a)) {
+        return b;
+    }
+    if (is_nan_real(b)) {
+        return a;
+    }
+    return max(a, b);
+}
+
+/// One estimator's part of a window step (run.rs `add_residuals` and `add_step_errors` for
+/// estimator `e`): the thesis misalignment residual (eq 4.6)
+/// 2 vec(canonical(q_SI,m ⊗ (q_S0←B ⊗ q̂_BI)⁻¹)) of every measured calibrated head, and the
+/// chattering difference of e = rotvec(q_BI ⊗ q̂_BI⁻¹). `has` false: no estimate yet (the
+/// difference chain restarts).
+fn run_window_estimator(
+    acc: ptr<function, RunAccGpu>,
+    p: TruthParamsGpu,
+    inp: StepInputs,
+    q_true: vec4<real>,
+    e: u32,
+    q_hat: vec4<real>,
+    has: bool,
+) {
+    if (!has) {
+        (*acc).has_prev[e] = 0.0;
+        return;
+    }
+    for (var h = 0u; h < 2u; h = h + 1u) {
+        if (h < u32(p.n_heads) && inp.has_head[h]) {
+            let pred = quat_mul(v4(p.heads[h].q_s0b), q_hat);
+            let r = quat_canonical(quat_mul(inp.heads[h], quat_conj(pred))).yzw * 2.0;
+            let b = (e * 2u + h) * 3u;
+            (*acc).mis_sum[b] = (*acc).mis_sum[b] + r.x;
+            (*acc).mis_sum[b + 1u] = (*acc).mis_sum[b + 1u] + r.y;
+            (*acc).mis_sum[b + 2u] = (*acc).mis_sum[b + 2u] + r.z;
+            (*acc).mis_n[e * 2u + h] = (*acc).mis_n[e * 2u + h] + 1.0;
+        }
+    }
+    let err = quat_to_rotvec(quat_mul(q_true, quat_conj(quat_normalize(q_hat))));
+    if ((*acc).has_prev[e] != 0.0) {
+        let d = err - vec3<real>((*acc).prev_err[3u * e], (*acc).prev_err[3u * e + 1u], (*acc).prev_err[3u * e + 2u]);
+        (*acc).chat_sum_sq[e] = (*acc).chat_sum_sq[e] + (d.x * d.x + d.y * d.y + d.z * d.z);
+        (*acc).chat_n[e] = (*acc).chat_n[e] + 1.0;
+    }
+    (*acc).prev_err[3u * e] = err.x;
+    (*acc).prev_err[3u * e + 1u] = err.y;
+    (*acc).prev_err[3u * e + 2u] = err.z;
+    (*acc).has_prev[e] = 1.0;
+}
+
+/// A window step of all four estimators (run.rs `estimates_bi`, then `add_residuals` and
+/// `add_step_errors`): q̂_BI = normalise(q̂_BL) ⊗ q_LI(t) for KF and EKF, q̂_BL ⊗ q_LI(t) for the
+/// SMO, the MEKF's own q̂_BI once initialised. Called with literal estimator indices so that
+/// the accumulator indices fold to constants.
+fn run_window_step(
+    acc: ptr<function, RunAccGpu>,
+    p: TruthParamsGpu,
+    inp: StepInputs,
+    q_true: vec4<real>,
+    q_kf: vec4<real>,
+    q_ekf: vec4<real>,
+    q_smo: vec4<real>,
+    q_mekf: vec4<real>,
+    mekf_ready: bool,
+) {
+    let qli = q_li(p, inp.t);
+    run_window_estimator(acc, p, inp, q_true, 0u, quat_mul(quat_normalize(q_kf), qli), true);
+    run_window_estimator(acc, p, inp, q_true, 1u, quat_mul(quat_normalize(q_ekf), qli), true);
+    run_window_estimator(acc, p, inp, q_true, 2u, q_mekf, mekf_ready);
+    run_window_estimator(acc, p, inp, q_true, 3u, quat_mul(q_smo, qli), true);
+}
+
+/// Fold one logged sample's attitude errors (metric row `m`, time `t`) in (run.rs
+/// `RunAcc::log_sample`).
+fn run_log_sample(acc: ptr<function, RunAccGpu>, m: array<real, 17>, t: real, in_window: bool, ru: RunUniformGpu) {
+    for (var i = 0u; i < 4u; i = i + 1u) {
+        let err = m[i * 3u] / ARCSEC_PER_RAD;
+        let above = is_nan_real(err) || err >= ru.convergence_rad;
+        (*acc).above_now[i] = select(real(0.0), real(1.0), above);
+        if (above) {
+            (*acc).last_above[i] = t;
+        }
+        if (in_window) {
+            (*acc).sum_sq[i] = (*acc).sum_sq[i] + err * err;
+            (*acc).n_win[i] = (*acc).n_win[i] + 1.0;
+            if (is_nan_real(err)) {
+                (*acc).max_err[i] = ru.nan;
+            } else {
+                (*acc).max_err[i] = max_like_rust((*acc).max_err[i], err);
+            }
+        }
+    }
+}
