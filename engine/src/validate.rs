@@ -7,23 +7,28 @@ use attmc_shaders::Precision;
 
 /// f64 GPU vs f64 reference, mean and std of every attitude-error metric at every logged time:
 /// the estimators run the same operations in the same order (the GPU's f64 truth is
-/// bit-identical, the metrics are the reference's own code), so only rounding differences in
-/// the filters remain; measured ≤ 5.2e-11 (thesis cases 1–3, 128 runs × 300 s), so 1e-9 leaves
-/// more than an order of magnitude of margin for longer runs.
+/// bit-identical; the `run` stage computes the metrics with the same formulas), so only
+/// rounding differences in the filters remain; measured ≤ 5.2e-11 (thesis cases 1–3, 128 runs
+/// × 300 s, metrics on the device), so 1e-9 leaves more than an order of magnitude of margin
+/// for longer runs.
 pub const ATT_REL_F64: f64 = 1e-9;
 /// f64, the other metrics (rate error, NEES, bias, scale, misalignment): the NEES quadratic
 /// forms are solved by Gaussian elimination on the GPU and by nalgebra's LU on the reference,
-/// which differ by the conditioning of P (up to ~1e8 for the 27-state MEKF) times 1e-16.
+/// which differ by the conditioning of P (up to ~1e8 for the 27-state MEKF) times 1e-16
+/// (measured ≤ 7e-11 on thesis cases 1–3, 128 runs × 300 s).
 pub const OTHER_REL_F64: f64 = 1e-6;
 /// f32 GPU vs f64 reference, attitude-error moments of KF, EKF and SMO: f32 resolves a
 /// quaternion to ~6e-8 rad (0.012″) against ensemble errors of 35″ to 3800″; measured ≤ 0.4 %
-/// (16 runs × 300 s, case 1), so 5 % catches a wrong model without flagging rounding.
+/// (16 runs × 300 s, case 1) and, with the truth and metrics in f32 on the device too, ≤ 0.23 %
+/// (cases 1–3, 128 runs × 300 s), so 5 % catches a wrong model without flagging rounding.
 pub const ATT_REL_F32: f64 = 5e-2;
 /// f32, every MEKF metric and the other filters' rate and NEES metrics: the 27-state MEKF's
 /// Joseph update subtracts terms of ~1e-10 rad² that nearly cancel, so f32 keeps ~4 of its 7
 /// digits in P and the gain; its 2–4″ errors then move by up to 11 % (mean) and 34 % (std) at
-/// some logged time (measured, 16 runs × 300 s, case 1). 50 % is a sanity bound: the f32 path
-/// is a screening tier for the MEKF; use f64 for MEKF statistics.
+/// some logged time (measured, 16 runs × 300 s, case 1; with 128 runs × 300 s, cases 1–3 and
+/// the metrics on the device: ≤ 13 % mean, 16 % std; the rate errors of the f32 truth ≤ 6.4 %).
+/// 50 % is a sanity bound: the f32 path is a screening tier for the MEKF; use f64 for MEKF
+/// statistics.
 pub const OTHER_REL_F32: f64 = 0.5;
 
 /// Agreement of one metric column over all logged times.

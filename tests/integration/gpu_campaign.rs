@@ -85,16 +85,16 @@ fn thesis_cases_gpu_vs_reference() {
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
-/// Tier 4: batch size and steps per dispatch change neither a run's record (bit for bit) nor
-/// the statistics; run i alone equals run i inside the campaign. (Workgroup-size invariance is
-/// tested on the truth stage: another workgroup size is another uncached llvmpipe compile of the
-/// pipeline, minutes on CI, see docs/gpu.md.)
+/// Tier 4: batch size, steps per dispatch and workgroup size (all three stages) change neither a
+/// run's record (bit for bit) nor the statistics beyond Chan's rounding (batches of 5 runs are
+/// smaller than a reduction block); run i alone equals run i inside the campaign. The other
+/// workgroup size is one more uncached llvmpipe compile of each stage (~3 min on CI).
 #[test]
 fn runs_do_not_depend_on_how_the_campaign_is_cut() {
     let Some(gpu) = gpu_or_skip("runs_do_not_depend_on_how_the_campaign_is_cut") else { return };
     let s = scenario("thesis-case2", 60.0);
     let base = run_gpu::<f64>(gpu, &s, SEED, 0..12, &GpuOptions::default(), |_| {}).unwrap();
-    let cut = GpuOptions { chunk: 3, max_batch: 5, ..GpuOptions::default() };
+    let cut = GpuOptions { chunk: 3, max_batch: 5, workgroup_size: 16, ..GpuOptions::default() };
     let other = run_gpu::<f64>(gpu, &s, SEED, 0..12, &cut, |_| {}).unwrap();
     for (a, b) in base.1.iter().zip(&other.1) {
         assert_eq!(record_bits(a), record_bits(b), "run {}", a.run);
