@@ -388,6 +388,19 @@ fn main() -> anyhow::Result<()> {
             let mut c = attmc::campaign::Campaign::new(csc.clone(), a.campaign_runs);
             c.backend = backend;
             c.precision = prec;
+            if backend == attmc::campaign::Backend::Gpu {
+                // Compile the pipeline, run and metrics stages outside the clock: one run of
+                // one logged interval.
+                let mut warm = c.clone();
+                warm.runs = 0..1;
+                warm.scenario.duration_s = csc.log_interval_s;
+                let t0 = Instant::now();
+                warm.run(gpu.as_ref(), |_| {})?;
+                eprintln!(
+                    "GPU {prec}: campaign stages compiled and run once in {:.1} s",
+                    t0.elapsed().as_secs_f64()
+                );
+            }
             let t0 = Instant::now();
             let out = c.run(gpu.as_ref(), |_| {})?;
             let secs = t0.elapsed().as_secs_f64();

@@ -6,11 +6,12 @@
 // every step; a NaN or infinity in a filter never returns to finite values through its
 // arithmetic, so the flag is the same).
 //
-// The MEKF state is read in place from its storage buffer and the NEES systems are solved in a
-// per-instance storage workspace: a function-scope copy of the 27×27 covariance made
-// llvmpipe's JIT take minutes (docs/gpu.md), and this stage runs once per logged time, not per
-// step.
+// The MEKF state is read in place from its storage buffer and its 27-state NEES is solved in a
+// per-instance storage workspace: a function-scope copy of the 27×27 covariance made llvmpipe's
+// JIT take minutes (docs/gpu.md). The small NEES forms and the filters' finiteness checks are
+// generated with literal indices (run_nees.wgsl).
 #import run_acc
+#import run_nees
 #import truth_step
 #import kf
 #import smo
@@ -49,18 +50,6 @@ const RUN_WORK_X: u32 = 756u;
 
 /// Invocations per workgroup, set when the pipeline is built (results never depend on it).
 override WORKGROUP_SIZE: u32 = 64u;
-
-/// Every element of a 7-state filter finite (ekf.rs `Filter7::is_finite`).
-fn filter7_finite(f: ptr<function, Filter7Gpu>) -> bool {
-    var ok = true;
-    for (var k = 0u; k < 7u; k = k + 1u) {
-        ok = ok && is_finite_real((*f).x[k]);
-    }
-    for (var k = 0u; k < 49u; k = k + 1u) {
-        ok = ok && is_finite_real((*f).p[k]);
-    }
-    return ok;
-}
 
 /// smo.rs `Smo::is_finite`.
 fn smo_finite(o: SmoGpu) -> bool {
@@ -151,8 +140,8 @@ fn run_quadratic_form(w: u32, n: u32, nan: real) -> real {
 }
 
 /// NEES of a 7-state filter on [δθ; δω] (run.rs `nees7`): δθ = 2 Ξ(q̂)ᵀ (q_true − q̂) with the
-/// hemisphere matched, covariance T P Tᵀ (ekf.rs `angle_rate_covariance`), solved at work[w …].
-fn run_nees7(f: ptr<function, Filter7Gpu>, q_true: vec4<real>, w_true: vec3<real>, w: u32, nan: real) -> real {
+/// hemisphere matched, covariance T P Tᵀ (ekf.rs `angle_rate_covariance`).
+fn run_nees7(f: ptr<function, Filter7Gpu>, q_true: vec4<real>, w_true: vec3<real>) -> real {
     let qh = filter7_q(f);
     let dq = match_hemisphere(q_true, qh) - qh;
     let v = qh.yzw;
@@ -161,9 +150,12 @@ fn run_nees7(f: ptr<function, Filter7Gpu>, q_true: vec4<real>, w_true: vec3<real
     let dw = w_true - filter7_w(f);
     // T (6×7): rows 0..3 = 2 Ξᵀ on the quaternion columns, rows 3..6 = I on the rate columns;
     // Ξ (4×3): row 0 = −vᵀ, rows 1..4 = q0 I + [v×].
+    // Short constant loops only (unrolled by the compiler: literal indices).
     var t: array<real, 42>;
-    for (var k = 0u; k < 42u; k = k + 1u) {
-        t[k] = 0.0;
+    for (var r = 0u; r < 6u; r = r + 1u) {
+        for (var c = 0u; c < 7u; c = c + 1u) {
+            t[r * 7u + c] = 0.0;
+        }
     }
     let sv = array<real, 9>(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0);
     for (var r = 0u; r < 3u; r = r + 1u) {
@@ -174,30 +166,8 @@ fn run_nees7(f: ptr<function, Filter7Gpu>, q_true: vec4<real>, w_true: vec3<real
         }
         t[(3u + r) * 7u + 4u + r] = 1.0;
     }
-    var tp: array<real, 42>;
-    for (var r = 0u; r < 6u; r = r + 1u) {
-        for (var c = 0u; c < 7u; c = c + 1u) {
-            var acc: real = 0.0;
-            for (var k = 0u; k < 7u; k = k + 1u) {
-                acc = acc + t[r * 7u + k] * (*f).p[k * 7u + c];
-            }
-            tp[r * 7u + c] = acc;
-        }
-    }
-    for (var r = 0u; r < 6u; r = r + 1u) {
-        for (var c = 0u; c < 6u; c = c + 1u) {
-            var acc: real = 0.0;
-            for (var k = 0u; k < 7u; k = k + 1u) {
-                acc = acc + tp[r * 7u + k] * t[c * 7u + k];
-            }
-            work[w + r * 6u + c] = acc;
-        }
-    }
     let e = array<real, 6>(dth.x, dth.y, dth.z, dw.x, dw.y, dw.z);
-    for (var k = 0u; k < 6u; k = k + 1u) {
-        work[w + RUN_WORK_E + k] = e[k];
-    }
-    return run_quadratic_form(w, 6u, nan);
+    return run_form6(run_cov6(f, t), e);
 }
 
 /// The metric values of instance i at logged step `step` (run.rs `metrics_at`); NaN where not
@@ -222,10 +192,10 @@ fn run_metrics(
     let to_deg_h = real(DEG_PER_RAD * 3600.0);
     m[0] = quat_angle_between(quat_normalize(filter7_q(kf)), q_bl) * ARCSEC_PER_RAD;
     m[1] = norm3(filter7_w(kf) - c.w) * to_deg_h;
-    m[2] = run_nees7(kf, q_bl, c.w, w, nan);
+    m[2] = run_nees7(kf, q_bl, c.w);
     m[3] = quat_angle_between(quat_normalize(filter7_q(ekf)), q_bl) * ARCSEC_PER_RAD;
     m[4] = norm3(filter7_w(ekf) - c.w) * to_deg_h;
-    m[5] = run_nees7(ekf, q_bl, c.w, w, nan);
+    m[5] = run_nees7(ekf, q_bl, c.w);
     m[9] = quat_angle_between(v4(smo.q), q_bl) * ARCSEC_PER_RAD;
     m[10] = norm3(v3(smo.w) - c.w) * to_deg_h;
     if (mekfs[i].initialised != 0.0) {
@@ -271,13 +241,7 @@ fn run_metrics(
         m[14] = mis_err[0];
         m[15] = mis_err[1];
         // Attitude-only NEES on the leading 3×3 block of P.
-        for (var r = 0u; r < 3u; r = r + 1u) {
-            for (var cc = 0u; cc < 3u; cc = cc + 1u) {
-                work[w + r * 3u + cc] = mekfs[i].p[r * MEKF_N + cc];
-            }
-            work[e + r] = dth[r];
-        }
-        m[16] = run_quadratic_form(w, 3u, nan);
+        m[16] = run_form3_mekf(i, dth);
     }
     return m;
 }
@@ -295,10 +259,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let smo = smos[i];
     var acc = accs[i];
     // run.rs `RunAcc::note_finite`, then the metrics and `log_sample`.
-    if (!filter7_finite(&kf)) {
+    if (!run_filter7_finite(&kf)) {
         acc.non_finite[0] = 1.0;
     }
-    if (!filter7_finite(&ekf)) {
+    if (!run_filter7_finite(&ekf)) {
         acc.non_finite[1] = 1.0;
     }
     if (!mekf_finite(i)) {
