@@ -369,7 +369,7 @@ fn main() -> anyhow::Result<()> {
         }
     }
 
-    // End to end: the Campaign API (host metrics, statistics, records included).
+    // End to end: the Campaign API (metrics, statistics, records included; on the GPU all on the device).
     if on("campaign") {
         let mut csc = sc.clone();
         csc.duration_s = a.campaign_duration_s;

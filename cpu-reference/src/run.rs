@@ -187,8 +187,9 @@ pub fn window_start(set: &RunSettings) -> u32 {
     ((1.0 - set.steady_fraction) * f64::from(set.steps)).round() as u32
 }
 
-/// A run's summary accumulators (both backends fill them on the host: the CPU engine from its
-/// own steps, the GPU campaign from the pipeline's trace and banks).
+/// A run's summary accumulators. The CPU engine fills them from its own steps; the GPU fills
+/// their WGSL twin `RunAccGpu` (shaders/shared/run_acc.wgsl) on the device and the host
+/// widens it back to this type for [`RunAcc::summarise`].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RunAcc {
     /// Σ e² of the attitude error over the logged samples in the window, rad².
