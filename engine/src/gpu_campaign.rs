@@ -477,28 +477,9 @@ mod tests {
     macro_rules! all {
         ($r:ty, $p:expr) => {
             check_layout!(RUN, RunUniformGpu<$r>, "RunUniformGpu", $p, [n_log, pad_u, convergence_rad, nan]);
+            // One shared module (run_acc.wgsl) declares it for the pipeline and run stages.
             check_layout!(
                 RUN,
-                RunAccGpu<$r>,
-                "RunAccGpu",
-                $p,
-                [
-                    sum_sq,
-                    n_win,
-                    max_err,
-                    last_above,
-                    above_now,
-                    non_finite,
-                    mis_sum,
-                    mis_n,
-                    chat_sum_sq,
-                    chat_n,
-                    prev_err,
-                    has_prev,
-                ]
-            );
-            check_layout!(
-                PIPELINE,
                 RunAccGpu<$r>,
                 "RunAccGpu",
                 $p,

@@ -9,7 +9,8 @@
 //! eᵀ A⁻¹ e of a symmetric A by elimination without pivoting on its upper triangle:
 //! A = L D Lᵀ, y = L⁻¹ e, eᵀ A⁻¹ e = Σ y_c² / d_c. The reference inverts by LU with partial
 //! pivoting; both are exact in exact arithmetic for any A with non-zero leading minors (every
-//! covariance), and a zero pivot gives NaN as the reference's failed inverse does.
+//! covariance). A zero pivot gives ±∞ or NaN where the reference's failed inverse gives NaN:
+//! either way the value is not finite and the statistics leave it out alike.
 
 use crate::common::acc;
 use std::fmt::Write;
