@@ -165,6 +165,11 @@ shared_constants! {
     /// 1/25: atanh series coefficient of s^24 in ln m = 2s·Σ s^2k/(2k+1).
     f64 INV_25 = 0.04;
 
+    // ---- GPU `run` stage (shaders/run.wgsl) ----
+    /// Storage workspace reals per instance of the 27-state NEES solve: a 27×27 matrix, the
+    /// error vector and the solution (the host sizes the buffer with it).
+    u32 RUN_WORK = 27 * 27 + 2 * 27;
+
     // ---- Units of the metrics (SPEC §5) ----
     /// Arcseconds per radian.
     f64 ARCSEC_PER_RAD = 180.0 * 3600.0 / std::f64::consts::PI;

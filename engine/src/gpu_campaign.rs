@@ -32,9 +32,8 @@ use bytemuck::{Pod, Zeroable};
 /// the partials read back are 6/64 of the metrics they summarise.
 pub const REDUCE_BLOCK: u32 = 64;
 
-/// Workspace reals per instance of the `run` stage's NEES solver (WGSL `RUN_WORK`, run.wgsl):
-/// a 27×27 matrix, the error vector and the solution.
-pub const RUN_WORK_REALS: usize = 27 * 27 + 2 * 27;
+/// Workspace reals per instance of the `run` stage's NEES solver (a shared constant).
+pub const RUN_WORK_REALS: usize = attmc_reference::constants::RUN_WORK as usize;
 
 /// Twin of WGSL `RunUniformGpu` (shaders/shared/run_acc.wgsl).
 #[repr(C)]
@@ -514,12 +513,6 @@ mod tests {
     fn host_structs_match_their_wgsl_twins() {
         all!(f32, Precision::F32);
         all!(f64, Precision::F64);
-    }
-
-    #[test]
-    fn the_workspace_size_is_the_shaders() {
-        let src = attmc_shaders::compose(&RUN, Precision::F32).unwrap();
-        assert!(src.contains(&format!("const RUN_WORK: u32 = {RUN_WORK_REALS}u;")));
     }
 
     /// Zeroed accumulators (how the batch allocates them) are the reference's fresh ones.

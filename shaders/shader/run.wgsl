@@ -29,9 +29,7 @@ struct LogUniformGpu {
     in_window: u32,
 }
 
-/// Workspace reals per instance: an n×n matrix (n ≤ 27, row-major), the error vector e, and
-/// the solution (host twin: attmc::gpu_campaign::RUN_WORK_REALS).
-const RUN_WORK: u32 = 783u;
+/// Offsets in an instance's RUN_WORK workspace (shared constant): the matrix at 0, e, the solution.
 const RUN_WORK_E: u32 = 729u;
 const RUN_WORK_X: u32 = 756u;
 
