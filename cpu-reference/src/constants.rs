@@ -165,7 +165,13 @@ shared_constants! {
     /// 1/25: atanh series coefficient of s^24 in ln m = 2s·Σ s^2k/(2k+1).
     f64 INV_25 = 0.04;
 
-    // ---- GPU `run` stage (shaders/run.wgsl) ----
+    // ---- GPU stage buffers (shaders/*.wgsl; the host sizes and reads them with these) ----
+    /// Reals per instance-step in the truth stage's trace: q_BI (4), ω_BI (3), gyro valid and
+    /// rate (4), per head valid and q_SI (3 × 5).
+    u32 TRACE_WIDTH = 26;
+    /// Reals per instance-step in the pipeline stage's trace: q (4) and ω (3) of KF, EKF, SMO
+    /// and MEKF, then the MEKF's initialised flag.
+    u32 PIPELINE_TRACE_WIDTH = 29;
     /// Storage workspace reals per instance of the 27-state NEES solve: a 27×27 matrix, the
     /// error vector and the solution (the host sizes the buffer with it).
     u32 RUN_WORK = 27 * 27 + 2 * 27;

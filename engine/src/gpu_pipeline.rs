@@ -93,8 +93,8 @@ pub struct MekfGpu<R> {
 
 real_pod!(EstimatorParamsGpu, Filter7Gpu, SmoGpu, MekfGpu);
 
-/// Reals per instance-step in the pipeline trace (WGSL `PIPELINE_TRACE_WIDTH`).
-pub const PIPELINE_TRACE_WIDTH: usize = 29;
+/// Reals per instance-step in the pipeline trace (a shared constant).
+pub const PIPELINE_TRACE_WIDTH: usize = attmc_reference::constants::PIPELINE_TRACE_WIDTH as usize;
 
 fn tuning<R: Real>(t: &FilterTuning) -> [R; 5] {
     [t.p0, t.q_quat, t.q_rate, t.r_gyro, t.r_quat].map(R::from_f64)

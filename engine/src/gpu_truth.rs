@@ -173,8 +173,8 @@ pub struct TruthStepUniform {
 /// `TruthStepUniform::window_start` for dispatches that accumulate nothing.
 pub const NO_WINDOW: u32 = u32::MAX;
 
-/// Reals per instance-step in the trace (WGSL `TRACE_WIDTH`).
-pub const TRACE_WIDTH: usize = 26;
+/// Reals per instance-step in the truth stage's trace (a shared constant).
+pub const TRACE_WIDTH: usize = attmc_reference::constants::TRACE_WIDTH as usize;
 
 fn r<R: Real>(v: f64) -> R {
     R::from_f64(v)

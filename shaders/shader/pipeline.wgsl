@@ -9,9 +9,8 @@
 #import mekf
 #import run_acc
 
-/// Reals per instance and step in the trace: q (4) and ω (3) of KF, EKF, SMO and MEKF, then the
-/// MEKF's initialised flag.
-const PIPELINE_TRACE_WIDTH: u32 = 29u;
+// The trace holds PIPELINE_TRACE_WIDTH reals per instance and step (a shared constant): q (4)
+// and ω (3) of KF, EKF, SMO and MEKF, then the MEKF's initialised flag.
 
 @group(0) @binding(0) var<uniform> u: TruthStepUniform;
 @group(0) @binding(1) var<storage, read> params: array<TruthParamsGpu>;

@@ -3,9 +3,8 @@
 // cpu-reference/src/truth.rs (initial_state is built on the host).
 #import truth_step
 
-/// Reals per instance and step in the trace: q_bi (4), w_bi (3), gyro valid + rate (4),
-/// per head valid + q_SI (3 × 5).
-const TRACE_WIDTH: u32 = 26u;
+// The trace holds TRACE_WIDTH reals per instance and step (a shared constant): q_bi (4),
+// w_bi (3), gyro valid + rate (4), per head valid + q_SI (3 × 5).
 
 @group(0) @binding(0) var<uniform> u: TruthStepUniform;
 @group(0) @binding(1) var<storage, read> params: array<TruthParamsGpu>;
