@@ -39,10 +39,6 @@ pub const RUN_WORK_REALS: usize = attmc_reference::constants::RUN_WORK as usize;
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RunUniformGpu<R> {
-    /// Logged samples per run.
-    pub n_log: u32,
-    /// Padding.
-    pub pad_u: u32,
     /// Convergence threshold, rad.
     pub convergence_rad: R,
     /// A quiet NaN.
@@ -139,12 +135,7 @@ real_pod!(RunUniformGpu, RunAccGpu, MomentsGpu);
 impl<R: Real> RunUniformGpu<R> {
     /// From a campaign's run settings.
     pub fn new(set: &RunSettings) -> Self {
-        Self {
-            n_log: set.steps / set.log_period_steps.max(1),
-            pad_u: 0,
-            convergence_rad: R::from_f64(set.convergence_rad),
-            nan: R::from_f64(f64::NAN),
-        }
+        Self { convergence_rad: R::from_f64(set.convergence_rad), nan: R::from_f64(f64::NAN) }
     }
 }
 
@@ -375,20 +366,21 @@ fn run_batch<R: Real>(
     // Summaries: the reference's own code on the accumulators, with the final states' finiteness.
     let accs = gb.read_accs(gpu)?;
     let banks = gb.read_banks(gpu)?;
-    let mut diverged = Vec::with_capacity(n);
+    let mut excluded = Vec::with_capacity(n);
     for ((inst, acc), bank) in block.into_iter().zip(&accs).zip(&banks) {
         let mut a = acc.to_run_acc();
         a.note_finite(bank);
         let summary = a.summarise(&inst.params, set);
         stats.runs += 1;
-        let mut bits = 0u32;
         for (e, s) in summary.iter().enumerate() {
-            if s.diverged {
-                stats.excluded[e] += 1;
-                bits |= 1 << e;
-            }
+            stats.excluded[e] += u64::from(s.diverged);
         }
-        diverged.push(bits);
+        // Bit k: metric column k is left out, as EnsembleStats::add leaves it out.
+        excluded.push(
+            (0..N_METRICS)
+                .filter(|&k| summary[run::metric_estimator(k)].diverged)
+                .fold(0u32, |b, k| b | 1 << k),
+        );
         records.push(RunRecord {
             run: inst.run,
             draws: inst.draws,
@@ -397,7 +389,7 @@ fn run_batch<R: Real>(
         });
     }
     if n_log > 0 {
-        reduce::<R>(gpu, &st.metrics, &metrics, &diverged, n, n_log * N_METRICS, o, stats)?;
+        reduce::<R>(gpu, &st.metrics, &metrics, &excluded, n, n_log * N_METRICS, o, stats)?;
     }
     Ok(())
 }
@@ -410,7 +402,7 @@ fn reduce<R: Real>(
     gpu: &GpuContext,
     pipeline: &wgpu::ComputePipeline,
     metrics: &wgpu::Buffer,
-    diverged: &[u32],
+    excluded: &[u32],
     n: usize,
     rows: usize,
     o: &GpuOptions,
@@ -420,7 +412,7 @@ fn reduce<R: Real>(
     let part_bytes = std::mem::size_of::<MomentsGpu<R>>();
     let edges: Vec<R> = LogHistogram::lower_edges().iter().map(|&e| R::from_f64(e)).collect();
     let edges = gpu.storage_init("metrics.edges", bytemuck::cast_slice(&edges));
-    let mask = gpu.storage_init("metrics.diverged", bytemuck::cast_slice(diverged));
+    let mask = gpu.storage_init("metrics.excluded", bytemuck::cast_slice(excluded));
     // Rows per dispatch: their histograms and partials within one binding (the whole metrics
     // buffer fits one: `batch_size`).
     let per_row = (HIST_BINS * 4).max(n_blocks * part_bytes) as u64;
@@ -475,7 +467,7 @@ mod tests {
 
     macro_rules! all {
         ($r:ty, $p:expr) => {
-            check_layout!(RUN, RunUniformGpu<$r>, "RunUniformGpu", $p, [n_log, pad_u, convergence_rad, nan]);
+            check_layout!(RUN, RunUniformGpu<$r>, "RunUniformGpu", $p, [convergence_rad, nan]);
             // One shared module (run_acc.wgsl) declares it for the pipeline and run stages.
             check_layout!(
                 RUN,

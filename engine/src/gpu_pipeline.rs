@@ -237,16 +237,6 @@ impl<R: Real> PipelineBatch<R> {
         Ok(bytemuck::cast_slice::<u8, R>(&bytes).iter().map(|v| v.to_f64()).collect())
     }
 
-    /// Instances in the batch.
-    pub fn len(&self) -> usize {
-        self.n
-    }
-
-    /// Whether the batch is empty.
-    pub fn is_empty(&self) -> bool {
-        self.n == 0
-    }
-
     /// The buffers the `run` stage reads and writes: params, states, filters, smos, mekfs,
     /// accs (its bindings 1 … 6).
     pub fn run_stage_buffers(&self) -> [&wgpu::Buffer; 6] {

@@ -2,7 +2,7 @@
 // sample × metric, each invocation folds a fixed block of instances, in instance order, into
 // Welford moments (a partial that the host merges in f64 with Chan's update, in block order)
 // and adds the values' log bins to a u32 histogram with atomics (integer sums: order-free).
-// Values of an estimator that diverged in that run (the host's mask) are left out, as are
+// Values of an estimator that diverged in that run (the host's per-metric mask) are left out, as are
 // non-finite values. Twin of cpu-reference/src/metrics.rs (`Moments::push`,
 // `LogHistogram::bin`) as driven by attmc's `EnsembleStats::add`.
 #import run_acc
@@ -37,8 +37,9 @@ struct MomentsGpu {
 @group(0) @binding(0) var<uniform> r: ReduceUniformGpu;
 /// The `run` stage's metrics: [(sample · RUN_N_METRICS + metric) · count + instance].
 @group(0) @binding(1) var<storage, read> metrics: array<real>;
-/// Per instance, bit e set: estimator e diverged (run.rs `EstimatorSummary::diverged`).
-@group(0) @binding(2) var<storage, read> diverged: array<u32>;
+/// Per instance, bit k set: metric column k is left out (its estimator diverged in that run;
+/// the host's run.rs `metric_estimator` and `EstimatorSummary::diverged`).
+@group(0) @binding(2) var<storage, read> excluded: array<u32>;
 /// Lower edges of histogram bins 1 … hist_bins − 1 (metrics.rs LogHistogram::lower_edges).
 @group(0) @binding(3) var<storage, read> edges: array<real>;
 /// [(sample · RUN_N_METRICS + metric) · n_blocks + block].
@@ -48,15 +49,6 @@ struct MomentsGpu {
 
 /// Invocations per workgroup, set when the pipeline is built (results never depend on it).
 override WORKGROUP_SIZE: u32 = 64u;
-
-/// Estimator of metric column k (run.rs `metric_estimator`): KF, EKF, MEKF, SMO own three
-/// columns each, the five extra columns are the MEKF's.
-fn metric_estimator(k: u32) -> u32 {
-    if (k < 12u) {
-        return k / 3u;
-    }
-    return 2u;
-}
 
 /// Log bin of |x| (metrics.rs LogHistogram::bin): 0 at or below the first edge, else the
 /// number of edges ≤ |x| (binary search over the sorted edges).
@@ -86,12 +78,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     let b = g % r.n_blocks;
     let row = g / r.n_blocks;
-    let bit = 1u << metric_estimator((r.row0 + row) % RUN_N_METRICS);
+    let bit = 1u << ((r.row0 + row) % RUN_N_METRICS);
     var mo = MomentsGpu(0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
     let end = min((b + 1u) * r.block, r.count);
     for (var i = b * r.block; i < end; i = i + 1u) {
         let x = metrics[(r.row0 + row) * r.count + i];
-        if ((diverged[i] & bit) != 0u || !is_finite_real(x)) {
+        if ((excluded[i] & bit) != 0u || !is_finite_real(x)) {
             continue;
         }
         mo.count = mo.count + 1.0;

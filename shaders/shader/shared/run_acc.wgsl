@@ -10,9 +10,6 @@ const RUN_N_METRICS: u32 = 17u;
 /// Settings of the metrics (run.rs RunSettings) for one campaign. Host twin:
 /// attmc::gpu_campaign::RunUniformGpu.
 struct RunUniformGpu {
-    /// Logged samples per run (the rows of the metrics buffer).
-    n_log: u32,
-    pad_u: u32,
     convergence_rad: real,
     /// A quiet NaN, written by the host (WGSL has no NaN literal).
     nan: real,
