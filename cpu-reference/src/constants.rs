@@ -166,12 +166,16 @@ shared_constants! {
     f64 INV_25 = 0.04;
 
     // ---- GPU stage buffers (shaders/*.wgsl; the host sizes and reads them with these) ----
-    /// Reals per instance-step in the truth stage's trace: q_BI (4), ω_BI (3), gyro valid and
-    /// rate (4), per head valid and q_SI (3 × 5).
-    u32 TRACE_WIDTH = 26;
-    /// Reals per instance-step in the pipeline stage's trace: q (4) and ω (3) of KF, EKF, SMO
-    /// and MEKF, then the MEKF's initialised flag.
-    u32 PIPELINE_TRACE_WIDTH = 29;
+    /// Reals per step of a truth record (truth_step.wgsl `truth_record`, the truth stage's
+    /// trace): q_BI (4), ω_BI (3), gyro valid and rate (4), per head valid and q_SI (3 × 5),
+    /// gyro bias (3), control torque applied over the step (3).
+    u32 TRACE_WIDTH = 32;
+    /// Reals per step of the estimates at the head of a pipeline trace record: q (4) and ω (3)
+    /// of KF, EKF, SMO and MEKF, then the MEKF's initialised flag.
+    u32 ESTIMATES_TRACE_WIDTH = 29;
+    /// Reals per instance-step in the pipeline stage's trace: the estimates, then the truth
+    /// record of the same step.
+    u32 PIPELINE_TRACE_WIDTH = ESTIMATES_TRACE_WIDTH + TRACE_WIDTH;
     /// Storage workspace reals per instance of the 27-state NEES solve: a 27×27 matrix, the
     /// error vector and the solution (the host sizes the buffer with it).
     u32 RUN_WORK = 27 * 27 + 2 * 27;

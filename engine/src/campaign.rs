@@ -317,6 +317,57 @@ impl Campaign {
         }
     }
 
+    /// The full per-step trace of run `run` (its random streams are run `run`'s of this seed)
+    /// on this campaign's backend and precision. On the GPU the run is advanced alone with the
+    /// pipeline's trace on: a run's results do not depend on the runs beside it, the chunk
+    /// length or the workgroup size (tests/integration/gpu_trace.rs checks this bit for bit);
+    /// on the CPU by the reference's `simulate_traced`.
+    pub fn trace(
+        &self,
+        gpu: Option<&crate::gpu::GpuContext>,
+        run: u32,
+    ) -> Result<crate::trace::RunTrace, CampaignError> {
+        use crate::trace::{RunTrace, TraceStep};
+        let (p, _) = self.scenario.instance(self.seed, run)?;
+        let set = settings(&self.scenario);
+        match self.backend {
+            Backend::Cpu => {
+                let mut steps = Vec::with_capacity(set.steps as usize);
+                run::simulate_traced(&p, self.seed, run, &set, |v| steps.push(TraceStep::from_view(&p, v)));
+                Ok(RunTrace { run, precision: attmc_shaders::Precision::F64, steps })
+            }
+            Backend::Gpu => {
+                let owned;
+                let gpu = match gpu {
+                    Some(g) => g,
+                    None => {
+                        owned = crate::gpu::GpuContext::new()?;
+                        &owned
+                    }
+                };
+                use crate::gpu_pipeline::{PIPELINE_TRACE_WIDTH, run_pipeline};
+                let o = &self.gpu_options;
+                let d = crate::gpu_truth::Dispatch {
+                    steps: set.steps,
+                    chunk: o.chunk,
+                    workgroup_size: o.workgroup_size,
+                };
+                let one = std::slice::from_ref(&p);
+                let t = match self.precision {
+                    attmc_shaders::Precision::F32 => run_pipeline::<f32>(gpu, one, self.seed, run, d, true)?,
+                    attmc_shaders::Precision::F64 => run_pipeline::<f64>(gpu, one, self.seed, run, d, true)?,
+                };
+                let steps = t
+                    .trace
+                    .chunks(PIPELINE_TRACE_WIDTH)
+                    .enumerate()
+                    .map(|(j, rec)| TraceStep::from_pipeline_record(&p, j as u32 + 1, rec))
+                    .collect();
+                Ok(RunTrace { run, precision: self.precision, steps })
+            }
+        }
+    }
+
     /// Run it; `gpu` is the adapter to use (opened here when `None` and the backend is GPU);
     /// `progress` is told how many runs are done.
     pub fn run(

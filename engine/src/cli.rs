@@ -143,7 +143,8 @@ struct RunArgs {
     /// GPU arithmetic precision [default: f32].
     #[arg(long, value_enum)]
     precision: Option<PrecisionArg>,
-    /// Runs whose truth and sensor outputs are written in full to timeseries.csv
+    /// Runs whose full per-step traces (truth, sensor outputs, control, every estimator's
+    /// estimate) are written to timeseries.csv, computed on the backend the campaign runs on
     /// (comma-separated indices; empty for none).
     #[arg(long, default_value = "0")]
     trace_runs: String,
@@ -700,6 +701,7 @@ fn run(a: RunArgs) -> Result<(), CliError> {
         records: &fin.records,
         runs_file: Some(&fin.runs_file),
         traced: &traced,
+        trace: &|r| Ok(job.campaign.trace(gpu.as_ref(), r)?),
     })?;
     if !a.quiet {
         eprintln!(
@@ -725,6 +727,7 @@ fn merge(a: MergeArgs) -> Result<(), CliError> {
         records: &records,
         runs_file: None,
         traced: &[],
+        trace: &|_| Err(anyhow::anyhow!("a merge writes no traces")),
     })?;
     if !a.quiet {
         eprintln!("attmc merge: {} shard(s), {} runs of {}", a.dirs.len(), records.len(), scenario.name);
@@ -765,13 +768,18 @@ fn replay(a: ReplayArgs) -> Result<(), CliError> {
     let (p, _) = scenario.instance(st.identity.seed, a.run)?;
     let set = crate::campaign::settings(&scenario);
     let mut f = AtomicFile::create(&out).map_err(io_err(&out))?;
+    let n_heads = scenario.star_tracker.heads.len();
+    let f64_trace = attmc_shaders::Precision::F64;
+    let mut att_errs: Vec<[Option<f64>; 4]> = Vec::with_capacity(set.steps as usize);
     let replayed = {
         let mut w = csv::Writer::from_writer(f.writer());
-        w.write_record(crate::replay::header()).map_err(anyhow::Error::from)?;
+        w.write_record(crate::trace::header(n_heads)).map_err(anyhow::Error::from)?;
         let mut err = None;
         let o = attmc_reference::run::simulate_traced(&p, st.identity.seed, a.run, &set, |v| {
+            let step = crate::trace::TraceStep::from_view(&p, v);
+            att_errs.push(std::array::from_fn(|e| step.att_err_arcsec(e)));
             if err.is_none() {
-                err = w.write_record(crate::replay::row(&p, v)).err();
+                err = w.write_record(crate::trace::row(a.run, &step, n_heads, f64_trace)).err();
             }
         });
         if let Some(e) = err {
@@ -800,6 +808,28 @@ fn replay(a: ReplayArgs) -> Result<(), CliError> {
         }
     }
     println!("trace: {} ({} steps)", out.display(), set.steps);
+    // The campaign's own trace of this run, when it made one: how far its attitude errors are
+    // from the replay's, step by step.
+    let recorded = a.dir.join("timeseries.csv");
+    if recorded.exists() {
+        match crate::trace::att_err_gap(&recorded, a.run, &att_errs) {
+            Ok(Some(gap)) => {
+                let per: Vec<String> = attmc_reference::bank::NAMES
+                    .iter()
+                    .zip(gap)
+                    .map(|(n, g)| format!("{n} {g:.2e}"))
+                    .collect();
+                println!(
+                    "recorded trace (timeseries.csv, {} on {}) vs replayed: largest |Δ att err| per step, arcsec: {}",
+                    st.identity.precision,
+                    st.device,
+                    per.join(", ")
+                );
+            }
+            Ok(None) => {}
+            Err(e) => eprintln!("attmc replay: cannot compare with the recorded trace: {e}"),
+        }
+    }
     Ok(())
 }
 

@@ -5,7 +5,6 @@
 
 pub mod campaign;
 pub mod cli;
-pub mod cpu;
 /// Layout check of a host `#[repr(C)]` struct against its WGSL twin as naga lays it out.
 #[cfg(test)]
 #[macro_export]
@@ -26,8 +25,8 @@ pub mod gpu_truth;
 pub mod job;
 pub mod kernels;
 pub mod output;
-pub mod replay;
 pub mod report;
 pub mod scenario;
 pub mod sweep;
+pub mod trace;
 pub mod validate;

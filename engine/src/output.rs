@@ -2,7 +2,6 @@
 //! failed or killed run never leaves a half-written file under a final name.
 
 use crate::campaign::{EnsembleStats, RunRecord};
-use crate::cpu::TruthSample;
 use attmc_reference::bank::NAMES;
 use attmc_reference::mekf::CALIBRATED_HEADS;
 use attmc_reference::run;
@@ -59,47 +58,6 @@ pub fn write_file(
     let mut f = AtomicFile::create(path).map_err(|e| named(&e))?;
     body(f.writer()).map_err(|e| named(&e))?;
     f.commit().map_err(|e| named(&e))
-}
-
-/// Column names of `timeseries.csv` for `n_heads` heads.
-pub fn timeseries_header(n_heads: usize) -> Vec<String> {
-    let mut h: Vec<String> = ["run", "t_s"].map(String::from).to_vec();
-    h.extend((0..4).map(|i| format!("q_bi_{i}")));
-    h.extend(["x", "y", "z"].map(|a| format!("w_bi_{a}_rad_s")));
-    h.extend((0..4).map(|i| format!("q_bl_{i}")));
-    h.extend(["x", "y", "z"].map(|a| format!("w_bl_{a}_rad_s")));
-    h.push("att_err_lvlh_deg".into());
-    h.extend(["x", "y", "z"].map(|a| format!("gyro_bias_{a}_rad_s")));
-    h.extend(["x", "y", "z"].map(|a| format!("gyro_{a}_rad_s")));
-    for k in 0..n_heads {
-        h.extend((0..4).map(|i| format!("str{}_q_si_{i}", k + 1)));
-    }
-    h
-}
-
-/// One `timeseries.csv` row; sensor columns are empty where no sample was produced.
-pub fn timeseries_row(run: u32, s: &TruthSample, n_heads: usize) -> Vec<String> {
-    let f = |v: f64| format!("{v:e}");
-    let mut r = vec![run.to_string(), format!("{}", s.t_s)];
-    let q = s.state.q_bi.canonical();
-    r.extend(q.0.iter().map(|v| f(*v)));
-    r.extend(s.state.w_bi.iter().map(|v| f(*v)));
-    let qbl = s.q_bl.canonical();
-    r.extend(qbl.0.iter().map(|v| f(*v)));
-    r.extend(s.w_bl.iter().map(|v| f(*v)));
-    r.push(f(s.q_bl.angle_to(&attmc_reference::Quat::IDENTITY).to_degrees()));
-    r.extend(s.state.gyro_bias.iter().map(|v| f(*v)));
-    match s.meas.gyro {
-        Some(g) => r.extend(g.iter().map(|v| f(*v))),
-        None => r.extend(std::iter::repeat_n(String::new(), 3)),
-    }
-    for k in 0..n_heads {
-        match s.meas.heads[k] {
-            Some(q) => r.extend(q.canonical().0.iter().map(|v| f(*v))),
-            None => r.extend(std::iter::repeat_n(String::new(), 4)),
-        }
-    }
-    r
 }
 
 /// Header of `stats.csv`.

@@ -615,17 +615,33 @@ pub struct CampaignDir<'a> {
     pub records: &'a [crate::campaign::RunRecord],
     /// A runs file to move into place as runs.csv (else runs.csv is written from `records`).
     pub runs_file: Option<&'a Path>,
-    /// Runs whose reference truth and sensor outputs go to timeseries.csv.
+    /// Runs whose full per-step traces go to timeseries.csv, each made by `trace` (on the
+    /// backend the campaign ran on) while the file is written, one run at a time.
     pub traced: &'a [u32],
+    /// Makes run r's trace.
+    pub trace: &'a dyn Fn(u32) -> anyhow::Result<crate::trace::RunTrace>,
 }
 
 /// Write a campaign directory file by file, each under a temporary name then renamed:
-/// stats.csv, runs.csv, timeseries.csv, plots, campaign.json, report.html and last
+/// timeseries.csv (its traces are computed here, so it comes first), stats.csv, runs.csv, plots, campaign.json, report.html and last
 /// manifest.json; then remove the checkpoint.
 pub fn write_campaign_dir(o: &CampaignDir) -> anyhow::Result<Manifest> {
     use crate::output;
     let dir = o.dir;
     let mut files: Vec<String> = vec!["stats.csv".into(), "runs.csv".into()];
+    // The traces first: they are computed here, and a failure leaves no result file behind.
+    if !o.traced.is_empty() {
+        write_file(&dir.join("timeseries.csv"), |f| {
+            let n_heads = o.scenario.star_tracker.heads.len();
+            let mut w = csv::Writer::from_writer(f);
+            w.write_record(crate::trace::header(n_heads))?;
+            for &r in o.traced {
+                crate::trace::write_rows(&mut w, &(o.trace)(r)?, n_heads)?;
+            }
+            Ok(w.flush()?)
+        })?;
+        files.push("timeseries.csv".into());
+    }
     write_file(&dir.join("stats.csv"), |w| Ok(output::write_stats(w, o.stats)?))?;
     let runs_path = dir.join("runs.csv");
     match o.runs_file {
@@ -637,22 +653,6 @@ pub fn write_campaign_dir(o: &CampaignDir) -> anyhow::Result<Manifest> {
         }
     }
     let id = &o.state.identity;
-    if !o.traced.is_empty() {
-        write_file(&dir.join("timeseries.csv"), |f| {
-            let n_heads = o.scenario.star_tracker.heads.len();
-            let mut w = csv::Writer::from_writer(f);
-            w.write_record(output::timeseries_header(n_heads))?;
-            for &r in o.traced {
-                for (run, samples) in crate::cpu::truth_runs(o.scenario, id.seed, r..r + 1)? {
-                    for s in &samples {
-                        w.write_record(output::timeseries_row(run, s, n_heads))?;
-                    }
-                }
-            }
-            Ok(w.flush()?)
-        })?;
-        files.push("timeseries.csv".into());
-    }
     let plots = campaign_plots(dir, o.stats)?;
     files.extend(plots.iter().cloned());
     crate::job::write_json(&dir.join(crate::job::CAMPAIGN_FILE), o.state)?;

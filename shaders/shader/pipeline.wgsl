@@ -10,7 +10,8 @@
 #import run_acc
 
 // The trace holds PIPELINE_TRACE_WIDTH reals per instance and step (a shared constant): q (4)
-// and ω (3) of KF, EKF, SMO and MEKF, then the MEKF's initialised flag.
+// and ω (3) of KF, EKF, SMO and MEKF, then the MEKF's initialised flag (ESTIMATES_TRACE_WIDTH
+// reals), then the step's truth record (truth_step.wgsl `truth_record`).
 
 @group(0) @binding(0) var<uniform> u: TruthStepUniform;
 @group(0) @binding(1) var<storage, read> params: array<TruthParamsGpu>;
@@ -70,6 +71,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 trace[base + 25u + c] = mk.w[c];
             }
             trace[base + 28u] = mk.initialised;
+            let rec = truth_record(c, inp);
+            for (var r = 0u; r < TRACE_WIDTH; r = r + 1u) {
+                trace[base + ESTIMATES_TRACE_WIDTH + r] = rec[r];
+            }
         }
     }
     states[i] = truth_store(c);

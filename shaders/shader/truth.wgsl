@@ -3,8 +3,8 @@
 // cpu-reference/src/truth.rs (initial_state is built on the host).
 #import truth_step
 
-// The trace holds TRACE_WIDTH reals per instance and step (a shared constant): q_bi (4),
-// w_bi (3), gyro valid + rate (4), per head valid + q_SI (3 × 5).
+// The trace holds one truth record (truth_step.wgsl `truth_record`, TRACE_WIDTH reals) per
+// instance and step.
 
 @group(0) @binding(0) var<uniform> u: TruthStepUniform;
 @group(0) @binding(1) var<storage, read> params: array<TruthParamsGpu>;
@@ -26,30 +26,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         let inp = truth_advance(p, &c, u.step0 + j, u.key, u.run_base + i);
         if (u.trace != 0u) {
             let base = (i * u.n_steps + j) * TRACE_WIDTH;
+            let rec = truth_record(c, inp);
             for (var r = 0u; r < TRACE_WIDTH; r = r + 1u) {
-                trace[base + r] = 0.0;
-            }
-            trace[base] = c.q.x;
-            trace[base + 1u] = c.q.y;
-            trace[base + 2u] = c.q.z;
-            trace[base + 3u] = c.q.w;
-            trace[base + 4u] = c.w.x;
-            trace[base + 5u] = c.w.y;
-            trace[base + 6u] = c.w.z;
-            if (inp.has_gyro) {
-                trace[base + 7u] = 1.0;
-                trace[base + 8u] = inp.gyro.x;
-                trace[base + 9u] = inp.gyro.y;
-                trace[base + 10u] = inp.gyro.z;
-            }
-            for (var h = 0u; h < 3u; h = h + 1u) {
-                if (inp.has_head[h]) {
-                    trace[base + 11u + 5u * h] = 1.0;
-                    trace[base + 12u + 5u * h] = inp.heads[h].x;
-                    trace[base + 13u + 5u * h] = inp.heads[h].y;
-                    trace[base + 14u + 5u * h] = inp.heads[h].z;
-                    trace[base + 15u + 5u * h] = inp.heads[h].w;
-                }
+                trace[base + r] = rec[r];
             }
         }
     }

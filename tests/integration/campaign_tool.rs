@@ -232,6 +232,21 @@ fn run_directory_files_exist_and_parse_and_replay_matches() {
         rec[1].to_row(&paths).iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
         replayed.to_row(&paths).iter().map(|v| v.to_bits()).collect::<Vec<_>>()
     );
+    // Run 0 is traced in timeseries.csv (the default --trace-runs); on the reference its
+    // recorded attitude errors are the replay's exactly, and run 1 is not in the file.
+    let set = attmc::campaign::settings(&s);
+    let (p0, _) = s.instance(st.identity.seed, 0).unwrap();
+    let mut errs = Vec::new();
+    attmc_reference::run::simulate_traced(&p0, st.identity.seed, 0, &set, |v| {
+        let t = attmc::trace::TraceStep::from_view(&p0, v);
+        errs.push(std::array::from_fn(|e| t.att_err_arcsec(e)));
+    });
+    let ts = out.join("timeseries.csv");
+    assert_eq!(attmc::trace::att_err_gap(&ts, 0, &errs).unwrap(), Some([0.0; 4]));
+    assert_eq!(attmc::trace::att_err_gap(&ts, 1, &errs).unwrap(), None);
+    errs[5][0] = errs[5][0].map(|x| x + 1.0);
+    let gap = attmc::trace::att_err_gap(&ts, 0, &errs).unwrap().unwrap();
+    assert!((gap[0] - 1.0).abs() < 1e-9 && gap[1..] == [0.0; 3], "a changed step shows: {gap:?}");
     assert_eq!(attmc(&["replay", "--run", "3", o]), 2, "run 3 is not in the campaign");
     assert_eq!(attmc(&["replay", "--run", "0", dir.path().to_str().unwrap()]), 2, "not a campaign directory");
 }

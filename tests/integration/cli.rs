@@ -57,15 +57,19 @@ fn run_writes_stats_runs_and_timeseries() {
     assert_eq!(rr.records().count(), 3);
     let mut rd = csv::Reader::from_path(out.join("timeseries.csv")).unwrap();
     let header = rd.headers().unwrap().clone();
-    assert_eq!(&header[0], "run");
-    assert!(header.iter().any(|h| h == "str2_q_si_3"));
+    assert_eq!(header.iter().collect::<Vec<_>>(), attmc::trace::header(2));
     let rows: Vec<csv::StringRecord> = rd.records().map(Result::unwrap).collect();
-    assert_eq!(rows.len(), 3 * 21, "3 runs × (t = 0 … 20 s at 1 s)");
-    // Runs are in order and each row's quaternion is unit norm.
+    assert_eq!(rows.len(), 3 * 200, "3 runs × every step of 20 s at 0.1 s");
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let (q0, att) = (col("q_bi_0"), col("kf_att_err_arcsec"));
+    // Runs and steps are in order, each row's quaternion is unit norm (to f32, the default
+    // precision) and the KF has an estimate whose error is finite.
     for (i, r) in rows.iter().enumerate() {
-        assert_eq!(r[0].parse::<usize>().unwrap(), i / 21);
-        let q: Vec<f64> = (2..6).map(|k| r[k].parse().unwrap()).collect();
-        assert!((q.iter().map(|c| c * c).sum::<f64>() - 1.0).abs() < 1e-12);
+        assert_eq!(r[0].parse::<usize>().unwrap(), i / 200);
+        assert_eq!(r[1].parse::<usize>().unwrap(), i % 200 + 1);
+        let q: Vec<f64> = (q0..q0 + 4).map(|k| r[k].parse().unwrap()).collect();
+        assert!((q.iter().map(|c| c * c).sum::<f64>() - 1.0).abs() < 1e-6);
+        assert!(r[att].parse::<f64>().unwrap().is_finite());
     }
     // A run's rows do not depend on how many runs ran with it.
     let out1 = dir.path().join("one");
@@ -75,7 +79,7 @@ fn run_writes_stats_runs_and_timeseries() {
     );
     let alone: Vec<csv::StringRecord> =
         csv::Reader::from_path(out1.join("timeseries.csv")).unwrap().records().map(Result::unwrap).collect();
-    assert_eq!(alone, rows[..21].to_vec());
+    assert_eq!(alone, rows[..200].to_vec());
 }
 
 #[test]
@@ -136,6 +140,11 @@ fn scenario_show_prints_files_that_load_back_unchanged() {
     assert_eq!(attmc(&["scenario", "list"]), 0);
 }
 
+/// f32 trace against the f64 reference, attitude error per step (arcsec): measured on
+/// lavapipe 1.7″ for the MEKF (f32 rounding of its 27×27 P, 5e-6 in q), ≤ 0.16″ for the others;
+/// bound about 3.5× (gpu_pipeline.rs's F32_EST would allow 4·2e-5 rad = 16″).
+const GPU_TRACE_ATT_ERR_ARCSEC: f64 = 6.0;
+
 /// `attmc run --backend gpu` writes the same files as the CPU backend, and `attmc validate`
 /// passes (exit 0) on the default scenario.
 #[test]
@@ -152,5 +161,24 @@ fn gpu_run_and_validate() {
         files_in(&out),
         ["campaign.json", "manifest.json", "plots", "report.html", "runs.csv", "stats.csv", "timeseries.csv"]
     );
+    // timeseries.csv is the GPU's own f32 trace of run 0: every step, and its attitude errors
+    // within GPU_TRACE_ATT_ERR_ARCSEC of the f64 reference's at every step, per estimator.
+    let ts = out.join("timeseries.csv");
+    let mut rd = csv::Reader::from_path(&ts).unwrap();
+    assert_eq!(rd.headers().unwrap().iter().collect::<Vec<_>>(), attmc::trace::header(2));
+    assert_eq!(rd.records().count(), 200);
+    let s = Scenario::load("thesis-case1").unwrap();
+    let mut s20 = s.clone();
+    s20.duration_s = 20.0;
+    let (p0, _) = s20.instance(1, 0).unwrap();
+    let mut errs = Vec::new();
+    attmc_reference::run::simulate_traced(&p0, 1, 0, &attmc::campaign::settings(&s20), |v| {
+        let t = attmc::trace::TraceStep::from_view(&p0, v);
+        errs.push(std::array::from_fn(|e| t.att_err_arcsec(e)));
+    });
+    let gap = attmc::trace::att_err_gap(&ts, 0, &errs).unwrap().unwrap();
+    eprintln!("GPU f32 trace vs reference, largest |Δ att err| per estimator (arcsec): {gap:?}");
+    assert!(gap.iter().all(|g| *g < GPU_TRACE_ATT_ERR_ARCSEC), "{gap:?}");
+    assert_eq!(attmc(&["replay", "--run", "0", o]), 0);
     assert_eq!(attmc(&["validate", "--runs", "4", "--duration", "20"]), 0);
 }

@@ -37,6 +37,7 @@ fn reference_trace(params: &[InstanceParams], steps: u32) -> Vec<f64> {
             rec[21..25].copy_from_slice(&b.mekf.q.0);
             rec[25..28].copy_from_slice(b.mekf.w.as_slice());
             rec[28] = if b.mekf.initialised { 1.0 } else { 0.0 };
+            // The truth record (rec[29..]) is checked in gpu_trace.rs.
         }
     }
     out
@@ -64,10 +65,10 @@ fn worst(gpu: &[f64], reference: &[f64]) -> [f64; 8] {
 /// rounding (~1e-16 relative); the filters are contractive, so it stays there. Measured on
 /// lavapipe over 60 s: ≤ 4.1e-15 (quaternion components) and 6.7e-16 rad/s; 1e-12 leaves room
 /// for drivers that fuse multiply-adds.
-const F64_EST: f64 = 1e-12;
+pub(crate) const F64_EST: f64 = 1e-12;
 /// f32: rounding of 6e-8 per operation through the Kalman gains. Measured on lavapipe over 60 s:
 /// ≤ 5.1e-6 (MEKF quaternion, 1″) and 1.4e-6 rad/s; bound 4× that.
-const F32_EST: f64 = 2e-5;
+pub(crate) const F32_EST: f64 = 2e-5;
 
 fn check(preset: &str, tol: f64, f64_path: bool) {
     let Some(gpu) = gpu_or_skip("gpu pipeline parity") else { return };

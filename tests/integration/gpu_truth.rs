@@ -36,15 +36,17 @@ fn reference_trace(params: &[InstanceParams], steps: u32) -> Vec<f64> {
                     rec[12 + 5 * h..16 + 5 * h].copy_from_slice(&q.0);
                 }
             }
+            rec[26..29].copy_from_slice(s.gyro_bias.as_slice());
+            rec[29..32].copy_from_slice(u.as_slice());
         }
     }
     out
 }
 
-/// Largest |gpu − ref| per trace column group: (attitude, rate, gyro, star tracker), and
-/// whether every validity flag agrees.
-fn compare(gpu: &TruthRun, reference: &[f64]) -> ([f64; 4], bool) {
-    let mut worst = [0.0f64; 4];
+/// Largest |gpu − ref| per trace column group: (attitude, rate, gyro, star tracker, gyro bias,
+/// control torque), and whether every validity flag agrees.
+fn compare(gpu: &TruthRun, reference: &[f64]) -> ([f64; 6], bool) {
+    let mut worst = [0.0f64; 6];
     let mut flags = true;
     for (rec_g, rec_r) in gpu.trace.chunks(TRACE_WIDTH).zip(reference.chunks(TRACE_WIDTH)) {
         for k in 0..TRACE_WIDTH {
@@ -53,9 +55,11 @@ fn compare(gpu: &TruthRun, reference: &[f64]) -> ([f64; 4], bool) {
                 0..=3 => 0,
                 4..=6 => 1,
                 7..=10 => 2,
-                _ => 3,
+                11..=25 => 3,
+                26..=28 => 4,
+                _ => 5,
             };
-            if k == 7 || (k >= 11 && (k - 11) % 5 == 0) {
+            if k == 7 || ((11..26).contains(&k) && (k - 11) % 5 == 0) {
                 flags &= rec_g[k] == rec_r[k];
             } else {
                 worst[group] = worst[group].max(d);
@@ -69,14 +73,21 @@ fn compare(gpu: &TruthRun, reference: &[f64]) -> ([f64; 4], bool) {
 /// lavapipe the states agree bit for bit (measured: 0) and the gyro/star-tracker outputs within
 /// 6e-16; a driver that fuses multiply-adds (allowed by WGSL) perturbs each step by ~1e-16,
 /// which the closed loop keeps bounded: quaternion components within 1e-12.
-const F64_ATT: f64 = 1e-12;
+pub(crate) const F64_ATT: f64 = 1e-12;
 /// Rates (rad/s, up to 0.35) within 1e-13.
-const F64_RATE: f64 = 1e-13;
+pub(crate) const F64_RATE: f64 = 1e-13;
 /// Gyro samples (rad/s): the mean rate divides an attitude change by 0.1 s, so a 1e-13
 /// quaternion difference becomes 2e-12 rad/s.
-const F64_GYRO: f64 = 2e-12;
+pub(crate) const F64_GYRO: f64 = 2e-12;
 /// Star-tracker quaternion components: as the attitude.
-const F64_STR: f64 = 1e-12;
+pub(crate) const F64_STR: f64 = 1e-12;
+/// Gyro bias (rad/s, ~5e-7): a random walk of the same draws with the same operations,
+/// measured 0 on lavapipe; fused multiply-adds in the normal draws would perturb each sample by
+/// ~1e-16 relative, under 1e-19 rad/s over 3000 samples.
+pub(crate) const F64_BIAS: f64 = 1e-18;
+/// Control torque (N·m): the PD law on the attitude and rate above, measured 0 on lavapipe;
+/// with the thesis gains (Kp ≤ 105 N·m, Kd ≤ 1470 N·m·s) Kp·F64_ATT + Kd·F64_RATE = 2.5e-10.
+pub(crate) const F64_TORQUE_NM: f64 = 4e-10;
 
 #[test]
 fn truth_stage_f64_matches_the_reference() {
@@ -88,27 +99,35 @@ fn truth_stage_f64_matches_the_reference() {
         let r = reference_trace(&params, STEPS);
         let (worst, flags) = compare(&g, &r);
         eprintln!(
-            "{preset} f64: |Δq| {:e}, |Δω| {:e}, |Δgyro| {:e}, |Δq_str| {:e}",
-            worst[0], worst[1], worst[2], worst[3]
+            "{preset} f64: |Δq| {:e}, |Δω| {:e}, |Δgyro| {:e}, |Δq_str| {:e}, |Δbias| {:e}, |Δu| {:e}",
+            worst[0], worst[1], worst[2], worst[3], worst[4], worst[5]
         );
         assert!(flags, "sample availability differs");
         assert!(
             worst[0] < F64_ATT && worst[1] < F64_RATE && worst[2] < F64_GYRO && worst[3] < F64_STR,
             "{worst:?}"
         );
+        assert!(worst[4] < F64_BIAS && worst[5] < F64_TORQUE_NM, "{worst:?}");
     }
 }
 
 /// f32 over 300 s: one step's rounding is ~6e-8 relative; the closed loop damps attitude errors
 /// (time constant ~30 s). Measured on lavapipe (cases 1 and 2, 6 runs each): |Δq| 4.7e-7,
 /// |Δω| 4.2e-8 rad/s, |Δgyro| 1.4e-6 rad/s, |Δq_str| 4.9e-7. Bounds: about 6× those.
-const F32_ATT: f64 = 3e-6;
+pub(crate) const F32_ATT: f64 = 3e-6;
 /// Rates, rad/s.
-const F32_RATE: f64 = 3e-7;
+pub(crate) const F32_RATE: f64 = 3e-7;
 /// Gyro samples, rad/s: the mean rate amplifies a quaternion rounding of 6e-8 by 1/0.1 s.
-const F32_GYRO: f64 = 1e-5;
+pub(crate) const F32_GYRO: f64 = 1e-5;
 /// Star-tracker quaternions: as the attitude.
-const F32_STR: f64 = 3e-6;
+pub(crate) const F32_STR: f64 = 3e-6;
+/// Gyro bias, rad/s: f32 rounding of a ~5e-7 rad/s random walk over 3000 samples; measured
+/// 1.9e-12 (case 1, 300 s); bound about 5× that.
+pub(crate) const F32_BIAS: f64 = 1e-11;
+/// Control torque, N·m: the PD law on the f32 attitude and rate, Kp·|Δq| + Kd·|Δω| with the
+/// thesis gains (Kp ≤ 105 N·m, Kd ≤ 1470 N·m·s) and the |Δq|, |Δω| measured above is 1.1e-4;
+/// measured 4.4e-5 (case 1) and 9.6e-5 (case 2) over 300 s.
+pub(crate) const F32_TORQUE_NM: f64 = 3e-4;
 
 #[test]
 fn truth_stage_f32_matches_the_reference() {
@@ -119,14 +138,15 @@ fn truth_stage_f32_matches_the_reference() {
         let r = reference_trace(&params, STEPS);
         let (worst, flags) = compare(&g, &r);
         eprintln!(
-            "{preset} f32: |Δq| {:e}, |Δω| {:e}, |Δgyro| {:e}, |Δq_str| {:e}",
-            worst[0], worst[1], worst[2], worst[3]
+            "{preset} f32: |Δq| {:e}, |Δω| {:e}, |Δgyro| {:e}, |Δq_str| {:e}, |Δbias| {:e}, |Δu| {:e}",
+            worst[0], worst[1], worst[2], worst[3], worst[4], worst[5]
         );
         assert!(flags, "sample availability differs");
         assert!(
             worst[0] < F32_ATT && worst[1] < F32_RATE && worst[2] < F32_GYRO && worst[3] < F32_STR,
             "{worst:?}"
         );
+        assert!(worst[4] < F32_BIAS && worst[5] < F32_TORQUE_NM, "{worst:?}");
     }
 }
 

@@ -10,6 +10,8 @@ mod estimators;
 mod gpu_campaign;
 /// Truth, sensors and the four estimators on the GPU against the reference bank.
 mod gpu_pipeline;
+/// Full per-step traces of selected runs on the GPU against the reference, and their invariance.
+mod gpu_trace;
 /// The truth-and-sensors stage on the GPU against the reference (SPEC §9 tiers 2–4).
 mod gpu_truth;
 /// Physics sanity of the reference truth model and sensors (SPEC §9 tier 5).

@@ -1,0 +1,334 @@
+//! Full per-step traces of selected runs (`attmc run --trace-runs`, `attmc replay`): truth,
+//! sensor outputs, control and every estimator's estimate at every step, from whichever
+//! backend ran the campaign: the GPU's own pipeline trace (shaders/pipeline.wgsl, decoded
+//! here) or the f64 reference (run.rs `simulate_traced`).
+
+use attmc_reference::bank::NAMES;
+use attmc_reference::constants::{
+    ARCSEC_PER_RAD, DEG_PER_RAD, ESTIMATES_TRACE_WIDTH, MAX_HEADS, TRACE_WIDTH,
+};
+use attmc_reference::nalgebra::Vector3;
+use attmc_reference::params::InstanceParams;
+use attmc_reference::quaternion::Quat;
+use attmc_reference::run::{StepView, estimates_bi};
+use attmc_reference::truth::{self, TruthState};
+use attmc_shaders::Precision;
+
+/// One step of a run: the truth after the step, what the sensors put out at its end, the
+/// control held over it, and each estimator's estimate after it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TraceStep {
+    /// Step index k (the state is the one at t = k·dt).
+    pub step: u32,
+    /// Time, s.
+    pub t_s: f64,
+    /// q_BI.
+    pub q_bi: Quat,
+    /// ω_BI, body axes, rad/s.
+    pub w_bi: Vector3<f64>,
+    /// q_BL (body relative to LVLH, derived from q_BI and t with the reference's lvlh.rs).
+    pub q_bl: Quat,
+    /// ω_BL, rad/s.
+    pub w_bl: Vector3<f64>,
+    /// Gyro bias β at the last gyro sample, rad/s.
+    pub gyro_bias: Vector3<f64>,
+    /// Control torque applied during the step, N·m.
+    pub control_nm: Vector3<f64>,
+    /// Gyro sample at the end of the step, rad/s.
+    pub gyro: Option<Vector3<f64>>,
+    /// Star-tracker head samples q_SI at the end of the step.
+    pub heads: [Option<Quat>; MAX_HEADS as usize],
+    /// Each estimator's (q_BI, ω_BI) estimate, in `bank::NAMES` order (`None`: no estimate
+    /// yet, the MEKF before its first star-tracker sample).
+    pub estimates: [Option<(Quat, Vector3<f64>)>; 4],
+}
+
+/// The full trace of one run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunTrace {
+    /// Run index.
+    pub run: u32,
+    /// The precision the values were computed in (f32 traces are written with f32's digits).
+    pub precision: Precision,
+    /// Steps 1 ..= the run's last, in order.
+    pub steps: Vec<TraceStep>,
+}
+
+fn q4(s: &[f64]) -> Quat {
+    Quat([s[0], s[1], s[2], s[3]])
+}
+
+fn v3(s: &[f64]) -> Vector3<f64> {
+    Vector3::new(s[0], s[1], s[2])
+}
+
+fn truth_state(step: u32, q_bi: Quat, w_bi: Vector3<f64>, gyro_bias: Vector3<f64>) -> TruthState {
+    TruthState { step, q_bi, w_bi, gyro_bias, q_bi_gyro: q_bi }
+}
+
+impl TraceStep {
+    /// One step of the reference's `simulate_traced`.
+    pub fn from_view(p: &InstanceParams, v: &StepView) -> Self {
+        let s = v.truth;
+        let (q_bl, w_bl) = truth::relative_to_lvlh(p, s);
+        let b = v.bank;
+        let q_hat =
+            estimates_bi(p, v.t_s, &b.kf.q(), &b.ekf.q(), &b.smo.q, b.mekf.initialised.then_some(b.mekf.q));
+        let rates = [Some(b.kf.w()), Some(b.ekf.w()), b.mekf.initialised.then_some(b.mekf.w), Some(b.smo.w)];
+        Self {
+            step: s.step,
+            t_s: v.t_s,
+            q_bi: s.q_bi,
+            w_bi: s.w_bi,
+            q_bl,
+            w_bl,
+            gyro_bias: s.gyro_bias,
+            control_nm: *v.control_nm,
+            gyro: v.meas.gyro,
+            heads: v.meas.heads,
+            estimates: std::array::from_fn(|e| q_hat[e].zip(rates[e])),
+        }
+    }
+
+    /// Step `step` of a GPU pipeline trace record (`PIPELINE_TRACE_WIDTH` reals, widened to
+    /// f64): the estimates (`ESTIMATES_TRACE_WIDTH`: q and ω of KF, EKF, SMO, MEKF, then the
+    /// MEKF's initialised flag), then the truth record (truth_step.wgsl `truth_record`). The
+    /// estimators' attitudes are turned into q_BI with the reference's `estimates_bi`.
+    pub fn from_pipeline_record(p: &InstanceParams, step: u32, rec: &[f64]) -> Self {
+        let (e, tr) = rec.split_at(ESTIMATES_TRACE_WIDTH as usize);
+        assert_eq!(tr.len(), TRACE_WIDTH as usize, "a pipeline trace record");
+        let t_s = truth::time_of(p, step);
+        let s = truth_state(step, q4(&tr[0..4]), v3(&tr[4..7]), v3(&tr[26..29]));
+        let (q_bl, w_bl) = truth::relative_to_lvlh(p, &s);
+        let (kf, ekf, smo, mekf) = (q4(&e[0..4]), q4(&e[7..11]), q4(&e[14..18]), q4(&e[21..25]));
+        let mekf_on = e[28] != 0.0;
+        let q_hat = estimates_bi(p, t_s, &kf, &ekf, &smo, mekf_on.then_some(mekf));
+        let rates =
+            [Some(v3(&e[4..7])), Some(v3(&e[11..14])), mekf_on.then(|| v3(&e[25..28])), Some(v3(&e[18..21]))];
+        Self {
+            step,
+            t_s,
+            q_bi: s.q_bi,
+            w_bi: s.w_bi,
+            q_bl,
+            w_bl,
+            gyro_bias: s.gyro_bias,
+            control_nm: v3(&tr[29..32]),
+            gyro: (tr[7] != 0.0).then(|| v3(&tr[8..11])),
+            heads: std::array::from_fn(|h| (tr[11 + 5 * h] != 0.0).then(|| q4(&tr[12 + 5 * h..16 + 5 * h]))),
+            estimates: std::array::from_fn(|k| q_hat[k].zip(rates[k])),
+        }
+    }
+
+    /// Attitude error of estimator `e` against the truth, arcsec (`None` without an estimate).
+    pub fn att_err_arcsec(&self, e: usize) -> Option<f64> {
+        self.estimates[e].map(|(q, _)| q.angle_to(&self.q_bi) * ARCSEC_PER_RAD)
+    }
+
+    /// Rate error |ω̂ − ω| of estimator `e`, deg/h.
+    pub fn rate_err_deg_h(&self, e: usize) -> Option<f64> {
+        self.estimates[e].map(|(_, w)| (w - self.w_bi).norm() * DEG_PER_RAD * 3600.0)
+    }
+}
+
+/// Column names of a trace CSV (`timeseries.csv`, `attmc replay`) for `n_heads` heads.
+pub fn header(n_heads: usize) -> Vec<String> {
+    let xyz = ["x", "y", "z"];
+    let mut h: Vec<String> = ["run", "step", "t_s"].map(String::from).to_vec();
+    h.extend((0..4).map(|i| format!("q_bi_{i}")));
+    h.extend(xyz.map(|a| format!("w_bi_{a}_rad_s")));
+    h.extend((0..4).map(|i| format!("q_bl_{i}")));
+    h.extend(xyz.map(|a| format!("w_bl_{a}_rad_s")));
+    h.push("att_err_lvlh_deg".into());
+    h.extend(xyz.map(|a| format!("gyro_bias_{a}_rad_s")));
+    h.extend(xyz.map(|a| format!("control_{a}_n_m")));
+    h.extend(xyz.map(|a| format!("gyro_{a}_rad_s")));
+    for k in 0..n_heads {
+        h.extend((0..4).map(|i| format!("str{}_q_si_{i}", k + 1)));
+    }
+    for e in NAMES {
+        h.push(format!("{e}_att_err_arcsec"));
+        h.push(format!("{e}_rate_err_deg_h"));
+        h.extend((0..4).map(|i| format!("{e}_q_bi_{i}")));
+        h.extend(xyz.map(|a| format!("{e}_w_bi_{a}_rad_s")));
+    }
+    h
+}
+
+/// One step's row: quaternions in canonical sign, empty fields where a sensor produced nothing
+/// or an estimator has no estimate yet; values of an f32 trace with f32's shortest digits.
+pub fn row(run: u32, s: &TraceStep, n_heads: usize, precision: Precision) -> Vec<String> {
+    let f = |v: f64| match precision {
+        Precision::F32 => format!("{:e}", v as f32),
+        Precision::F64 => format!("{v:e}"),
+    };
+    let blank = |r: &mut Vec<String>, n: usize| r.extend(std::iter::repeat_n(String::new(), n));
+    let mut r = vec![run.to_string(), s.step.to_string(), format!("{}", s.t_s)];
+    r.extend(s.q_bi.canonical().0.iter().map(|v| f(*v)));
+    r.extend(s.w_bi.iter().map(|v| f(*v)));
+    r.extend(s.q_bl.canonical().0.iter().map(|v| f(*v)));
+    r.extend(s.w_bl.iter().map(|v| f(*v)));
+    r.push(f(s.q_bl.angle_to(&Quat::IDENTITY) * DEG_PER_RAD));
+    r.extend(s.gyro_bias.iter().map(|v| f(*v)));
+    r.extend(s.control_nm.iter().map(|v| f(*v)));
+    match s.gyro {
+        Some(g) => r.extend(g.iter().map(|v| f(*v))),
+        None => blank(&mut r, 3),
+    }
+    for k in 0..n_heads {
+        match s.heads[k] {
+            Some(q) => r.extend(q.canonical().0.iter().map(|v| f(*v))),
+            None => blank(&mut r, 4),
+        }
+    }
+    for e in 0..NAMES.len() {
+        match s.estimates[e] {
+            Some((q, w)) => {
+                r.push(f(s.att_err_arcsec(e).unwrap()));
+                r.push(f(s.rate_err_deg_h(e).unwrap()));
+                r.extend(q.canonical().0.iter().map(|v| f(*v)));
+                r.extend(w.iter().map(|v| f(*v)));
+            }
+            None => blank(&mut r, 9),
+        }
+    }
+    r
+}
+
+/// Write `t`'s rows (no header) to `w`.
+pub fn write_rows<W: std::io::Write>(
+    w: &mut csv::Writer<W>,
+    t: &RunTrace,
+    n_heads: usize,
+) -> csv::Result<()> {
+    for s in &t.steps {
+        w.write_record(row(t.run, s, n_heads, t.precision))?;
+    }
+    Ok(())
+}
+
+/// Largest |recorded − replayed| attitude error per estimator (arcsec) over the steps of run
+/// `run` in a trace CSV (`timeseries.csv`), against `replayed[k − 1]` = the errors at step k;
+/// `Ok(None)` when the file holds no row of that run. Steps where either side has no estimate
+/// are skipped; an estimate on one side only is reported as infinite.
+pub fn att_err_gap(
+    path: &std::path::Path,
+    run: u32,
+    replayed: &[[Option<f64>; 4]],
+) -> anyhow::Result<Option<[f64; 4]>> {
+    let named = |e: &dyn std::fmt::Display| anyhow::anyhow!("{}: {e}", path.display());
+    let mut rd = csv::Reader::from_path(path).map_err(|e| named(&e))?;
+    let h = rd.headers().map_err(|e| named(&e))?.clone();
+    let col =
+        |name: &str| h.iter().position(|c| c == name).ok_or_else(|| named(&format!("no column {name}")));
+    let (run_col, step_col) = (col("run")?, col("step")?);
+    let att: Vec<usize> =
+        NAMES.iter().map(|e| col(&format!("{e}_att_err_arcsec"))).collect::<Result<_, _>>()?;
+    let mut gap = [0.0f64; 4];
+    let mut seen = false;
+    for r in rd.records() {
+        let r = r.map_err(|e| named(&e))?;
+        let num = |c: usize| r[c].parse::<f64>().map_err(|e| named(&format!("column {}: {e}", &h[c])));
+        if r[run_col].parse::<u32>().ok() != Some(run) {
+            continue;
+        }
+        seen = true;
+        let k = num(step_col)? as usize;
+        let Some(rep) = k.checked_sub(1).and_then(|i| replayed.get(i)) else {
+            return Err(named(&format!("run {run} has step {k}, the replay has {}", replayed.len())));
+        };
+        for e in 0..4 {
+            let rec = if r[att[e]].is_empty() { None } else { Some(num(att[e])?) };
+            let d = match (rec, rep[e]) {
+                (Some(x), Some(y)) => (x - y).abs(),
+                (None, None) => 0.0,
+                _ => f64::INFINITY,
+            };
+            gap[e] = gap[e].max(d);
+        }
+    }
+    Ok(seen.then_some(gap))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use attmc_reference::run::simulate_traced;
+
+    /// A reference step written into the GPU's record layout decodes to the same step: the
+    /// decoder and the WGSL writers agree on every offset (the GPU parity tests then compare
+    /// the values).
+    #[test]
+    fn a_record_in_the_pipeline_layout_decodes_to_the_reference_step() {
+        let s = crate::scenario::Scenario::load("thesis-case1").unwrap();
+        let (p, _) = s.instance(3, 0).unwrap();
+        let set = crate::campaign::settings(&s);
+        let mut checked = 0;
+        simulate_traced(&p, 3, 0, &set, |v| {
+            if v.truth.step > 200 {
+                return;
+            }
+            let b = v.bank;
+            let mut rec = vec![0.0; (ESTIMATES_TRACE_WIDTH + TRACE_WIDTH) as usize];
+            rec[..7].copy_from_slice(b.kf.x.as_slice());
+            rec[7..14].copy_from_slice(b.ekf.x.as_slice());
+            rec[14..18].copy_from_slice(&b.smo.q.0);
+            rec[18..21].copy_from_slice(b.smo.w.as_slice());
+            rec[21..25].copy_from_slice(&b.mekf.q.0);
+            rec[25..28].copy_from_slice(b.mekf.w.as_slice());
+            rec[28] = f64::from(u8::from(b.mekf.initialised));
+            let tr = &mut rec[29..];
+            tr[..4].copy_from_slice(&v.truth.q_bi.0);
+            tr[4..7].copy_from_slice(v.truth.w_bi.as_slice());
+            if let Some(g) = v.meas.gyro {
+                tr[7] = 1.0;
+                tr[8..11].copy_from_slice(g.as_slice());
+            }
+            for h in 0..3 {
+                if let Some(q) = v.meas.heads[h] {
+                    tr[11 + 5 * h] = 1.0;
+                    tr[12 + 5 * h..16 + 5 * h].copy_from_slice(&q.0);
+                }
+            }
+            tr[26..29].copy_from_slice(v.truth.gyro_bias.as_slice());
+            tr[29..32].copy_from_slice(v.control_nm.as_slice());
+            assert_eq!(TraceStep::from_pipeline_record(&p, v.truth.step, &rec), TraceStep::from_view(&p, v));
+            checked += 1;
+        });
+        assert_eq!(checked, 200);
+    }
+
+    #[test]
+    fn rows_have_the_header_s_width_and_blanks_where_nothing_was_produced() {
+        // Sensors slower than the 10-Hz steps, so that some steps have no sample.
+        let mut s = crate::scenario::Scenario::load("thesis-case1").unwrap();
+        s.gyro.rate_hz = 5.0;
+        s.star_tracker.rate_hz = 1.0;
+        let (p, _) = s.instance(3, 0).unwrap();
+        let n_heads = s.star_tracker.heads.len();
+        let mut rows = Vec::new();
+        simulate_traced(&p, 3, 0, &crate::campaign::settings(&s), |v| {
+            if v.truth.step <= 20 {
+                rows.push(row(0, &TraceStep::from_view(&p, v), n_heads, Precision::F64));
+            }
+        });
+        let h = header(n_heads);
+        assert!(rows.iter().all(|r| r.len() == h.len()));
+        let col = |name: &str| h.iter().position(|c| c == name).unwrap();
+        // The MEKF has no estimate before its first star-tracker sample (step 10); the KF
+        // always has one.
+        assert_eq!(rows[0][col("mekf_att_err_arcsec")], "");
+        assert_ne!(rows[10][col("mekf_att_err_arcsec")], "");
+        assert_ne!(rows[0][col("kf_att_err_arcsec")], "");
+        assert_eq!(rows[0][col("str1_q_si_0")], "");
+        let gyro = col("gyro_x_rad_s");
+        assert!(rows.iter().any(|r| r[gyro].is_empty()) && rows.iter().any(|r| !r[gyro].is_empty()));
+        // f32 traces are written with f32's digits.
+        let st = TraceStep::from_pipeline_record(
+            &p,
+            1,
+            &vec![0.1; (ESTIMATES_TRACE_WIDTH + TRACE_WIDTH) as usize],
+        );
+        assert_eq!(row(0, &st, n_heads, Precision::F32)[col("control_x_n_m")], "1e-1");
+    }
+}
