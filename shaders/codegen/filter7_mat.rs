@@ -48,7 +48,63 @@ pub fn generate() -> String {
     for (off, m) in [(4usize, 3usize), (0, 4)] {
         update(o, off, m);
     }
+    phi(o);
     w
+}
+
+/// The filters' Φ and the KF's Φ x, written out: kf.wgsl and ekf.wgsl built them in 49-long
+/// loops (not unrolled by NIR), which kept Φ and F in memory for every later access.
+fn phi(o: &mut String) {
+    writeln!(o, "/// The KF's Φ (kf.wgsl, eq 3.7 frozen): I₇ with ½ dt coupling ω into q's vector part.")
+        .unwrap();
+    writeln!(o, "fn kf_phi(dt: real) -> array<real, 49> {{").unwrap();
+    writeln!(o, "    var phi: array<real, 49>;").unwrap();
+    for i in 0..N {
+        writeln!(o, "    phi[{}u] = real(1.0);", i * N + i).unwrap();
+    }
+    for i in 0..3 {
+        writeln!(o, "    phi[{}u] = 0.5 * dt;", (1 + i) * N + 4 + i).unwrap();
+    }
+    writeln!(
+        o,
+        "    return phi;
+}}
+"
+    )
+    .unwrap();
+    writeln!(o, "/// a·x (7×7 row-major times a 7-vector).").unwrap();
+    writeln!(o, "fn mat_vec7(a: ptr<function, array<real, 49>>, x: array<real, 7>) -> array<real, 7> {{")
+        .unwrap();
+    writeln!(o, "    var out: array<real, 7>;").unwrap();
+    for i in 0..N {
+        let t: Vec<String> = (0..N).map(|j| format!("(*a)[{}u] * x[{j}u]", i * N + j)).collect();
+        writeln!(o, "    out[{i}u] = {};", acc(&t)).unwrap();
+    }
+    writeln!(
+        o,
+        "    return out;
+}}
+"
+    )
+    .unwrap();
+    writeln!(o, "/// The EKF's Φ = I + F dt + ½ F² dt² (f2 = F²).").unwrap();
+    writeln!(
+        o,
+        "fn ekf_phi(f: ptr<function, array<real, 49>>, f2: ptr<function, array<real, 49>>, dt: real) -> array<real, 49> {{"
+    )
+    .unwrap();
+    writeln!(o, "    var phi: array<real, 49>;").unwrap();
+    for i in 0..N * N {
+        let d = if i % 8 == 0 { "real(1.0)" } else { "real(0.0)" };
+        writeln!(o, "    phi[{i}u] = {d} + (*f)[{i}u] * dt + (*f2)[{i}u] * (0.5 * dt * dt);").unwrap();
+    }
+    writeln!(
+        o,
+        "    return phi;
+}}
+"
+    )
+    .unwrap();
 }
 
 /// `filter7_update_o{off}_m{m}`: the Joseph update of ekf.wgsl's `filter7_update` for H selecting

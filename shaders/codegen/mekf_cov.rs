@@ -59,6 +59,46 @@ pub fn generate() -> String {
     }
     writeln!(o, "}}\n").unwrap();
 
+    // Φ's attitude block (mekf_step), written out as its loops computed it.
+    writeln!(
+        o,
+        "/// Φ's attitude block: I + F_rows dt + ½ (−[ω×]) F_rows dt², F_rows = [−[ω×], −I, −diag(ω)]."
+    )
+    .unwrap();
+    writeln!(o, "fn mekf_phi_block(w: vec3<real>, dt: real) -> array<real, 27> {{").unwrap();
+    writeln!(o, "    let sw = array<real, 9>(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0);").unwrap();
+    writeln!(o, "    var fr: array<real, 27>;").unwrap();
+    let axis = ["x", "y", "z"];
+    for r in 0..3 {
+        for c in 0..3 {
+            let (one, wr) = if r == c {
+                ("real(-1.0)".to_string(), format!("-w.{}", axis[r]))
+            } else {
+                ("real(0.0)".into(), "real(0.0)".into())
+            };
+            writeln!(o, "    fr[{}u] = -sw[{}u];", r * 9 + c, r * 3 + c).unwrap();
+            writeln!(o, "    fr[{}u] = {one};", r * 9 + 3 + c).unwrap();
+            writeln!(o, "    fr[{}u] = {wr};", r * 9 + 6 + c).unwrap();
+        }
+    }
+    writeln!(o, "    var blk: array<real, 27>;").unwrap();
+    for r in 0..3 {
+        for c in 0..9 {
+            let t: Vec<String> =
+                (0..3).map(|k| format!("(-sw[{}u]) * fr[{}u]", r * 3 + k, k * 9 + c)).collect();
+            let d = if r == c { "real(1.0)" } else { "real(0.0)" };
+            writeln!(
+                o,
+                "    blk[{}u] = {} * (0.5 * dt * dt) + fr[{}u] * dt + {d};",
+                r * 9 + c,
+                acc(&t),
+                r * 9 + c
+            )
+            .unwrap();
+        }
+    }
+    writeln!(o, "    return blk;\n}}\n").unwrap();
+
     // Φ P Φᵀ (mekf_propagate_covariance).
     writeln!(
         o,

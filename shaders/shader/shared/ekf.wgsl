@@ -73,10 +73,8 @@ fn ekf_model(p: TruthParamsGpu, x: array<real, 7>, u: vec3<real>) -> array<real,
 
 /// F = ∂f/∂x (eq 3.7 with the orbital-rate term), row-major 7×7.
 fn ekf_jacobian(p: TruthParamsGpu, x: array<real, 7>) -> array<real, 49> {
+    // Zero-initialised (WGSL), so only the non-zero blocks are written.
     var f: array<real, 49>;
-    for (var i = 0u; i < 49u; i = i + 1u) {
-        f[i] = 0.0;
-    }
     let q0 = x[0];
     let v = vec3<real>(x[1], x[2], x[3]);
     let w = vec3<real>(x[4], x[5], x[6]);
@@ -137,10 +135,7 @@ fn ekf_step(f: ptr<function, Filter7Gpu>, p: TruthParamsGpu, e: EstimatorParamsG
     var fj = ekf_jacobian(p, (*f).x);
     // Φ = I + F dt + ½ F² dt².
     var f2 = mul7(&fj, &fj);
-    var phi: array<real, 49>;
-    for (var i = 0u; i < 49u; i = i + 1u) {
-        phi[i] = select(real(0.0), real(1.0), i % 8u == 0u) + fj[i] * dt + f2[i] * (0.5 * dt * dt);
-    }
+    var phi = ekf_phi(&fj, &f2, dt);
     let x = (*f).x;
     let u = inp.control;
     let k1 = ekf_model(p, x, u);

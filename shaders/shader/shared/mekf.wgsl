@@ -111,26 +111,8 @@ fn mekf_step(m: ptr<function, MekfGpu>, p: TruthParamsGpu, e: EstimatorParamsGpu
             (*m).lf_a[i] = a * sc.y + b * sc.x;
             (*m).lf_b[i] = b * sc.y - a * sc.x;
         }
-        // Φ's attitude block: I + F_rows dt + ½ (−[ω×]) F_rows dt², F_rows = [−[ω×], −I, −diag(ω)].
-        let sw = array<real, 9>(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0);
-        var fr: array<real, 27>;
-        for (var r = 0u; r < 3u; r = r + 1u) {
-            for (var c = 0u; c < 3u; c = c + 1u) {
-                fr[r * 9u + c] = -sw[r * 3u + c];
-                fr[r * 9u + 3u + c] = select(real(0.0), real(-1.0), r == c);
-                fr[r * 9u + 6u + c] = select(real(0.0), -w[r], r == c);
-            }
-        }
-        var blk: array<real, 27>;
-        for (var r = 0u; r < 3u; r = r + 1u) {
-            for (var c = 0u; c < 9u; c = c + 1u) {
-                var acc: real = 0.0;
-                for (var k = 0u; k < 3u; k = k + 1u) {
-                    acc = acc + (-sw[r * 3u + k]) * fr[k * 9u + c];
-                }
-                blk[r * 9u + c] = acc * (0.5 * dt * dt) + fr[r * 9u + c] * dt + select(real(0.0), real(1.0), r == c);
-            }
-        }
+        // Φ's attitude block (generated: mekf_cov.wgsl).
+        let blk = mekf_phi_block(w, dt);
         let w0 = p.lf_omega;
         mekf_cov_propagate(m, blk, 1.0 - 0.5 * w0 * w0 * dt * dt, w0 * dt);
         let sv2 = p.sigma_v * p.sigma_v;
