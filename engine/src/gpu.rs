@@ -132,11 +132,14 @@ pub fn list_adapters() -> Vec<AdapterReport> {
 }
 
 /// Mesa's llvmpipe (lavapipe) ends a shader invocation after 65 535 loop iterations in total
-/// (its guard against infinite loops, counted over every loop of the invocation). The full
-/// pipeline runs about 4 000 per step with two heads (measured: 16 steps per dispatch pass,
-/// the 17th is cut), so on llvmpipe its dispatches are limited to this many steps; 8 leaves
-/// room for a third head. Hardware drivers have no such limit.
-pub const LLVMPIPE_PIPELINE_MAX_STEPS: u32 = 8;
+/// (its guard against infinite loops, counted over every loop of the invocation), silently.
+/// With the covariance algebra and the filters' Φ written out (shaders/codegen) the full
+/// pipeline runs 128–256 loop iterations per step with three heads (measured in session 6:
+/// a 256-step dispatch is whole, a 512-step one is cut; it was ~4 000 per step with loops,
+/// when this cap was 8), so on llvmpipe dispatches are limited to this many steps, a 4×
+/// margin for more SMO substeps or heads; tests/integration/gpu_pipeline.rs checks twice
+/// this length with three heads. Hardware drivers have no such limit.
+pub const LLVMPIPE_PIPELINE_MAX_STEPS: u32 = 64;
 
 /// Invocations per workgroup unless a caller asks otherwise.
 pub const DEFAULT_WORKGROUP_SIZE: u32 = 64;

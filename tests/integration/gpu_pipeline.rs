@@ -127,3 +127,37 @@ fn a_poisoned_instance_leaves_the_others_bit_identical() {
     // The poisoned instance itself goes non-finite (and would be flagged as diverged).
     assert!(dirty.trace[2 * per..3 * per].iter().any(|v| !v.is_finite()));
 }
+
+/// llvmpipe ends an invocation after 65 535 loop iterations in total (docs/gpu.md), silently:
+/// the engine caps its dispatches there at `LLVMPIPE_PIPELINE_MAX_STEPS`. One dispatch of
+/// twice that many steps, with three heads (more per-head loop iterations than the presets),
+/// must equal as many one-step dispatches bit for bit; on other drivers this simply checks
+/// that the dispatch length does not change a run.
+#[test]
+fn twice_the_llvmpipe_step_cap_in_one_dispatch_is_not_cut_short() {
+    use attmc::gpu::LLVMPIPE_PIPELINE_MAX_STEPS;
+    use attmc::gpu_pipeline::PipelineBatch;
+    use attmc::gpu_truth::NO_WINDOW;
+    let Some(gpu) = gpu_or_skip("twice_the_llvmpipe_step_cap_in_one_dispatch_is_not_cut_short") else {
+        return;
+    };
+    let mut s = Scenario::load("thesis-case1").unwrap();
+    let third = s.star_tracker.heads[1].clone();
+    s.star_tracker.heads.push(third);
+    let params: Vec<InstanceParams> = (0..4).map(|r| s.instance(SEED, r).unwrap().0).collect();
+    assert_eq!(params[0].star_tracker.n_heads, 3);
+    let pipeline = gpu.pipeline_wg(&attmc_shaders::PIPELINE, attmc_shaders::Precision::F32, 64).unwrap();
+    // Past the MEKF's initialisation, so every estimator runs its full step.
+    let (start, k) = (20, 2 * LLVMPIPE_PIPELINE_MAX_STEPS);
+    let run = |len: u32| {
+        let b = PipelineBatch::<f32>::new(gpu, &params, 1);
+        let mut step = 0;
+        while step < start + k {
+            let n = if step < start { 1 } else { len };
+            b.dispatch(gpu, &pipeline, SEED, 0, step, n, 64, false, NO_WINDOW).unwrap();
+            step += n;
+        }
+        format!("{:?}", b.read_banks(gpu).unwrap())
+    };
+    assert_eq!(run(k), run(1), "a {k}-step dispatch was cut short");
+}
