@@ -119,3 +119,127 @@ pub fn bytes_per_instance<R: Real>() -> usize {
         + size_of::<SmoGpu<R>>()
         + size_of::<MekfGpu<R>>()
 }
+
+/// The estimators fed the truth stage's recorded step inputs (benchmarks/kernels/, timing only).
+const SPLIT_BANK: attmc_shaders::Stage = attmc_shaders::Stage {
+    name: "split_bank",
+    source: concat!(include_str!("../kernels/split_inputs.wgsl"), include_str!("../kernels/split_bank.wgsl")),
+    entry: "main",
+};
+const SPLIT_MEKF: attmc_shaders::Stage = attmc_shaders::Stage {
+    name: "split_mekf",
+    source: concat!(include_str!("../kernels/split_inputs.wgsl"), include_str!("../kernels/split_mekf.wgsl")),
+    entry: "main",
+};
+const SPLIT_FILTERS: attmc_shaders::Stage = attmc_shaders::Stage {
+    name: "split_filters",
+    source: concat!(
+        include_str!("../kernels/split_inputs.wgsl"),
+        include_str!("../kernels/split_filters.wgsl")
+    ),
+    entry: "main",
+};
+
+/// Fused against split kernels: seconds of `n` instances × `steps` steps (after the first,
+/// which initialises the MEKF), `k` per dispatch, for [fused `pipeline`; `truth` recording the
+/// step inputs + all four estimators from them (2 dispatches per chunk); `truth` + MEKF +
+/// KF/EKF/SMO (3 per chunk); each of those kernels alone on the last chunk's inputs, repeated
+/// as often: truth, four estimators, MEKF, KF/EKF/SMO], and whether a batch of 64 stepped
+/// split (truth + four estimators) ends bit-identical to one stepped fused.
+pub fn split<R: Real>(
+    gpu: &GpuContext,
+    sc: &Scenario,
+    n: u64,
+    steps: u32,
+    k: u32,
+    wg: u32,
+) -> anyhow::Result<([f64; 7], bool)> {
+    use attmc::gpu_truth::{TRACE_WIDTH, TruthStepUniform};
+    let fused = gpu.pipeline_wg(&PIPELINE, R::PRECISION, wg)?;
+    let truth = gpu.pipeline_wg(&attmc_shaders::TRUTH, R::PRECISION, wg)?;
+    let bank = gpu.pipeline_wg(&SPLIT_BANK, R::PRECISION, wg)?;
+    let mekf = gpu.pipeline_wg(&SPLIT_MEKF, R::PRECISION, wg)?;
+    let filters = gpu.pipeline_wg(&SPLIT_FILTERS, R::PRECISION, wg)?;
+    let k = gpu.pipeline_chunk(k).min(steps.max(1));
+    // One chunk's dispatches on a batch: 0 fused, 1 truth, 2 four estimators, 3 MEKF, 4 filters.
+    let run = |batch: &PipelineBatch<R>, rec: &wgpu::Buffer, count: usize, which: usize, s: u32, kk: u32| {
+        let u = TruthStepUniform {
+            key: attmc_reference::rng::seed_key(SEED),
+            run_base: 0,
+            step0: s,
+            n_steps: kk,
+            count: count as u32,
+            trace: 1,
+            window_start: NO_WINDOW,
+        };
+        let ub = gpu.uniform("split.u", bytemuck::bytes_of(&u));
+        let b = batch.buffers();
+        let (pipe, entries): (&wgpu::ComputePipeline, Vec<(u32, &wgpu::Buffer)>) = match which {
+            1 => (&truth, vec![(0, &ub), (1, b[0]), (2, b[2]), (3, rec)]),
+            2 => (&bank, vec![(0, &ub), (1, b[0]), (2, b[1]), (3, rec), (4, b[3]), (5, b[4]), (6, b[5])]),
+            3 => (&mekf, vec![(0, &ub), (1, b[0]), (2, b[1]), (3, rec), (4, b[5])]),
+            _ => (&filters, vec![(0, &ub), (1, b[0]), (2, b[1]), (3, rec), (4, b[3]), (5, b[4])]),
+        };
+        let bind = gpu.bind(pipe, &entries);
+        gpu.dispatch_1d_wg(pipe, &bind, count as u32, wg);
+    };
+    let inputs = |count: usize| {
+        gpu.storage("split.inputs", (count * k as usize * TRACE_WIDTH * std::mem::size_of::<R>()) as u64)
+    };
+    // Same results? 64 instances, fused against truth + four estimators.
+    let p64 = params(sc, 0, 64.min(n))?;
+    let (a, b) = (PipelineBatch::<R>::new(gpu, &p64, 1), PipelineBatch::<R>::new(gpu, &p64, 1));
+    let rec64 = inputs(p64.len());
+    for batch in [&a, &b] {
+        batch.dispatch(gpu, &fused, SEED, 0, 0, 1, wg, false, NO_WINDOW)?;
+    }
+    let mut s = 1;
+    while s < 1 + steps {
+        let kk = k.min(1 + steps - s);
+        a.dispatch(gpu, &fused, SEED, 0, s, kk, wg, false, NO_WINDOW)?;
+        run(&b, &rec64, p64.len(), 1, s, kk);
+        run(&b, &rec64, p64.len(), 2, s, kk);
+        s += kk;
+    }
+    let same = format!("{:?}", a.read_banks(gpu)?) == format!("{:?}", b.read_banks(gpu)?);
+    // The MEKF and filter kernels' first dispatch (llvmpipe compiles there), outside the clock.
+    run(&b, &rec64, p64.len(), 3, 1, 1);
+    run(&b, &rec64, p64.len(), 4, 1, 1);
+    gpu.wait()?;
+    // Timings on n instances.
+    let p = params(sc, 0, n)?;
+    let batch = PipelineBatch::<R>::new(gpu, &p, 1);
+    let rec = inputs(p.len());
+    batch.dispatch(gpu, &fused, SEED, 0, 0, 1, wg, false, NO_WINDOW)?;
+    gpu.wait()?;
+    let chunks = steps.div_ceil(k);
+    let time = |kinds: &[usize], fixed: bool| -> anyhow::Result<f64> {
+        let t0 = Instant::now();
+        let mut s = 1;
+        for _ in 0..chunks {
+            let kk = k.min(1 + steps - s);
+            for &w in kinds {
+                if w == 0 {
+                    batch.dispatch(gpu, &fused, SEED, 0, s, kk, wg, false, NO_WINDOW)?;
+                } else {
+                    run(&batch, &rec, p.len(), w, if fixed { 1 } else { s }, kk);
+                }
+            }
+            if !fixed {
+                s += kk;
+            }
+        }
+        gpu.wait()?;
+        Ok(t0.elapsed().as_secs_f64())
+    };
+    let out = [
+        time(&[0], false)?,
+        time(&[1, 2], false)?,
+        time(&[1, 3, 4], false)?,
+        time(&[1], true)?,
+        time(&[2], true)?,
+        time(&[3], true)?,
+        time(&[4], true)?,
+    ];
+    Ok((out, same))
+}

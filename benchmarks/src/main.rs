@@ -42,7 +42,7 @@ struct Args {
     /// Steps of the stage section.
     #[arg(long, default_value_t = 32)]
     stage_steps: u32,
-    /// Steps per dispatch in the scaling sweep (capped at 8 on llvmpipe: docs/gpu.md).
+    /// Steps per dispatch in the scaling sweep (capped at 64 on llvmpipe: docs/gpu.md).
     #[arg(long, default_value_t = 256)]
     chunk: u32,
     /// Workgroup sizes to compare (each one compiles the pipeline again: minutes on llvmpipe
@@ -68,8 +68,12 @@ struct Args {
     /// Simulated seconds per Basilisk run.
     #[arg(long, default_value_t = 600.0)]
     basilisk_duration_s: f64,
-    /// Sections to run (scaling, stage, dispatch, workgroup, campaign, peer).
-    #[arg(long, value_delimiter = ',', default_value = "scaling,stage,dispatch,workgroup,campaign,peer")]
+    /// Sections to run (scaling, stage, dispatch, workgroup, split, campaign, peer).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "scaling,stage,dispatch,workgroup,split,campaign,peer"
+    )]
     sections: Vec<String>,
     /// Do not open a GPU adapter.
     #[arg(long)]
@@ -364,6 +368,26 @@ fn main() -> anyhow::Result<()> {
                         bytes,
                         note,
                     );
+                }
+            }
+            if prec == Precision::F32 && on("split") {
+                // Fused against split kernels (truth recording the step inputs, then the
+                // estimators from them): 10 × the stage instances, 64 steps.
+                let (n, steps) = (10 * a.stage_n, 64u32);
+                let k = gpu.pipeline_chunk(a.chunk).min(steps);
+                let (secs, same) = by_precision!(prec, gpu::split(gpu, &sc, n, steps, k, wg0))?;
+                let names = [
+                    "fused pipeline",
+                    "truth + 4 estimators",
+                    "truth + MEKF + filters",
+                    "truth (records inputs)",
+                    "4 estimators (inputs)",
+                    "MEKF (inputs)",
+                    "KF+EKF+SMO (inputs)",
+                ];
+                for (w, s) in names.iter().zip(secs) {
+                    let note = format!("split bit-identical to fused: {same}");
+                    o.add("split", w, &name, pname, 0, (wg0, k), (n, steps.into(), s), 0, note);
                 }
             }
         }

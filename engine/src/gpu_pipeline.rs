@@ -237,6 +237,13 @@ impl<R: Real> PipelineBatch<R> {
         Ok(bytemuck::cast_slice::<u8, R>(&bytes).iter().map(|v| v.to_f64()).collect())
     }
 
+    /// Every buffer: params, est_params, states, filters, smos, mekfs, accs (the stage's
+    /// bindings 1 … 7), for kernels that share them (the benchmarks' split kernels).
+    pub fn buffers(&self) -> [&wgpu::Buffer; 7] {
+        let b = &self.bufs;
+        [&b[0], &b[1], &b[2], &b[3], &b[4], &b[5], &b[6]]
+    }
+
     /// The buffers the `run` stage reads and writes: params, states, filters, smos, mekfs,
     /// accs (its bindings 1 … 6).
     pub fn run_stage_buffers(&self) -> [&wgpu::Buffer; 6] {

@@ -68,11 +68,10 @@ pub fn generate() -> String {
     writeln!(o, "fn mekf_phi_block(w: vec3<real>, dt: real) -> array<real, 27> {{").unwrap();
     writeln!(o, "    let sw = array<real, 9>(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0);").unwrap();
     writeln!(o, "    var fr: array<real, 27>;").unwrap();
-    let axis = ["x", "y", "z"];
-    for r in 0..3 {
+    for (r, axis) in ["x", "y", "z"].iter().enumerate() {
         for c in 0..3 {
             let (one, wr) = if r == c {
-                ("real(-1.0)".to_string(), format!("-w.{}", axis[r]))
+                ("real(-1.0)".to_string(), format!("-w.{axis}"))
             } else {
                 ("real(0.0)".into(), "real(0.0)".into())
             };

@@ -38,13 +38,24 @@ fn filter7_update_all(f: ptr<function, Filter7Gpu>, p: TruthParamsGpu, tuning: a
         let res = inp.gyro - filter7_w(f);
         filter7_update_o4_m3(f, tuning[3], vec4<real>(res, 0.0));
     }
-    for (var h = 0u; h < u32(p.n_heads); h = h + 1u) {
-        if (inp.has_head[h]) {
-            let q_m = match_hemisphere(body_lvlh_attitude(p, h, inp.heads[h], inp.t), filter7_q(f));
-            filter7_update_o0_m4(f, tuning[4], q_m - filter7_q(f));
-            filter7_renormalise(f);
-        }
+    // Heads 0, 1, 2 written out, each head index a literal (see truth_advance).
+    let nh = u32(p.n_heads);
+    if (nh > 0u && inp.has_head[0]) {
+        filter7_head_update(f, p, tuning[4], 0u, inp.heads[0], inp.t);
     }
+    if (nh > 1u && inp.has_head[1]) {
+        filter7_head_update(f, p, tuning[4], 1u, inp.heads[1], inp.t);
+    }
+    if (nh > 2u && inp.has_head[2]) {
+        filter7_head_update(f, p, tuning[4], 2u, inp.heads[2], inp.t);
+    }
+}
+
+/// Head h's update of q by its q_BL (R = r·I).
+fn filter7_head_update(f: ptr<function, Filter7Gpu>, p: TruthParamsGpu, r: real, h: u32, q_si: vec4<real>, t: real) {
+    let q_m = match_hemisphere(body_lvlh_attitude(p, h, q_si, t), filter7_q(f));
+    filter7_update_o0_m4(f, r, q_m - filter7_q(f));
+    filter7_renormalise(f);
 }
 
 /// P += Q: q_quat·dt on q, q_rate·dt on ω.

@@ -55,13 +55,21 @@ fn match_hemisphere(q: vec4<real>, reference: vec4<real>) -> vec4<real> {
 
 /// Mean of the available heads' q_BL (hemisphere-aligned, normalised); w = 0 marks none.
 fn mean_body_lvlh(p: TruthParamsGpu, inp: StepInputs, reference: vec4<real>) -> vec4<real> {
+    // Heads 0, 1, 2 written out, each head index a literal (see truth_advance).
     var sum = vec4<real>(0.0, 0.0, 0.0, 0.0);
     var n = 0u;
-    for (var h = 0u; h < u32(p.n_heads); h = h + 1u) {
-        if (inp.has_head[h]) {
-            sum = sum + match_hemisphere(body_lvlh_attitude(p, h, inp.heads[h], inp.t), reference);
-            n = n + 1u;
-        }
+    let nh = u32(p.n_heads);
+    if (nh > 0u && inp.has_head[0]) {
+        sum = sum + match_hemisphere(body_lvlh_attitude(p, 0u, inp.heads[0], inp.t), reference);
+        n = n + 1u;
+    }
+    if (nh > 1u && inp.has_head[1]) {
+        sum = sum + match_hemisphere(body_lvlh_attitude(p, 1u, inp.heads[1], inp.t), reference);
+        n = n + 1u;
+    }
+    if (nh > 2u && inp.has_head[2]) {
+        sum = sum + match_hemisphere(body_lvlh_attitude(p, 2u, inp.heads[2], inp.t), reference);
+        n = n + 1u;
     }
     if (n == 0u) {
         return vec4<real>(0.0, 0.0, 0.0, 0.0);

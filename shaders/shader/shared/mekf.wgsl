@@ -121,9 +121,15 @@ fn mekf_step(m: ptr<function, MekfGpu>, p: TruthParamsGpu, e: EstimatorParamsGpu
         mekf_cov_add_q(m, sv2 * dt + su2 * dt * dt * dt / 3.0, -0.5 * su2 * dt * dt, su2 * dt, qm);
     }
     let rate = norm3(v3((*m).w));
-    for (var h = 0u; h < min(u32(p.n_heads), 3u); h = h + 1u) {
-        if (inp.has_head[h]) {
-            mekf_head_update(m, p, h, inp.heads[h], rate);
-        }
+    // Heads 0, 1, 2 written out, each head index a literal (see truth_advance).
+    let nh = min(u32(p.n_heads), 3u);
+    if (nh > 0u && inp.has_head[0]) {
+        mekf_head_update(m, p, 0u, inp.heads[0], rate);
+    }
+    if (nh > 1u && inp.has_head[1]) {
+        mekf_head_update(m, p, 1u, inp.heads[1], rate);
+    }
+    if (nh > 2u && inp.has_head[2]) {
+        mekf_head_update(m, p, 2u, inp.heads[2], rate);
     }
 }

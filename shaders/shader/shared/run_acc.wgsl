@@ -59,6 +59,17 @@ fn max_like_rust(a: real, b: real) -> real {
     return max(a, b);
 }
 
+/// Head h's thesis misalignment residual for estimator e, summed (run.rs `add_residuals`).
+fn run_window_residual(acc: ptr<function, RunAccGpu>, e: u32, h: u32, q_si: vec4<real>, q_s0b: vec4<real>, q_hat: vec4<real>) {
+    let pred = quat_mul(q_s0b, q_hat);
+    let r = quat_canonical(quat_mul(q_si, quat_conj(pred))).yzw * 2.0;
+    let b = (e * 2u + h) * 3u;
+    (*acc).mis_sum[b] = (*acc).mis_sum[b] + r.x;
+    (*acc).mis_sum[b + 1u] = (*acc).mis_sum[b + 1u] + r.y;
+    (*acc).mis_sum[b + 2u] = (*acc).mis_sum[b + 2u] + r.z;
+    (*acc).mis_n[e * 2u + h] = (*acc).mis_n[e * 2u + h] + 1.0;
+}
+
 /// One estimator's part of a window step (run.rs `add_residuals` and `add_step_errors` for
 /// estimator `e`): the thesis misalignment residual (eq 4.6)
 /// 2 vec(canonical(q_SI,m ⊗ (q_S0←B ⊗ q̂_BI)⁻¹)) of every measured calibrated head, and the
@@ -77,16 +88,12 @@ fn run_window_estimator(
         (*acc).has_prev[e] = 0.0;
         return;
     }
-    for (var h = 0u; h < 2u; h = h + 1u) {
-        if (h < u32(p.n_heads) && inp.has_head[h]) {
-            let pred = quat_mul(v4(p.heads[h].q_s0b), q_hat);
-            let r = quat_canonical(quat_mul(inp.heads[h], quat_conj(pred))).yzw * 2.0;
-            let b = (e * 2u + h) * 3u;
-            (*acc).mis_sum[b] = (*acc).mis_sum[b] + r.x;
-            (*acc).mis_sum[b + 1u] = (*acc).mis_sum[b + 1u] + r.y;
-            (*acc).mis_sum[b + 2u] = (*acc).mis_sum[b + 2u] + r.z;
-            (*acc).mis_n[e * 2u + h] = (*acc).mis_n[e * 2u + h] + 1.0;
-        }
+    // The two calibrated heads written out, each head index a literal (see truth_advance).
+    if (0u < u32(p.n_heads) && inp.has_head[0]) {
+        run_window_residual(acc, e, 0u, inp.heads[0], v4(p.heads[0].q_s0b), q_hat);
+    }
+    if (1u < u32(p.n_heads) && inp.has_head[1]) {
+        run_window_residual(acc, e, 1u, inp.heads[1], v4(p.heads[1].q_s0b), q_hat);
     }
     let err = quat_to_rotvec(quat_mul(q_true, quat_conj(quat_normalize(q_hat))));
     if ((*acc).has_prev[e] != 0.0) {

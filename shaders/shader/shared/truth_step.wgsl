@@ -74,10 +74,21 @@ fn truth_advance(p: TruthParamsGpu, c: ptr<function, TruthCarry>, k: u32, key: v
     if (k1 % u32(p.str_period_steps) == 0u) {
         let rate = norm3((*c).w);
         if (p.max_rate < 0.0 || rate <= p.max_rate) {
-            for (var h = 0u; h < u32(p.n_heads); h = h + 1u) {
-                let ctx = StreamCtx(key, run, STREAM_STR_HEAD0 + h);
-                inp.has_head[h] = true;
-                inp.heads[h] = str_measure(p, h, (*c).q, rate, inp.t, ctx, k1);
+            // Heads 0, 1, 2 written out (MAX_HEADS = 3) so that each head index is a literal:
+            // a run-time h makes naga copy `p.heads` to a local array indexed lane by lane on
+            // llvmpipe (docs/gpu.md).
+            let nh = u32(p.n_heads);
+            if (nh > 0u) {
+                inp.has_head[0] = true;
+                inp.heads[0] = str_measure(p, 0u, (*c).q, rate, inp.t, StreamCtx(key, run, STREAM_STR_HEAD0), k1);
+            }
+            if (nh > 1u) {
+                inp.has_head[1] = true;
+                inp.heads[1] = str_measure(p, 1u, (*c).q, rate, inp.t, StreamCtx(key, run, STREAM_STR_HEAD0 + 1u), k1);
+            }
+            if (nh > 2u) {
+                inp.has_head[2] = true;
+                inp.heads[2] = str_measure(p, 2u, (*c).q, rate, inp.t, StreamCtx(key, run, STREAM_STR_HEAD0 + 2u), k1);
             }
         }
     }
