@@ -243,3 +243,17 @@ pub fn split<R: Real>(
     ];
     Ok((out, same))
 }
+
+#[cfg(test)]
+mod tests {
+    /// The split section's kernels compose and pass naga's validation in both precisions (no
+    /// device needed), like the product stages in attmc-shaders' own tests.
+    #[test]
+    fn split_kernels_validate_in_both_precisions() {
+        for stage in [super::SPLIT_BANK, super::SPLIT_MEKF, super::SPLIT_FILTERS] {
+            for p in [attmc_shaders::Precision::F32, attmc_shaders::Precision::F64] {
+                attmc_shaders::validate(&stage, p).unwrap_or_else(|e| panic!("{} {p:?}: {e}", stage.name));
+            }
+        }
+    }
+}
