@@ -263,6 +263,17 @@ pub fn headline(records: &[RunRecord]) -> Vec<Headline> {
         .collect()
 }
 
+/// `gpu`, or else the adapter opened into `owned` (the best one, as `GpuContext::new` picks).
+fn given_or_opened<'a>(
+    gpu: Option<&'a crate::gpu::GpuContext>,
+    owned: &'a mut Option<crate::gpu::GpuContext>,
+) -> Result<&'a crate::gpu::GpuContext, CampaignError> {
+    match gpu {
+        Some(g) => Ok(g),
+        None => Ok(owned.insert(crate::gpu::GpuContext::new()?)),
+    }
+}
+
 /// Where a campaign runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Backend {
@@ -337,14 +348,8 @@ impl Campaign {
                 Ok(RunTrace { run, precision: attmc_shaders::Precision::F64, steps })
             }
             Backend::Gpu => {
-                let owned;
-                let gpu = match gpu {
-                    Some(g) => g,
-                    None => {
-                        owned = crate::gpu::GpuContext::new()?;
-                        &owned
-                    }
-                };
+                let mut owned = None;
+                let gpu = given_or_opened(gpu, &mut owned)?;
                 use crate::gpu_pipeline::{PIPELINE_TRACE_WIDTH, run_pipeline};
                 let o = &self.gpu_options;
                 let d = crate::gpu_truth::Dispatch {
@@ -386,14 +391,8 @@ impl Campaign {
                 })
             }
             Backend::Gpu => {
-                let owned;
-                let gpu = match gpu {
-                    Some(g) => g,
-                    None => {
-                        owned = crate::gpu::GpuContext::new()?;
-                        &owned
-                    }
-                };
+                let mut owned = None;
+                let gpu = given_or_opened(gpu, &mut owned)?;
                 use crate::gpu_campaign::run_gpu;
                 let (s, r, o) = (&self.scenario, self.runs.clone(), &self.gpu_options);
                 let (stats, records) = match self.precision {
