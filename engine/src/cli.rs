@@ -72,9 +72,10 @@ enum ScenarioCmd {
 /// Where a campaign runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 enum Backend {
-    /// A hardware GPU when there is one; otherwise the reference on the CPU, which on a machine
-    /// with only software Vulkan (llvmpipe) is faster than the WGSL pipeline there (measured 7×
-    /// at 512 runs, ~200× for one run; benchmarks/README.md).
+    /// A hardware GPU when there is one; otherwise the reference on the CPU: on a machine with
+    /// only software Vulkan (llvmpipe) a whole campaign is no faster there (256 runs × 30 s:
+    /// CPU 9.1e4, llvmpipe f64 9.3e4, f32 6.3e4 instance-steps/s) and its shaders take minutes
+    /// to compile the first time (benchmarks/README.md).
     Auto,
     /// The f64 reference models on all CPU cores.
     Cpu,
