@@ -3,6 +3,7 @@
 //! backend ran the campaign: the GPU's own pipeline trace (shaders/pipeline.wgsl, decoded
 //! here) or the f64 reference (run.rs `simulate_traced`).
 
+use attmc_reference::bank::Bank;
 use attmc_reference::bank::NAMES;
 use attmc_reference::constants::{
     ARCSEC_PER_RAD, DEG_PER_RAD, ESTIMATES_TRACE_WIDTH, MAX_HEADS, TRACE_WIDTH,
@@ -11,7 +12,7 @@ use attmc_reference::nalgebra::Vector3;
 use attmc_reference::params::InstanceParams;
 use attmc_reference::quaternion::Quat;
 use attmc_reference::run::{StepView, estimates_bi};
-use attmc_reference::truth::{self, TruthState};
+use attmc_reference::truth::{self, Measurements, TruthState};
 use attmc_shaders::Precision;
 
 /// One step of a run: the truth after the step, what the sensors put out at its end, the
@@ -129,6 +130,43 @@ impl TraceStep {
     pub fn rate_err_deg_h(&self, e: usize) -> Option<f64> {
         self.estimates[e].map(|(_, w)| (w - self.w_bi).norm() * DEG_PER_RAD * 3600.0)
     }
+}
+
+/// A reference step in the truth-record layout (TRACE_WIDTH reals): the host twin of
+/// truth_step.wgsl `truth_record`, which [`TraceStep::from_pipeline_record`] decodes.
+pub fn truth_record(s: &TruthState, control_nm: &Vector3<f64>, meas: &Measurements) -> Vec<f64> {
+    let mut r = vec![0.0; TRACE_WIDTH as usize];
+    r[..4].copy_from_slice(&s.q_bi.0);
+    r[4..7].copy_from_slice(s.w_bi.as_slice());
+    if let Some(g) = meas.gyro {
+        r[7] = 1.0;
+        r[8..11].copy_from_slice(g.as_slice());
+    }
+    for (h, head) in meas.heads.iter().enumerate() {
+        if let Some(q) = head {
+            r[11 + 5 * h] = 1.0;
+            r[12 + 5 * h..16 + 5 * h].copy_from_slice(&q.0);
+        }
+    }
+    r[26..29].copy_from_slice(s.gyro_bias.as_slice());
+    r[29..32].copy_from_slice(control_nm.as_slice());
+    r
+}
+
+/// A reference step in the pipeline trace layout (PIPELINE_TRACE_WIDTH reals): the bank's
+/// states (ESTIMATES_TRACE_WIDTH: q and ω of KF, EKF, SMO, MEKF, the MEKF's initialised
+/// flag), then [`truth_record`]; the host twin of pipeline.wgsl's trace writes.
+pub fn pipeline_record(b: &Bank, s: &TruthState, control_nm: &Vector3<f64>, meas: &Measurements) -> Vec<f64> {
+    let mut r = vec![0.0; ESTIMATES_TRACE_WIDTH as usize];
+    r[..7].copy_from_slice(b.kf.x.as_slice());
+    r[7..14].copy_from_slice(b.ekf.x.as_slice());
+    r[14..18].copy_from_slice(&b.smo.q.0);
+    r[18..21].copy_from_slice(b.smo.w.as_slice());
+    r[21..25].copy_from_slice(&b.mekf.q.0);
+    r[25..28].copy_from_slice(b.mekf.w.as_slice());
+    r[28] = f64::from(u8::from(b.mekf.initialised));
+    r.extend(truth_record(s, control_nm, meas));
+    r
 }
 
 /// Column names of a trace CSV (`timeseries.csv`, `attmc replay`) for `n_heads` heads.
@@ -255,9 +293,8 @@ mod tests {
     use super::*;
     use attmc_reference::run::simulate_traced;
 
-    /// A reference step written into the GPU's record layout decodes to the same step: the
-    /// decoder and the WGSL writers agree on every offset (the GPU parity tests then compare
-    /// the values).
+    /// A reference step encoded in the GPU's record layout (`pipeline_record`) decodes to the
+    /// same step; the GPU parity tests compare the WGSL writers' records with the same encoder.
     #[test]
     fn a_record_in_the_pipeline_layout_decodes_to_the_reference_step() {
         let s = crate::scenario::Scenario::load("thesis-case1").unwrap();
@@ -268,30 +305,7 @@ mod tests {
             if v.truth.step > 200 {
                 return;
             }
-            let b = v.bank;
-            let mut rec = vec![0.0; (ESTIMATES_TRACE_WIDTH + TRACE_WIDTH) as usize];
-            rec[..7].copy_from_slice(b.kf.x.as_slice());
-            rec[7..14].copy_from_slice(b.ekf.x.as_slice());
-            rec[14..18].copy_from_slice(&b.smo.q.0);
-            rec[18..21].copy_from_slice(b.smo.w.as_slice());
-            rec[21..25].copy_from_slice(&b.mekf.q.0);
-            rec[25..28].copy_from_slice(b.mekf.w.as_slice());
-            rec[28] = f64::from(u8::from(b.mekf.initialised));
-            let tr = &mut rec[29..];
-            tr[..4].copy_from_slice(&v.truth.q_bi.0);
-            tr[4..7].copy_from_slice(v.truth.w_bi.as_slice());
-            if let Some(g) = v.meas.gyro {
-                tr[7] = 1.0;
-                tr[8..11].copy_from_slice(g.as_slice());
-            }
-            for h in 0..3 {
-                if let Some(q) = v.meas.heads[h] {
-                    tr[11 + 5 * h] = 1.0;
-                    tr[12 + 5 * h..16 + 5 * h].copy_from_slice(&q.0);
-                }
-            }
-            tr[26..29].copy_from_slice(v.truth.gyro_bias.as_slice());
-            tr[29..32].copy_from_slice(v.control_nm.as_slice());
+            let rec = pipeline_record(v.bank, v.truth, v.control_nm, v.meas);
             assert_eq!(TraceStep::from_pipeline_record(&p, v.truth.step, &rec), TraceStep::from_view(&p, v));
             checked += 1;
         });

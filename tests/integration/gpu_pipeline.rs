@@ -29,15 +29,8 @@ fn reference_trace(params: &[InstanceParams], steps: u32) -> Vec<f64> {
             let inputs =
                 StepInputs { t_s: truth::time_of(p, s.step), control_nm: u, gyro: m.gyro, heads: m.heads };
             b.step(p, &inputs);
-            let rec = &mut out[(i * steps as usize + j) * w..][..w];
-            rec[..7].copy_from_slice(b.kf.x.as_slice());
-            rec[7..14].copy_from_slice(b.ekf.x.as_slice());
-            rec[14..18].copy_from_slice(&b.smo.q.0);
-            rec[18..21].copy_from_slice(b.smo.w.as_slice());
-            rec[21..25].copy_from_slice(&b.mekf.q.0);
-            rec[25..28].copy_from_slice(b.mekf.w.as_slice());
-            rec[28] = if b.mekf.initialised { 1.0 } else { 0.0 };
-            // The truth record (rec[29..]) is checked in gpu_trace.rs.
+            out[(i * steps as usize + j) * w..][..w]
+                .copy_from_slice(&attmc::trace::pipeline_record(&b, &s, &u, &m));
         }
     }
     out

@@ -23,21 +23,8 @@ fn reference_trace(params: &[InstanceParams], steps: u32) -> Vec<f64> {
         for j in 0..steps as usize {
             let u = truth::control_torque(p, &s, None);
             let m = truth::step(p, &mut s, &u, &rng);
-            let rec = &mut out[(i * steps as usize + j) * TRACE_WIDTH..][..TRACE_WIDTH];
-            rec[..4].copy_from_slice(&s.q_bi.0);
-            rec[4..7].copy_from_slice(s.w_bi.as_slice());
-            if let Some(g) = m.gyro {
-                rec[7] = 1.0;
-                rec[8..11].copy_from_slice(g.as_slice());
-            }
-            for h in 0..3 {
-                if let Some(q) = m.heads[h] {
-                    rec[11 + 5 * h] = 1.0;
-                    rec[12 + 5 * h..16 + 5 * h].copy_from_slice(&q.0);
-                }
-            }
-            rec[26..29].copy_from_slice(s.gyro_bias.as_slice());
-            rec[29..32].copy_from_slice(u.as_slice());
+            out[(i * steps as usize + j) * TRACE_WIDTH..][..TRACE_WIDTH]
+                .copy_from_slice(&attmc::trace::truth_record(&s, &u, &m));
         }
     }
     out
