@@ -413,10 +413,11 @@ fn main() -> anyhow::Result<()> {
             c.backend = backend;
             c.precision = prec;
             if backend == attmc::campaign::Backend::Gpu {
-                // Compile the pipeline, run and metrics stages outside the clock: one run of
-                // one logged interval.
+                // Compile the pipeline, run and metrics stages outside the clock: the same runs
+                // for one logged interval. A warm-up of one run left 4–5 s inside the clock
+                // whenever Mesa's cache was cold for the run stage (session 7, lavapipe f32:
+                // 5.4 and 6.2 s, then 0.9–1.1 s on rerun); with all the runs, 1.0–1.2 s.
                 let mut warm = c.clone();
-                warm.runs = 0..1;
                 warm.scenario.duration_s = csc.log_interval_s;
                 let t0 = Instant::now();
                 warm.run(gpu.as_ref(), |_| {})?;
