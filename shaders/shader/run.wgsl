@@ -168,6 +168,26 @@ fn run_nees7(f: ptr<function, Filter7Gpu>, q_true: vec4<real>, w_true: vec3<real
     return run_form6(run_cov6(f, t), e);
 }
 
+/// Head h's part of the MEKF error vector at work[e …] (run.rs `metrics_at`): the misalignment
+/// error against run.rs `true_misalignment`, rotvec(q_bias ⊗ q_mis) in sensor axes, and the
+/// low-frequency oscillator error against the true (a, b) = A (sin, cos)(ω0 t + φ) (`lf_arg` =
+/// ω0 t); returns the misalignment error in arcseconds. `h` is a literal at every call.
+fn run_mekf_head_errors(i: u32, h: u32, head: HeadGpu, lf_arg: real, e: u32) -> real {
+    let tm = quat_to_rotvec(quat_mul(v4(head.q_bias), v4(head.q_mis)));
+    var dm = vec3<real>(0.0, 0.0, 0.0);
+    for (var k = 0u; k < 3u; k = k + 1u) {
+        dm[k] = tm[k] - mekfs[i].mis[3u * h + k];
+        work[e + 9u + 3u * h + k] = dm[k];
+    }
+    for (var k = 0u; k < 3u; k = k + 1u) {
+        let sc = sincos_real(lf_arg + head.lf_phase[k]);
+        let amp = head.lf_amplitude[k];
+        work[e + MEKF_LF0 + 6u * h + k] = amp * sc.x - mekfs[i].lf_a[3u * h + k];
+        work[e + MEKF_LF0 + 6u * h + 3u + k] = amp * sc.y - mekfs[i].lf_b[3u * h + k];
+    }
+    return norm3(dm) * ARCSEC_PER_RAD;
+}
+
 /// The metric values of instance i at logged step `step` (run.rs `metrics_at`); NaN where not
 /// defined.
 fn run_metrics(
@@ -212,23 +232,15 @@ fn run_metrics(
             work[e + 3u + k] = db[k];
             work[e + 6u + k] = dk[k];
         }
+        // The calibrated heads written out, each head index a literal: a run-time index
+        // `p.heads[h]` made naga copy the parameters into a local array that llvmpipe indexes
+        // lane by lane (lavapipe f32 campaign 1.3 s → 0.35 s with the loop removed, session 7).
         var mis_err = array<real, 2>(nan, nan);
-        for (var h = 0u; h < min(MEKF_CAL_HEADS, u32(p.n_heads)); h = h + 1u) {
-            // run.rs `true_misalignment`: rotvec(q_bias ⊗ q_mis) in sensor axes.
-            let tm = quat_to_rotvec(quat_mul(v4(p.heads[h].q_bias), v4(p.heads[h].q_mis)));
-            var dm = vec3<real>(0.0, 0.0, 0.0);
-            for (var k = 0u; k < 3u; k = k + 1u) {
-                dm[k] = tm[k] - mekfs[i].mis[3u * h + k];
-                work[e + 9u + 3u * h + k] = dm[k];
-            }
-            mis_err[h] = norm3(dm) * ARCSEC_PER_RAD;
-            // The true low-frequency oscillator (a, b) = A (sin, cos)(ω0 t + φ).
-            for (var k = 0u; k < 3u; k = k + 1u) {
-                let sc = sincos_real(p.lf_omega * t + p.heads[h].lf_phase[k]);
-                let amp = p.heads[h].lf_amplitude[k];
-                work[e + MEKF_LF0 + 6u * h + k] = amp * sc.x - mekfs[i].lf_a[3u * h + k];
-                work[e + MEKF_LF0 + 6u * h + 3u + k] = amp * sc.y - mekfs[i].lf_b[3u * h + k];
-            }
+        if (0u < MEKF_CAL_HEADS && 0u < u32(p.n_heads)) {
+            mis_err[0] = run_mekf_head_errors(i, 0u, p.heads[0], p.lf_omega * t, e);
+        }
+        if (1u < MEKF_CAL_HEADS && 1u < u32(p.n_heads)) {
+            mis_err[1] = run_mekf_head_errors(i, 1u, p.heads[1], p.lf_omega * t, e);
         }
         for (var k = 0u; k < 729u; k = k + 1u) {
             work[w + k] = mekfs[i].p[k];
