@@ -33,6 +33,10 @@ struct Args {
     /// Instance-steps per scaling point: each point runs clamp(work / N, 2, 64) steps.
     #[arg(long, default_value_t = 200_000.0)]
     work: f64,
+    /// Largest N at which the scaling sweep also times the reference (all N by default; on a
+    /// real GPU, large N with many steps would take the single-threaded reference minutes).
+    #[arg(long, default_value_t = u64::MAX, hide_default_value = true)]
+    reference_max_n: u64,
     /// GPU precisions to time (f64 only where the adapter offers SHADER_F64).
     #[arg(long, value_delimiter = ',', default_value = "f32,f64")]
     precision: Vec<String>,
@@ -194,7 +198,7 @@ fn main() -> anyhow::Result<()> {
 
     // Reference: full pipeline against N.
     let ref_bytes = reference::bytes_per_instance();
-    for &n in a.n.iter().filter(|_| on("scaling")) {
+    for &n in a.n.iter().filter(|&&n| on("scaling") && n <= a.reference_max_n) {
         let steps = steps_for(a.work, n);
         for (backend, par, th) in [("reference-1-thread", false, 1), ("reference-all-threads", true, threads)]
         {
@@ -521,6 +525,16 @@ fn ratios(o: &Out) -> Vec<String> {
                 g.instance_steps_per_s / r
             ));
         }
+    }
+    // The absolute target (on an H100; stated for any adapter, with its name).
+    if let Some(g) = o.best("scaling", "pipeline", "gpu:", "f32") {
+        lines.push(format!(
+            "GPU f32 full pipeline (best, N = {}, {}): {:.3e} instance-steps/s = {:.2e} of the 1e9 H100 target",
+            g.instances,
+            g.backend.trim_start_matches("gpu:"),
+            g.instance_steps_per_s,
+            g.instance_steps_per_s / 1e9
+        ));
     }
     let mekf_ref = rate(o.best("stage", "mekf", "reference-1-thread", "f64"));
     let numpy = rate(o.best("peer", "mekf", "numpy", "f64"));
