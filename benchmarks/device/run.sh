@@ -28,7 +28,7 @@ if ! $d/attmc devices; then
 fi
 # 1. Throughput (the 1e9 target): full pipeline f32 and f64, stages, dispatch, campaign.
 timeout 270 $d/attmc-benchmarks --python none --out "$out/results" \
-    --sections scaling,stage,dispatch,campaign --n $n --work $work --reference-max-n $refmax \
+    --sections scaling,stage,dispatch,campaign --n $n --work $work --gpu-work $work --reference-max-n $refmax \
     --stage-n $stage_n --campaign-runs $runs
 echo "harness exit $?"
 # 2. Parity on the card: every GPU test module (f64 truth bit for bit, the f32/f64 banks and

@@ -33,6 +33,11 @@ struct Args {
     /// Instance-steps per scaling point: each point runs clamp(work / N, 2, 64) steps.
     #[arg(long, default_value_t = 200_000.0)]
     work: f64,
+    /// The same for the GPU points: more work, so that at N ≥ 10⁵ the per-dispatch state load
+    /// and store is amortised over many steps as in a real campaign (2 steps per point made
+    /// lavapipe look 2× slower there than at 10⁴).
+    #[arg(long, default_value_t = 12_800_000.0)]
+    gpu_work: f64,
     /// Largest N at which the scaling sweep also times the reference (all N by default; on a
     /// real GPU, large N with many steps would take the single-threaded reference minutes).
     #[arg(long, default_value_t = u64::MAX, hide_default_value = true)]
@@ -181,6 +186,7 @@ fn main() -> anyhow::Result<()> {
     if a.quick {
         a.n = vec![100, 1000];
         a.work = 2e4;
+        a.gpu_work = 2e4;
         a.stage_n = 100;
         a.stage_steps = 8;
         a.campaign_runs = 16;
@@ -287,7 +293,7 @@ fn main() -> anyhow::Result<()> {
             let compile = t0.elapsed().as_secs_f64();
             println!("GPU {pname}: pipeline compiled and first dispatch in {compile:.1} s");
             for &n in a.n.iter().filter(|_| on("scaling")) {
-                let steps = steps_for(a.work, n);
+                let steps = steps_for(a.gpu_work, n);
                 let t = by_precision!(prec, gpu::pipeline(gpu, &sc, n, steps, a.chunk, wg0))?;
                 let k = gpu.pipeline_chunk(a.chunk).min(steps);
                 let note = format!("{} dispatches, {} batches", t.dispatches, t.batches);

@@ -73,10 +73,10 @@ enum ScenarioCmd {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 enum Backend {
     /// A hardware GPU when there is one; otherwise the reference on the CPU: on a machine with
-    /// only software Vulkan (llvmpipe) a large f32 campaign runs ~2× the CPU (256 runs × 30 s:
-    /// CPU 1.1e5, llvmpipe f32 2.2e5, f64 1.1e5 instance-steps/s), but a small one is much
-    /// slower (the default one-run scenario: CPU 0.7 s, llvmpipe 21 s) and its shaders take
-    /// minutes to compile the first time (benchmarks/README.md).
+    /// only software Vulkan (llvmpipe) a large f32 campaign runs 1.5–2× the CPU (256 runs ×
+    /// 30 s: CPU 1.2–1.3e5, llvmpipe f32 1.9–2.5e5, f64 1.2–1.6e5 instance-steps/s), but a
+    /// small one is much slower (the default one-run scenario: CPU 0.7 s, llvmpipe 21 s) and
+    /// its shaders take minutes to compile the first time (benchmarks/README.md).
     Auto,
     /// The f64 reference models on all CPU cores.
     Cpu,
