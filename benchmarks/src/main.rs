@@ -93,12 +93,16 @@ struct Args {
     /// A quick pass (N ≤ 1000, small sections) to check the harness, not to quote.
     #[arg(long)]
     quick: bool,
+    /// Measure nothing: rewrite summary.md and the plots from the throughput.csv already in
+    /// `--out` (after a change to the plots or the ratios).
+    #[arg(long)]
+    replot: bool,
 }
 
 /// One measurement (a line of throughput.csv).
-#[derive(serde::Serialize, Clone)]
+#[derive(serde::Serialize, serde::Deserialize, Clone)]
 struct Row {
-    section: &'static str,
+    section: String,
     workload: String,
     backend: String,
     precision: String,
@@ -137,7 +141,7 @@ impl Out {
             "{section:<9} {workload:<22} {backend:<24} {precision:<4} {instances:>8} × {steps:>4} {seconds:9.3} s {rate:11.3e}/s {note}"
         );
         self.rows.push(Row {
-            section,
+            section: section.to_string(),
             workload: workload.into(),
             backend: backend.into(),
             precision: precision.into(),
@@ -194,6 +198,12 @@ fn main() -> anyhow::Result<()> {
         a.numpy_n = vec![100];
         a.basilisk_runs = 1;
         a.basilisk_duration_s = 10.0;
+    }
+    if a.replot {
+        let path = a.out.join("throughput.csv");
+        let mut r = csv::Reader::from_path(&path).with_context(|| path.display().to_string())?;
+        let rows = r.deserialize().collect::<Result<Vec<Row>, _>>().with_context(|| path.display().to_string())?;
+        return write_outputs(&a, &Out { rows });
     }
     let sc = Scenario::load("thesis-case1")?;
     let threads = rayon::current_num_threads();

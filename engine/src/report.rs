@@ -187,6 +187,9 @@ fn draw_panel<DB: DrawingBackend>(
     } else {
         (1.0, 10.0)
     };
+    // A log axis over more than a factor 4 labels only 1, 2 and 5 × 10ᵏ (its grid keeps 1 … 9).
+    let sparse_x = p.log_x && x1 > 4.0 * x0;
+    let sparse_y = p.log_y && y1 > 4.0 * y0;
     let mut b = ChartBuilder::on(area);
     b.margin(8);
     if text {
@@ -195,9 +198,16 @@ fn draw_panel<DB: DrawingBackend>(
     macro_rules! finish {
         ($chart:expr) => {{
             let mut chart = $chart;
+            let fx = |v: &f64| if sparse_x { log_tick_label(*v) } else { tick_label(*v) };
+            let fy = |v: &f64| if sparse_y { log_tick_label(*v) } else { tick_label(*v) };
             let mut mesh = chart.configure_mesh();
             if text {
-                mesh.x_desc(&p.x_label).y_desc(&p.y_label).label_style(("sans-serif", 13));
+                mesh.x_desc(&p.x_label)
+                    .y_desc(&p.y_label)
+                    .label_style(("sans-serif", 13))
+                    .x_label_formatter(&fx)
+                    .y_label_formatter(&fy)
+                    .max_light_lines(2);
             } else {
                 mesh.x_labels(0).y_labels(0);
             }
@@ -243,6 +253,31 @@ fn draw_panel<DB: DrawingBackend>(
         }
     }
     Ok(())
+}
+
+/// An axis tick: at most three significant digits without trailing zeros, and in [0.01, 10⁴)
+/// as a plain number, else as `7e5` / `2.5e-3` (plotters' default prints `700000.0`).
+fn tick_label(v: f64) -> String {
+    fn trim(m: &str) -> &str {
+        if m.contains('.') { m.trim_end_matches('0').trim_end_matches('.') } else { m }
+    }
+    let a = v.abs();
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    if (0.01..1e4).contains(&a) {
+        let digits = (2 - a.log10().floor() as i32).max(0) as usize;
+        return trim(&format!("{v:.digits$}")).to_string();
+    }
+    let s = format!("{v:.2e}");
+    let (m, e) = s.split_once('e').expect("exponent form");
+    format!("{}e{e}", trim(m))
+}
+
+/// [`tick_label`] at 1, 2 and 5 × 10ᵏ, nothing elsewhere (a log axis's minor ticks).
+fn log_tick_label(v: f64) -> String {
+    let m = v.abs() / 10f64.powf(v.abs().log10().floor());
+    if [1.0, 2.0, 5.0, 10.0].iter().any(|k| (m - k).abs() < 1e-6 * k) { tick_label(v) } else { String::new() }
 }
 
 fn draw_panels<DB: DrawingBackend>(
@@ -672,4 +707,30 @@ pub fn write_campaign_dir(o: &CampaignDir) -> anyhow::Result<Manifest> {
     write_json_pretty(&dir.join("manifest.json"), &manifest)?;
     crate::job::finish(dir)?;
     Ok(manifest)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{log_tick_label, tick_label};
+
+    #[test]
+    fn tick_labels_are_short() {
+        for (v, want) in [
+            (700_000.0, "7e5"),
+            (250_000.0, "2.5e5"),
+            (1e6, "1e6"),
+            (999_999.0, "1e6"),
+            (100.0, "100"),
+            (2.0, "2"),
+            (3.25, "3.25"),
+            (0.05, "0.05"),
+            (0.0025, "2.5e-3"),
+            (-1500.0, "-1500"),
+            (0.0, "0"),
+        ] {
+            assert_eq!(tick_label(v), want, "{v}");
+        }
+        let minor: Vec<String> = [1e3, 2e3, 3e3, 5e3, 7e3, 1e4].iter().map(|&v| log_tick_label(v)).collect();
+        assert_eq!(minor, ["1000", "2000", "", "5000", "", "1e4"]);
+    }
 }
