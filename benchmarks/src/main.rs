@@ -202,7 +202,8 @@ fn main() -> anyhow::Result<()> {
     if a.replot {
         let path = a.out.join("throughput.csv");
         let mut r = csv::Reader::from_path(&path).with_context(|| path.display().to_string())?;
-        let rows = r.deserialize().collect::<Result<Vec<Row>, _>>().with_context(|| path.display().to_string())?;
+        let rows =
+            r.deserialize().collect::<Result<Vec<Row>, _>>().with_context(|| path.display().to_string())?;
         return write_outputs(&a, &Out { rows });
     }
     let sc = Scenario::load("thesis-case1")?;
