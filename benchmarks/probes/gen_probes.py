@@ -3,7 +3,7 @@
 attitude block + misalignment + low-frequency columns of head 0), written into DIR (default
 /tmp/attmc-probes) for benchmarks/src/bin/kernel_probe.rs; results in benchmarks/README.md.
 
-  a_loops        loops over a function-scope P (as mekf.wgsl was before mekf_cov.wgsl)
+  a_loops        loops over a function-scope P (the loop form that mekf_cov.wgsl writes out)
   b_unrolled     every loop written out, P in 729 scalars
   c_storage_soa  loops, P read and written in the storage buffer, element e of i at e*n + i
   d_storage_aos  loops, P in the storage buffer, instance i at i*729
