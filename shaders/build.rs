@@ -1,7 +1,12 @@
 //! Writes the generated shader modules into OUT_DIR (see codegen/).
 
+// The shared constants (cpu-reference/src/constants.rs) by path: the codegen lays out the MEKF
+// with the same numbers the reference and the composed shaders use.
 #[path = "codegen/common.rs"]
 mod common;
+#[allow(dead_code)]
+#[path = "../cpu-reference/src/constants.rs"]
+mod constants;
 #[path = "codegen/filter7_mat.rs"]
 mod filter7_mat;
 #[path = "codegen/mekf_cov.rs"]
@@ -10,6 +15,7 @@ mod mekf_cov;
 mod run_nees;
 
 fn main() {
+    println!("cargo::rerun-if-changed=../cpu-reference/src/constants.rs");
     println!("cargo::rerun-if-changed=codegen/common.rs");
     println!("cargo::rerun-if-changed=codegen/mekf_cov.rs");
     println!("cargo::rerun-if-changed=codegen/filter7_mat.rs");

@@ -29,3 +29,41 @@ pub fn gpu_or_skip(test: &str) -> Option<&'static GpuContext> {
         Err(e) => panic!("{test}: {e}"),
     }
 }
+
+/// Runs `runs` of `s` with `seed` on `engine` through [`attmc::Campaign::run_on`]: the
+/// statistics and the records in run order.
+pub fn run_on(
+    engine: &dyn attmc::Engine,
+    s: &attmc::Scenario,
+    seed: u64,
+    runs: std::ops::Range<u32>,
+    progress: impl FnMut(u32),
+) -> Result<(attmc::EnsembleStats, Vec<attmc::RunRecord>), attmc::CampaignError> {
+    let mut c = attmc::Campaign::new(s.clone(), 0);
+    c.runs = runs;
+    c.seed = seed;
+    let out = c.run_on(engine, progress)?;
+    Ok((out.stats, out.records))
+}
+
+/// [`run_on`] the CPU reference.
+pub fn run_cpu(
+    s: &attmc::Scenario,
+    seed: u64,
+    runs: std::ops::Range<u32>,
+    progress: impl FnMut(u32),
+) -> Result<(attmc::EnsembleStats, Vec<attmc::RunRecord>), attmc::CampaignError> {
+    run_on(&attmc::backend::CpuEngine, s, seed, runs, progress)
+}
+
+/// [`run_on`] `gpu` at precision `R`, cut up as `o` says.
+pub fn run_gpu<R: attmc::gpu::Real>(
+    gpu: &GpuContext,
+    s: &attmc::Scenario,
+    seed: u64,
+    runs: std::ops::Range<u32>,
+    o: &attmc::GpuOptions,
+    progress: impl FnMut(u32),
+) -> Result<(attmc::EnsembleStats, Vec<attmc::RunRecord>), attmc::CampaignError> {
+    run_on(&attmc::backend::GpuEngine::<R>::new(gpu, *o), s, seed, runs, progress)
+}

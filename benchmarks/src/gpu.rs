@@ -4,9 +4,9 @@
 
 use crate::reference::SEED;
 use attmc::gpu::GpuContext;
-use attmc::gpu_campaign::{GpuOptions, pipeline_batch_size};
-use attmc::gpu_pipeline::{EstimatorParamsGpu, Filter7Gpu, MekfGpu, PipelineBatch, SmoGpu};
-use attmc::gpu_truth::{Dispatch, NO_WINDOW, Real, TruthParamsGpu, TruthStateGpu, run_truth};
+use attmc::gpu::{Dispatch, NO_WINDOW, Real, TruthParamsGpu, TruthStateGpu, run_truth};
+use attmc::gpu::{EstimatorParamsGpu, Filter7Gpu, MekfGpu, PipelineBatch, SmoGpu};
+use attmc::gpu::{GpuOptions, pipeline_batch_size};
 use attmc::scenario::Scenario;
 use attmc_reference::InstanceParams;
 use attmc_shaders::PIPELINE;
@@ -154,7 +154,7 @@ pub fn split<R: Real>(
     k: u32,
     wg: u32,
 ) -> anyhow::Result<([f64; 7], bool)> {
-    use attmc::gpu_truth::{TRACE_WIDTH, TruthStepUniform};
+    use attmc::gpu::{TRACE_WIDTH, TruthStepUniform};
     let fused = gpu.pipeline_wg(&PIPELINE, R::PRECISION, wg)?;
     let truth = gpu.pipeline_wg(&attmc_shaders::TRUTH, R::PRECISION, wg)?;
     let bank = gpu.pipeline_wg(&SPLIT_BANK, R::PRECISION, wg)?;
@@ -175,10 +175,13 @@ pub fn split<R: Real>(
         let ub = gpu.uniform("split.u", bytemuck::bytes_of(&u));
         let b = batch.buffers();
         let (pipe, entries): (&wgpu::ComputePipeline, Vec<(u32, &wgpu::Buffer)>) = match which {
-            1 => (&truth, vec![(0, &ub), (1, b[0]), (2, b[2]), (3, rec)]),
-            2 => (&bank, vec![(0, &ub), (1, b[0]), (2, b[1]), (3, rec), (4, b[3]), (5, b[4]), (6, b[5])]),
-            3 => (&mekf, vec![(0, &ub), (1, b[0]), (2, b[1]), (3, rec), (4, b[5])]),
-            _ => (&filters, vec![(0, &ub), (1, b[0]), (2, b[1]), (3, rec), (4, b[3]), (5, b[4])]),
+            1 => (&truth, vec![(0, &ub), (1, b[0].1), (2, b[2].1), (3, rec)]),
+            2 => (
+                &bank,
+                vec![(0, &ub), (1, b[0].1), (2, b[1].1), (3, rec), (4, b[3].1), (5, b[4].1), (6, b[5].1)],
+            ),
+            3 => (&mekf, vec![(0, &ub), (1, b[0].1), (2, b[1].1), (3, rec), (4, b[5].1)]),
+            _ => (&filters, vec![(0, &ub), (1, b[0].1), (2, b[1].1), (3, rec), (4, b[3].1), (5, b[4].1)]),
         };
         let bind = gpu.bind(pipe, &entries);
         gpu.dispatch_1d_wg(pipe, &bind, count as u32, wg);

@@ -1,7 +1,7 @@
 //! attmc throughput harness: instance-steps per second of the thesis case-1 workload, in one
 //! run on one machine, on every backend it finds, written to `benchmarks/results/`
 //! (throughput.csv, summary.md, plots/throughput.svg|png). benchmarks/README.md says what each
-//! section measures and what the figures were.
+//! section measures and gives the current figures.
 //!
 //! Usage: `cargo run --release -p attmc-benchmarks -- [--quick] [--n 100,1000,...] [--help]`
 //!
@@ -16,7 +16,7 @@ mod reference;
 
 use anyhow::Context;
 use attmc::gpu::GpuContext;
-use attmc::report::{Panel, Series, write_plot};
+use attmc::output::plots::{Panel, Series, write_plot};
 use attmc::scenario::Scenario;
 use attmc_shaders::Precision;
 use clap::Parser;
@@ -34,8 +34,8 @@ struct Args {
     #[arg(long, default_value_t = 200_000.0)]
     work: f64,
     /// The same for the GPU points: more work, so that at N ≥ 10⁵ the per-dispatch state load
-    /// and store is amortised over many steps as in a real campaign (2 steps per point made
-    /// lavapipe look 2× slower there than at 10⁴).
+    /// and store is amortised over many steps as in a real campaign (with 2 steps per point
+    /// lavapipe measures 2× slower there than at 10⁴).
     #[arg(long, default_value_t = 12_800_000.0)]
     gpu_work: f64,
     /// Largest N at which the scaling sweep also times the reference (all N by default; on a
@@ -435,9 +435,8 @@ fn main() -> anyhow::Result<()> {
             c.precision = prec;
             if backend == attmc::campaign::Backend::Gpu {
                 // Compile the pipeline, run and metrics stages outside the clock: the same runs
-                // for one logged interval. A warm-up of one run left 4–5 s inside the clock
-                // whenever Mesa's cache was cold for the run stage (session 7, lavapipe f32:
-                // 5.4 and 6.2 s, then 0.9–1.1 s on rerun); with all the runs, 1.0–1.2 s.
+                // for one logged interval (a warm-up of one run leaves 4–5 s of compilation
+                // inside the clock whenever Mesa's cache is cold for the run stage).
                 let mut warm = c.clone();
                 warm.scenario.duration_s = csc.log_interval_s;
                 let t0 = Instant::now();

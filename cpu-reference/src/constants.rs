@@ -165,6 +165,17 @@ shared_constants! {
     /// 1/25: atanh series coefficient of s^24 in ln m = 2s·Σ s^2k/(2k+1).
     f64 INV_25 = 0.04;
 
+    // ---- The MEKF's error state (SPEC §4; mekf.rs, mekf.wgsl, shaders/codegen/mekf_cov.rs) ----
+    /// Error states: δθ (3), gyro bias (3), scale factors (3), misalignment of the calibrated
+    /// heads (3 each), then each calibrated head's low-frequency oscillator (6 each).
+    u32 MEKF_N = 27;
+    /// Heads whose misalignment and low-frequency error the MEKF estimates.
+    u32 MEKF_CAL_HEADS = 2;
+    /// First low-frequency oscillator state (head h's six start at MEKF_LF0 + 6 h).
+    u32 MEKF_LF0 = 9 + 3 * MEKF_CAL_HEADS;
+    /// Entries of the MEKF covariance, row-major.
+    u32 MEKF_P_LEN = MEKF_N * MEKF_N;
+
     // ---- GPU stage buffers (shaders/*.wgsl; the host sizes and reads them with these) ----
     /// Reals per step of a truth record (truth_step.wgsl `truth_record`, the truth stage's
     /// trace): q_BI (4), ω_BI (3), gyro valid and rate (4), per head valid and q_SI (3 × 5),
@@ -178,7 +189,14 @@ shared_constants! {
     u32 PIPELINE_TRACE_WIDTH = ESTIMATES_TRACE_WIDTH + TRACE_WIDTH;
     /// Storage workspace reals per instance of the 27-state NEES solve: a 27×27 matrix, the
     /// error vector and the solution (the host sizes the buffer with it).
-    u32 RUN_WORK = 27 * 27 + 2 * 27;
+    u32 RUN_WORK = RUN_WORK_X + MEKF_N;
+    /// Offset of the error vector in the NEES workspace (after the matrix).
+    u32 RUN_WORK_E = MEKF_P_LEN;
+    /// Offset of the solution in the NEES workspace (after the error vector).
+    u32 RUN_WORK_X = RUN_WORK_E + MEKF_N;
+    /// Metric columns per logged sample (run.rs `N_METRICS`): attitude error, rate error and
+    /// NEES of each estimator, then the MEKF's bias, scale-factor and misalignment errors.
+    u32 RUN_N_METRICS = 17;
 
     // ---- Units of the metrics (SPEC §5) ----
     /// Arcseconds per radian.
@@ -186,6 +204,10 @@ shared_constants! {
     /// Degrees per radian.
     f64 DEG_PER_RAD = 180.0 / std::f64::consts::PI;
 }
+
+/// Stream of a sweep's Latin-hypercube draws (host only: the shaders never read it), clear of
+/// the per-run streams 0 … STREAM_STR_HEAD0 + MAX_HEADS − 1.
+pub const STREAM_SWEEP_LHS: u32 = 16;
 
 /// Gravitational parameter of the Earth, m³/s² (SPEC §2).
 pub const EARTH_MU_M3_S2: f64 = 3.986004418e14;

@@ -1,8 +1,8 @@
 //! attmc's reference models in f64: the oracle the WGSL shaders are checked against, the CPU
 //! fallback engine and the single-run replay.
 //!
-//! Every model module gets a WGSL twin of the same name under `shaders/shader/` (`rng` and
-//! `mathfn` have theirs today; the rest come with the GPU engine) and implements the
+//! Every model module has a WGSL twin of the same name under `shaders/shader/` (a shared
+//! module, or a stage: `truth`, `bank` ↔ `pipeline`, `run`, `metrics`) and implements the
 //! section of `SPEC.md` (and the thesis equation) its doc comments cite. Conventions (SPEC §1):
 //! scalar-first quaternions, passive attitude matrices, `A(q ⊗ p) = A(q) A(p)`.
 

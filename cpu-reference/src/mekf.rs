@@ -23,12 +23,12 @@ use crate::quaternion::{Quat, skew};
 use crate::star_tracker;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
-/// Number of error states.
-pub const N: usize = 27;
-/// First low-frequency state of head h: a at LF0 + 6h, b at LF0 + 6h + 3.
-pub const LF0: usize = 15;
-/// Heads whose misalignment is estimated.
-pub const CALIBRATED_HEADS: usize = 2;
+/// Number of error states (shared constant MEKF_N).
+pub const N: usize = crate::constants::MEKF_N as usize;
+/// First low-frequency state of head h: a at LF0 + 6h, b at LF0 + 6h + 3 (MEKF_LF0).
+pub const LF0: usize = crate::constants::MEKF_LF0 as usize;
+/// Heads whose misalignment is estimated (MEKF_CAL_HEADS).
+pub const CALIBRATED_HEADS: usize = crate::constants::MEKF_CAL_HEADS as usize;
 /// N×N.
 pub type MN = SMatrix<f64, N, N>;
 /// N-vector.

@@ -68,6 +68,55 @@ impl StreamCtx {
     }
 }
 
+/// One random stream read as a sequence of u32 words: the blocks of stream `ctx` at step
+/// `step`, block 0, 1, 2, … in order, each block's four words lane by lane, exactly the bits
+/// [`StreamCtx::block`] gives. It implements `rand_core`'s traits (`TryRng` with no error,
+/// hence `Rng`), so host code draws through `rand`'s distributions and slice methods.
+#[derive(Clone, Debug)]
+pub struct PhiloxRng {
+    ctx: StreamCtx,
+    step: u32,
+    block: u32,
+    words: [u32; 4],
+    next: usize,
+}
+
+impl PhiloxRng {
+    /// The words of stream `stream` of run `run` under seed `seed`, at step `step`.
+    pub fn new(seed: u64, run: u32, stream: u32, step: u32) -> Self {
+        Self { ctx: StreamCtx::new(seed, run, stream), step, block: 0, words: [0; 4], next: 4 }
+    }
+}
+
+impl rand_core::TryRng for PhiloxRng {
+    type Error = core::convert::Infallible;
+
+    fn try_next_u32(&mut self) -> Result<u32, Self::Error> {
+        if self.next == 4 {
+            self.words = self.ctx.block(self.step, self.block);
+            self.block = self.block.wrapping_add(1);
+            self.next = 0;
+        }
+        self.next += 1;
+        Ok(self.words[self.next - 1])
+    }
+
+    /// Two consecutive words, the first in the low half.
+    fn try_next_u64(&mut self) -> Result<u64, Self::Error> {
+        let lo = self.try_next_u32()?;
+        let hi = self.try_next_u32()?;
+        Ok(u64::from(lo) | u64::from(hi) << 32)
+    }
+
+    fn try_fill_bytes(&mut self, dst: &mut [u8]) -> Result<(), Self::Error> {
+        for chunk in dst.chunks_mut(4) {
+            let w = self.try_next_u32()?.to_le_bytes();
+            chunk.copy_from_slice(&w[..chunk.len()]);
+        }
+        Ok(())
+    }
+}
+
 /// Uniform in (0, 1) from a u32: ((u >> 8) + 0.5) · 2^-24 (SPEC §7); exact in f64.
 pub fn uniform(u: u32) -> f64 {
     (f64::from(u >> 8) + 0.5) * TWO_POW_M24
@@ -86,6 +135,23 @@ pub fn box_muller(a: u32, b: u32) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The rand_core view of a stream is its Philox blocks, word by word.
+    #[test]
+    fn philox_rng_reads_the_stream_blocks_in_order() {
+        use rand_core::Rng;
+        let ctx = StreamCtx::new(42, 7, 3);
+        let mut rng = PhiloxRng::new(42, 7, 3, 5);
+        let words: Vec<u32> = (0..12).map(|_| rng.next_u32()).collect();
+        let want: Vec<u32> = (0..3).flat_map(|b| ctx.block(5, b)).collect();
+        assert_eq!(words, want);
+        let b3 = ctx.block(5, 3);
+        assert_eq!(rng.next_u64(), u64::from(b3[0]) | u64::from(b3[1]) << 32);
+        let mut bytes = [0u8; 6];
+        rng.fill_bytes(&mut bytes);
+        assert_eq!(bytes[..4], b3[2].to_le_bytes());
+        assert_eq!(bytes[4..], b3[3].to_le_bytes()[..2]);
+    }
 
     #[test]
     fn philox_known_answers() {

@@ -19,7 +19,8 @@ pub const PER_ESTIMATOR: [&str; 3] = ["att_err_arcsec", "rate_err_deg_h", "nees"
 pub const MEKF_EXTRA: [&str; 5] =
     ["bias_err_deg_h", "scale_err_ppm", "mis1_err_arcsec", "mis2_err_arcsec", "nees_att"];
 /// Number of metrics per logged time.
-pub const N_METRICS: usize = 4 * PER_ESTIMATOR.len() + MEKF_EXTRA.len();
+pub const N_METRICS: usize = crate::constants::RUN_N_METRICS as usize;
+const _: () = assert!(N_METRICS == 4 * PER_ESTIMATOR.len() + MEKF_EXTRA.len(), "one name per metric column");
 
 /// (estimator, metric) of metric column i.
 pub fn metric_name(i: usize) -> (&'static str, &'static str) {

@@ -1,10 +1,23 @@
 //! attmc: Monte Carlo campaigns of spacecraft attitude estimation on the GPU.
 //!
-//! The host side: scenarios, adapters and dispatch, the campaign API and the `attmc` CLI.
-//! The models live in `attmc-reference` (f64 oracle) and `attmc-shaders` (WGSL twins).
+//! The host side: scenarios ([`Scenario`]), campaigns ([`Campaign`], [`Job`]) on a backend
+//! ([`Backend`], [`backend::Engine`]: the f64 reference on the CPU or the WGSL pipeline on an
+//! adapter), their outputs, sweeps and the `attmc` CLI. The models live in `attmc-reference`
+//! (the f64 oracle) and `attmc-shaders` (their WGSL twins).
+//!
+//! ```
+//! use attmc::{Backend, Campaign, Scenario};
+//! let mut scenario = Scenario::load("thesis-case1").unwrap();
+//! scenario.duration_s = 3.0;
+//! let mut campaign = Campaign::new(scenario, 4);
+//! campaign.backend = Backend::Cpu;
+//! let result = campaign.run(None, |_| {}).unwrap();
+//! // One headline row per estimator: KF, EKF, MEKF, SMO.
+//! let headline = attmc::headline(&result.records);
+//! assert_eq!(headline.len(), 4);
+//! assert_eq!(result.stats.times_s.len(), 3); // logged once a second
+//! ```
 
-pub mod campaign;
-pub mod cli;
 /// Layout check of a host `#[repr(C)]` struct against its WGSL twin as naga lays it out.
 #[cfg(test)]
 #[macro_export]
@@ -18,15 +31,20 @@ macro_rules! check_layout {
     }};
 }
 
+pub mod backend;
+pub mod campaign;
+pub mod cli;
 pub mod gpu;
-pub mod gpu_campaign;
-pub mod gpu_pipeline;
-pub mod gpu_truth;
-pub mod job;
-pub mod kernels;
 pub mod output;
-pub mod report;
 pub mod scenario;
 pub mod sweep;
-pub mod trace;
 pub mod validate;
+
+pub use attmc_shaders::Precision;
+pub use backend::{Backend, Engine};
+pub use campaign::{
+    Campaign, CampaignError, CampaignResult, EnsembleStats, Headline, Job, JobError, RunRecord, Shard,
+    headline,
+};
+pub use gpu::{GpuContext, GpuError, GpuOptions};
+pub use scenario::{Scenario, ScenarioError};

@@ -1,7 +1,8 @@
 //! `attmc validate`: the same campaign on the GPU and on the reference, compared statistic by
 //! statistic (SPEC §9 tier 3). What users put in their own CI.
 
-use crate::campaign::EnsembleStats;
+use crate::backend::{CpuEngine, Engine};
+use crate::campaign::{Campaign, CampaignError, CampaignResult, EnsembleStats};
 use attmc_reference::run::{self, N_METRICS};
 use attmc_shaders::Precision;
 
@@ -90,4 +91,31 @@ pub fn compare(gpu: &EnsembleStats, reference: &EnsembleStats, precision: Precis
             a
         })
         .collect()
+}
+
+/// A campaign run on a GPU engine and on the reference with the same seed, and every
+/// statistic compared.
+pub struct Validation {
+    /// The GPU's result.
+    pub gpu: CampaignResult,
+    /// The reference's result.
+    pub reference: CampaignResult,
+    /// Every statistic's agreement.
+    pub rows: Vec<Agreement>,
+}
+
+impl Validation {
+    /// Every row within tolerance and the same runs diverged on both.
+    pub fn ok(&self) -> bool {
+        self.gpu.stats.excluded == self.reference.stats.excluded && self.rows.iter().all(Agreement::ok)
+    }
+}
+
+/// Run `campaign` on `gpu` and on the CPU reference and compare (tolerances by `gpu`'s
+/// precision).
+pub fn validate(campaign: &Campaign, gpu: &dyn Engine) -> Result<Validation, CampaignError> {
+    let g = campaign.run_on(gpu, |_| {})?;
+    let r = campaign.run_on(&CpuEngine, |_| {})?;
+    let rows = compare(&g.stats, &r.stats, gpu.precision());
+    Ok(Validation { gpu: g, reference: r, rows })
 }

@@ -2,7 +2,7 @@
 //! and their two Joseph updates (gyro on ω: states 4..7; head on q: 0..4) written out with
 //! literal indices, for the reason given in
 //! mekf_cov.rs (llvmpipe addresses run-time-indexed arrays lane by lane). Same arithmetic in
-//! the same order as the loops they replace (twin: cpu-reference/src/ekf.rs).
+//! the same order as the loop form (twin: cpu-reference/src/ekf.rs).
 
 use crate::common::acc;
 use std::fmt::Write;

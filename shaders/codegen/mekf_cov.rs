@@ -5,20 +5,20 @@
 //! run-time value in memory and reads it lane by lane; with literal indices only, the 27 × 27
 //! covariance becomes SSA values in SIMD registers and spill slots. On the head update alone
 //! that is ~10× faster (benchmarks/README.md, "llvmpipe probes"). The arithmetic and its
-//! order are those of the loops they replace (twin: cpu-reference/src/mekf.rs), so results
+//! order are those of the loop form (twin: cpu-reference/src/mekf.rs), so results
 //! do not change beyond the contraction freedom the loops already had.
 //!
-//! Layout (asserted against the reference in engine/src/gpu_pipeline.rs): N = 27 states,
+//! Layout (the shared constants MEKF_N, MEKF_LF0, MEKF_CAL_HEADS, MAX_HEADS): N = 27 states,
 //! δθ 0..3, bias 3..6, scale 6..9, misalignments of the calibrated heads 9..15, oscillator
 //! pairs 15..27; heads 0 and 1 are calibrated, head 2 is not.
 
 use crate::common::acc;
 use std::fmt::Write;
 
-const N: usize = 27;
-const LF0: usize = 15;
-const CAL_HEADS: usize = 2;
-const MAX_HEADS: usize = 3;
+const N: usize = crate::constants::MEKF_N as usize;
+const LF0: usize = crate::constants::MEKF_LF0 as usize;
+const CAL_HEADS: usize = crate::constants::MEKF_CAL_HEADS as usize;
+const MAX_HEADS: usize = crate::constants::MAX_HEADS as usize;
 
 fn p(i: usize, j: usize) -> String {
     format!("(*m).p[{}u]", i * N + j)

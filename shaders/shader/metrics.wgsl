@@ -7,7 +7,7 @@
 // `LogHistogram::bin`) as driven by attmc's `EnsembleStats::add`.
 #import run_acc
 
-/// Host twin: attmc::gpu_campaign::ReduceUniformGpu.
+/// Host twin: attmc::gpu::ReduceUniformGpu.
 struct ReduceUniformGpu {
     /// Instances in the batch.
     count: u32,
@@ -24,7 +24,7 @@ struct ReduceUniformGpu {
     pad2: u32,
 }
 
-/// Welford moments of one block. Host twin: attmc::gpu_campaign::MomentsGpu.
+/// Welford moments of one block. Host twin: attmc::gpu::MomentsGpu.
 struct MomentsGpu {
     count: real,
     mean: real,

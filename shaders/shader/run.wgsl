@@ -7,7 +7,7 @@
 // arithmetic, so the flag is the same).
 //
 // The MEKF state is read in place from its storage buffer and its 27-state NEES is solved in a
-// per-instance storage workspace: a function-scope copy of the 27×27 covariance made llvmpipe's
+// per-instance storage workspace: a function-scope copy of the 27×27 covariance makes llvmpipe's
 // JIT take minutes (docs/gpu.md). The small NEES forms and the filters' finiteness checks are
 // generated with literal indices (run_nees.wgsl).
 #import run_acc
@@ -17,7 +17,7 @@
 #import smo
 #import mekf
 
-/// Per-dispatch uniform of the `run` stage. Host twin: attmc::gpu_campaign::LogUniformGpu.
+/// Per-dispatch uniform of the `run` stage. Host twin: attmc::gpu::LogUniformGpu.
 struct LogUniformGpu {
     /// Instances.
     count: u32,
@@ -30,8 +30,6 @@ struct LogUniformGpu {
 }
 
 /// Offsets in an instance's RUN_WORK workspace (shared constant): the matrix at 0, e, the solution.
-const RUN_WORK_E: u32 = 729u;
-const RUN_WORK_X: u32 = 756u;
 
 @group(0) @binding(0) var<uniform> lu: LogUniformGpu;
 @group(0) @binding(1) var<storage, read> params: array<TruthParamsGpu>;
@@ -70,7 +68,7 @@ fn mekf_finite(i: u32) -> bool {
     for (var k = 0u; k < 3u; k = k + 1u) {
         ok = ok && is_finite_real(mekfs[i].bias[k]) && is_finite_real(mekfs[i].scale[k]);
     }
-    for (var k = 0u; k < 729u; k = k + 1u) {
+    for (var k = 0u; k < MEKF_P_LEN; k = k + 1u) {
         ok = ok && is_finite_real(mekfs[i].p[k]);
     }
     return ok;
@@ -233,8 +231,8 @@ fn run_metrics(
             work[e + 6u + k] = dk[k];
         }
         // The calibrated heads written out, each head index a literal: a run-time index
-        // `p.heads[h]` made naga copy the parameters into a local array that llvmpipe indexes
-        // lane by lane (lavapipe f32 campaign 1.3 s → 0.35 s with the loop removed, session 7).
+        // `p.heads[h]` makes naga copy the parameters into a local array that llvmpipe indexes
+        // lane by lane (lavapipe f32 campaign 1.3 s with the loop, 0.35 s without).
         var mis_err = array<real, 2>(nan, nan);
         if (0u < MEKF_CAL_HEADS && 0u < u32(p.n_heads)) {
             mis_err[0] = run_mekf_head_errors(i, 0u, p.heads[0], p.lf_omega * t, e);
@@ -242,7 +240,7 @@ fn run_metrics(
         if (1u < MEKF_CAL_HEADS && 1u < u32(p.n_heads)) {
             mis_err[1] = run_mekf_head_errors(i, 1u, p.heads[1], p.lf_omega * t, e);
         }
-        for (var k = 0u; k < 729u; k = k + 1u) {
+        for (var k = 0u; k < MEKF_P_LEN; k = k + 1u) {
             work[w + k] = mekfs[i].p[k];
         }
         m[8] = run_quadratic_form(w, MEKF_N, nan);

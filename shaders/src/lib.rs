@@ -253,6 +253,24 @@ impl Validated {
     }
 }
 
+impl Validated {
+    /// (variable name, group, binding) of every resource the module declares, by binding: the
+    /// host's binding tables are tested against this.
+    pub fn bindings(&self) -> Vec<(String, u32, u32)> {
+        let mut out: Vec<(String, u32, u32)> = self
+            .module
+            .global_variables
+            .iter()
+            .filter_map(|(_, g)| {
+                let b = g.binding.as_ref()?;
+                Some((g.name.clone().unwrap_or_default(), b.group, b.binding))
+            })
+            .collect();
+        out.sort_by_key(|(_, g, b)| (*g, *b));
+        out
+    }
+}
+
 /// Look a stage up by name.
 pub fn stage(name: &str) -> Option<&'static Stage> {
     STAGES.iter().find(|s| s.name == name)

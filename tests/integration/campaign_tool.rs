@@ -2,7 +2,7 @@
 //! resume, shard and merge, the cluster recipes, and bad input.
 
 use crate::cli::{attmc, files_in};
-use attmc::job::{CAMPAIGN_FILE, read_state};
+use attmc::campaign::{CAMPAIGN_FILE, read_state};
 use attmc::scenario::{PRESETS, Scenario};
 use attmc::sweep;
 use std::path::{Path, PathBuf};
@@ -48,8 +48,8 @@ fn a_3x3_smo_sweep_picks_the_same_best_points_on_gpu_and_reference() {
     assert_eq!(pts.len(), 9);
     let runs = 4;
     let plan = || sweep::Plan::new(s.clone(), params.clone(), pts.clone(), runs, 3).unwrap();
-    let cpu = plan().run(None, |_| {}).unwrap();
-    let g = plan().run(Some((gpu, attmc_shaders::Precision::F64)), |_| {}).unwrap();
+    let cpu = plan().run(&attmc::backend::CpuEngine, |_| {}).unwrap();
+    let g = plan().run(&attmc::backend::GpuEngine::<f64>::new(gpu, Default::default()), |_| {}).unwrap();
     let smo = attmc_reference::bank::SMO;
     // The sweep is not degenerate: points differ in error and in chattering.
     let errs: Vec<f64> = cpu.results.iter().map(|r| r.criteria(smo)[0]).collect();
@@ -238,14 +238,14 @@ fn run_directory_files_exist_and_parse_and_replay_matches() {
     let (p0, _) = s.instance(st.identity.seed, 0).unwrap();
     let mut errs = Vec::new();
     attmc_reference::run::simulate_traced(&p0, st.identity.seed, 0, &set, |v| {
-        let t = attmc::trace::TraceStep::from_view(&p0, v);
+        let t = attmc::output::trace::TraceStep::from_view(&p0, v);
         errs.push(std::array::from_fn(|e| t.att_err_arcsec(e)));
     });
     let ts = out.join("timeseries.csv");
-    assert_eq!(attmc::trace::att_err_gap(&ts, 0, &errs).unwrap(), Some([0.0; 4]));
-    assert_eq!(attmc::trace::att_err_gap(&ts, 1, &errs).unwrap(), None);
+    assert_eq!(attmc::output::trace::att_err_gap(&ts, 0, &errs).unwrap(), Some([0.0; 4]));
+    assert_eq!(attmc::output::trace::att_err_gap(&ts, 1, &errs).unwrap(), None);
     errs[5][0] = errs[5][0].map(|x| x + 1.0);
-    let gap = attmc::trace::att_err_gap(&ts, 0, &errs).unwrap().unwrap();
+    let gap = attmc::output::trace::att_err_gap(&ts, 0, &errs).unwrap().unwrap();
     assert!((gap[0] - 1.0).abs() < 1e-9 && gap[1..] == [0.0; 3], "a changed step shows: {gap:?}");
     assert_eq!(attmc(&["replay", "--run", "3", o]), 2, "run 3 is not in the campaign");
     assert_eq!(attmc(&["replay", "--run", "0", dir.path().to_str().unwrap()]), 2, "not a campaign directory");
@@ -378,7 +378,7 @@ fn kill_9_and_resume_equals_an_uninterrupted_run() {
     let st = std::process::Command::new(&bin).args(args).arg("--out").arg(&a).status().unwrap();
     assert!(st.success());
     let mut child = std::process::Command::new(&bin).args(args).arg("--out").arg(&b).spawn().unwrap();
-    let state = b.join(attmc::job::PARTIAL_DIR).join("state.json");
+    let state = b.join(attmc::campaign::PARTIAL_DIR).join("state.json");
     let t0 = std::time::Instant::now();
     let done_at_kill = loop {
         if let Ok(s) = read_state(&state)
@@ -410,7 +410,7 @@ fn kill_9_and_resume_equals_an_uninterrupted_run() {
     }
     let (sa, sb) = (read_state(&a.join(CAMPAIGN_FILE)).unwrap(), read_state(&b.join(CAMPAIGN_FILE)).unwrap());
     assert_eq!(sa.stats, sb.stats, "bit-identical statistics");
-    assert!(!b.join(attmc::job::PARTIAL_DIR).exists(), "checkpoint removed");
+    assert!(!b.join(attmc::campaign::PARTIAL_DIR).exists(), "checkpoint removed");
     assert_eq!(attmc(&["run", "--resume", bs]), 2, "nothing left to resume");
 }
 

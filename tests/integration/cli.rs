@@ -57,7 +57,7 @@ fn run_writes_stats_runs_and_timeseries() {
     assert_eq!(rr.records().count(), 3);
     let mut rd = csv::Reader::from_path(out.join("timeseries.csv")).unwrap();
     let header = rd.headers().unwrap().clone();
-    assert_eq!(header.iter().collect::<Vec<_>>(), attmc::trace::header(2));
+    assert_eq!(header.iter().collect::<Vec<_>>(), attmc::output::trace::header(2));
     let rows: Vec<csv::StringRecord> = rd.records().map(Result::unwrap).collect();
     assert_eq!(rows.len(), 3 * 200, "3 runs × every step of 20 s at 0.1 s");
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
@@ -142,7 +142,7 @@ fn scenario_show_prints_files_that_load_back_unchanged() {
 
 /// f32 trace against the f64 reference, attitude error per step (arcsec): measured on
 /// lavapipe 1.7″ for the MEKF (f32 rounding of its 27×27 P, 5e-6 in q), ≤ 0.16″ for the others;
-/// bound about 3.5× (gpu_pipeline.rs's F32_EST would allow 4·2e-5 rad = 16″).
+/// bound about 3.5× (tests/integration/gpu_pipeline.rs's F32_EST would allow 4·2e-5 rad = 16″).
 const GPU_TRACE_ATT_ERR_ARCSEC: f64 = 6.0;
 
 /// `attmc run --backend gpu` writes the same files as the CPU backend, and `attmc validate`
@@ -165,7 +165,7 @@ fn gpu_run_and_validate() {
     // within GPU_TRACE_ATT_ERR_ARCSEC of the f64 reference's at every step, per estimator.
     let ts = out.join("timeseries.csv");
     let mut rd = csv::Reader::from_path(&ts).unwrap();
-    assert_eq!(rd.headers().unwrap().iter().collect::<Vec<_>>(), attmc::trace::header(2));
+    assert_eq!(rd.headers().unwrap().iter().collect::<Vec<_>>(), attmc::output::trace::header(2));
     assert_eq!(rd.records().count(), 200);
     let s = Scenario::load("thesis-case1").unwrap();
     let mut s20 = s.clone();
@@ -173,10 +173,10 @@ fn gpu_run_and_validate() {
     let (p0, _) = s20.instance(1, 0).unwrap();
     let mut errs = Vec::new();
     attmc_reference::run::simulate_traced(&p0, 1, 0, &attmc::campaign::settings(&s20), |v| {
-        let t = attmc::trace::TraceStep::from_view(&p0, v);
+        let t = attmc::output::trace::TraceStep::from_view(&p0, v);
         errs.push(std::array::from_fn(|e| t.att_err_arcsec(e)));
     });
-    let gap = attmc::trace::att_err_gap(&ts, 0, &errs).unwrap().unwrap();
+    let gap = attmc::output::trace::att_err_gap(&ts, 0, &errs).unwrap().unwrap();
     eprintln!("GPU f32 trace vs reference, largest |Δ att err| per estimator (arcsec): {gap:?}");
     assert!(gap.iter().all(|g| *g < GPU_TRACE_ATT_ERR_ARCSEC), "{gap:?}");
     assert_eq!(attmc(&["replay", "--run", "0", o]), 0);

@@ -137,7 +137,7 @@ fn chi2_band(dof: f64, runs: f64) -> (f64, f64) {
 fn mekf_is_consistent_with_a_fixed_seed() {
     let s = scenario("thesis-case2", 900.0, &[]);
     let runs = 24u32;
-    let (stats, _) = campaign::run_cpu(&s, 2024, 0..runs, |_| {}).unwrap();
+    let (stats, _) = attmc_tests::run_cpu(&s, 2024, 0..runs, |_| {}).unwrap();
     let col = metric_index(MEKF, 2);
     let (lo, hi) = chi2_band(mekf::N as f64, f64::from(runs));
     let mut inside = 0;
@@ -205,8 +205,8 @@ fn smo_stays_finite_and_converges_from_a_tenth_to_ten_times_the_gains() {
 #[test]
 fn a_run_alone_equals_the_same_run_inside_a_campaign() {
     let s = scenario("thesis-case1", 120.0, &[]);
-    let (_, all) = campaign::run_cpu(&s, 77, 0..6, |_| {}).unwrap();
-    let (_, one) = campaign::run_cpu(&s, 77, 3..4, |_| {}).unwrap();
+    let (_, all) = attmc_tests::run_cpu(&s, 77, 0..6, |_| {}).unwrap();
+    let (_, one) = attmc_tests::run_cpu(&s, 77, 3..4, |_| {}).unwrap();
     // Bit-for-bit (Debug prints every f64 exactly; NaN ≠ NaN defeats PartialEq).
     assert_eq!(format!("{:?}", one[0]), format!("{:?}", all[3]));
 }
@@ -217,9 +217,9 @@ const MERGE_REL: f64 = 1e-12;
 #[test]
 fn merged_statistics_of_two_halves_equal_the_whole() {
     let s = scenario("thesis-case2", 60.0, &[]);
-    let (whole, _) = campaign::run_cpu(&s, 5, 0..8, |_| {}).unwrap();
-    let (mut a, _) = campaign::run_cpu(&s, 5, 0..3, |_| {}).unwrap();
-    let (b, _) = campaign::run_cpu(&s, 5, 3..8, |_| {}).unwrap();
+    let (whole, _) = attmc_tests::run_cpu(&s, 5, 0..8, |_| {}).unwrap();
+    let (mut a, _) = attmc_tests::run_cpu(&s, 5, 0..3, |_| {}).unwrap();
+    let (b, _) = attmc_tests::run_cpu(&s, 5, 3..8, |_| {}).unwrap();
     a.merge(&b);
     assert_eq!(a.runs, whole.runs);
     assert_eq!(a.excluded, whole.excluded);

@@ -3,13 +3,14 @@
 //! chunking and workgroup size, a poisoned instance excluded without touching the others, and
 //! automatic batching against the binding limit.
 
-use attmc::campaign::{EnsembleStats, Instance, RunRecord, run_cpu};
-use attmc::gpu_campaign::{GpuOptions, run_gpu, run_gpu_instances};
+use attmc::campaign::{EnsembleStats, Instance, RunRecord};
+use attmc::gpu::{GpuOptions, run_gpu_instances};
 use attmc::scenario::Scenario;
 use attmc::validate::compare;
 use attmc_reference::bank::MEKF;
 use attmc_shaders::Precision;
 use attmc_tests::gpu_or_skip;
+use attmc_tests::{run_cpu, run_gpu};
 
 const SEED: u64 = 2026;
 
@@ -110,7 +111,7 @@ fn runs_do_not_depend_on_how_the_campaign_is_cut() {
 /// the blocks are the same, bit-identical statistics.
 #[test]
 fn a_campaign_larger_than_a_binding_batches_automatically() {
-    use attmc::gpu_campaign::{REDUCE_BLOCK, batch_size, largest_per_instance};
+    use attmc::gpu::{REDUCE_BLOCK, batch_size, largest_per_instance};
     let Some(gpu) = gpu_or_skip("a_campaign_larger_than_a_binding_batches_automatically") else { return };
     let s = scenario("thesis-case1", 30.0);
     let set = attmc::campaign::settings(&s);

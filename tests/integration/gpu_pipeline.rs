@@ -1,7 +1,7 @@
 //! Truth, sensors and the four estimators on the GPU against the reference bank (SPEC §9 tier 2).
 
-use attmc::gpu_pipeline::{PIPELINE_TRACE_WIDTH, run_pipeline};
-use attmc::gpu_truth::Dispatch;
+use attmc::gpu::Dispatch;
+use attmc::gpu::{PIPELINE_TRACE_WIDTH, run_pipeline};
 use attmc::scenario::Scenario;
 use attmc_reference::bank::Bank;
 use attmc_reference::estimator::StepInputs;
@@ -30,7 +30,7 @@ fn reference_trace(params: &[InstanceParams], steps: u32) -> Vec<f64> {
                 StepInputs { t_s: truth::time_of(p, s.step), control_nm: u, gyro: m.gyro, heads: m.heads };
             b.step(p, &inputs);
             out[(i * steps as usize + j) * w..][..w]
-                .copy_from_slice(&attmc::trace::pipeline_record(&b, &s, &u, &m));
+                .copy_from_slice(&attmc::output::trace::pipeline_record(&b, &s, &u, &m));
         }
     }
     out
@@ -129,8 +129,8 @@ fn a_poisoned_instance_leaves_the_others_bit_identical() {
 #[test]
 fn twice_the_llvmpipe_step_cap_in_one_dispatch_is_not_cut_short() {
     use attmc::gpu::LLVMPIPE_PIPELINE_MAX_STEPS;
-    use attmc::gpu_pipeline::PipelineBatch;
-    use attmc::gpu_truth::NO_WINDOW;
+    use attmc::gpu::NO_WINDOW;
+    use attmc::gpu::PipelineBatch;
     let Some(gpu) = gpu_or_skip("twice_the_llvmpipe_step_cap_in_one_dispatch_is_not_cut_short") else {
         return;
     };

@@ -8,11 +8,11 @@ use crate::gpu_truth::{
     F64_STR, F64_TORQUE_NM,
 };
 use attmc::campaign::{Backend, Campaign};
-use attmc::gpu_campaign::GpuOptions;
-use attmc::gpu_pipeline::{PIPELINE_TRACE_WIDTH, run_pipeline};
-use attmc::gpu_truth::Dispatch;
+use attmc::gpu::Dispatch;
+use attmc::gpu::GpuOptions;
+use attmc::gpu::{PIPELINE_TRACE_WIDTH, run_pipeline};
+use attmc::output::trace::{RunTrace, TraceStep};
 use attmc::scenario::Scenario;
-use attmc::trace::{RunTrace, TraceStep};
 use attmc_reference::quaternion::Quat;
 use attmc_shaders::Precision;
 use attmc_tests::gpu_or_skip;

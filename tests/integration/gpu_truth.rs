@@ -1,6 +1,6 @@
 //! The truth-and-sensors stage on the GPU against the reference (SPEC §9 tiers 2–4).
 
-use attmc::gpu_truth::{Dispatch, TRACE_WIDTH, TruthRun, run_truth};
+use attmc::gpu::{Dispatch, TRACE_WIDTH, TruthRun, run_truth};
 use attmc::scenario::Scenario;
 use attmc_reference::params::InstanceParams;
 use attmc_reference::truth::{self, RunStreams};
@@ -24,7 +24,7 @@ fn reference_trace(params: &[InstanceParams], steps: u32) -> Vec<f64> {
             let u = truth::control_torque(p, &s, None);
             let m = truth::step(p, &mut s, &u, &rng);
             out[(i * steps as usize + j) * TRACE_WIDTH..][..TRACE_WIDTH]
-                .copy_from_slice(&attmc::trace::truth_record(&s, &u, &m));
+                .copy_from_slice(&attmc::output::trace::truth_record(&s, &u, &m));
         }
     }
     out

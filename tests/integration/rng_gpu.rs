@@ -1,4 +1,4 @@
-use attmc::kernels::{RngFillParams, rng_fill};
+use attmc::gpu::{RngFillParams, rng_fill};
 use attmc_reference::constants::{STREAM_DISPERSION, STREAM_GYRO, STREAM_STR_HEAD0};
 use attmc_reference::rng::{StreamCtx, philox4x32_10, seed_key};
 use attmc_shaders::Precision;

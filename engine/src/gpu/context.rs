@@ -134,9 +134,9 @@ pub fn list_adapters() -> Vec<AdapterReport> {
 /// Mesa's llvmpipe (lavapipe) ends a shader invocation after 65 535 loop iterations in total
 /// (its guard against infinite loops, counted over every loop of the invocation), silently.
 /// With the covariance algebra and the filters' Φ written out (shaders/codegen) the full
-/// pipeline runs 128–256 loop iterations per step with three heads (measured in session 6:
-/// a 256-step dispatch is whole, a 512-step one is cut; it was ~4 000 per step with loops,
-/// when this cap was 8), so on llvmpipe dispatches are limited to this many steps, a 4×
+/// pipeline runs 128–256 loop iterations per step with three heads (measured: a 256-step
+/// dispatch is whole, a 512-step one is cut), so on llvmpipe dispatches are limited to this
+/// many steps, a 4×
 /// margin for more SMO substeps or heads; tests/integration/gpu_pipeline.rs checks twice
 /// this length with three heads. Hardware drivers have no such limit.
 pub const LLVMPIPE_PIPELINE_MAX_STEPS: u32 = 64;
@@ -191,6 +191,12 @@ impl GpuContext {
     pub fn pipeline_chunk(&self, chunk: u32) -> u32 {
         let c = chunk.max(1);
         if self.is_llvmpipe() { c.min(LLVMPIPE_PIPELINE_MAX_STEPS) } else { c }
+    }
+
+    /// The device's storage-binding limit, bytes (the largest per-instance buffer of a batch
+    /// must fit it).
+    pub fn binding_limit(&self) -> u64 {
+        self.report.max_storage_buffer_binding_size.min(self.report.max_buffer_size)
     }
 
     /// Whether this is Mesa's llvmpipe (lavapipe), with its loop-iteration guard.

@@ -1,17 +1,18 @@
 //! Host side of the `pipeline` stage (truth, sensors and the four estimators): `#[repr(C)]`
 //! twins of the WGSL estimator structs, their construction from the reference, and a runner.
 
-use crate::gpu::{GpuContext, GpuError};
-use crate::gpu_campaign::RunAccGpu;
-use crate::gpu_truth::{
-    Chunk, Dispatch, NO_WINDOW, Real, TruthParamsGpu, TruthStateGpu, dispatch_chunk, real_pod,
-};
+use super::bindings;
+use super::dispatch::{Chunk, Dispatch, NO_WINDOW, dispatch_chunk};
+use super::real::real_pod;
+use super::run_acc::RunAccGpu;
+use super::truth::{TruthParamsGpu, TruthStateGpu};
+use super::{GpuContext, GpuError, Real};
 use attmc_reference::bank::Bank;
+use attmc_reference::constants::MEKF_P_LEN;
 use attmc_reference::mekf::{CALIBRATED_HEADS, LF0, Mekf, N};
 use attmc_reference::params::{FilterTuning, InstanceParams};
 use attmc_reference::truth;
 use attmc_shaders::PIPELINE;
-use bytemuck::{Pod, Zeroable};
 
 /// Twin of WGSL `EstimatorParamsGpu`.
 #[repr(C)]
@@ -88,7 +89,7 @@ pub struct MekfGpu<R> {
     /// Last corrected rate.
     pub w: [R; 3],
     /// Covariance, row-major 27×27.
-    pub p: [R; 729],
+    pub p: [R; MEKF_P_LEN as usize],
 }
 
 real_pod!(EstimatorParamsGpu, Filter7Gpu, SmoGpu, MekfGpu);
@@ -149,7 +150,7 @@ fn mekf<R: Real>(m: &Mekf) -> MekfGpu<R> {
 
 const _: () = assert!(
     N == 27 && LF0 == 15 && CALIBRATED_HEADS == 2 && attmc_reference::constants::MAX_HEADS == 3,
-    "WGSL mekf.wgsl and shaders/codegen/mekf_cov.rs hard-code this layout"
+    "mekf.wgsl's state offsets and per-head arrays (mis, lf_a, lf_b: 3 x MEKF_CAL_HEADS) are written for this layout"
 );
 
 /// The pipeline's outputs.
@@ -163,8 +164,13 @@ pub struct PipelineRun {
 /// that the steady-window steps and the `run` stage fill.
 pub struct PipelineBatch<R> {
     n: usize,
-    /// params, est_params, states, filters, smos, mekfs, accs (WGSL bindings 1 … 7).
-    bufs: [wgpu::Buffer; 7],
+    params: wgpu::Buffer,
+    est_params: wgpu::Buffer,
+    states: wgpu::Buffer,
+    filters: wgpu::Buffer,
+    smos: wgpu::Buffer,
+    mekfs: wgpu::Buffer,
+    accs: wgpu::Buffer,
     trace: wgpu::Buffer,
     trace_steps: u32,
     _real: std::marker::PhantomData<R>,
@@ -192,16 +198,14 @@ impl<R: Real> PipelineBatch<R> {
         let trace_len = n * trace_steps.max(1) as usize * PIPELINE_TRACE_WIDTH * std::mem::size_of::<R>();
         Self {
             n,
-            bufs: [
-                gpu.storage_init("pipeline.params", bytemuck::cast_slice(&tp)),
-                gpu.storage_init("pipeline.est_params", bytemuck::cast_slice(&ep)),
-                gpu.storage_init("pipeline.states", bytemuck::cast_slice(&ts)),
-                gpu.storage_init("pipeline.filters", bytemuck::cast_slice(&filters)),
-                gpu.storage_init("pipeline.smos", bytemuck::cast_slice(&smos)),
-                gpu.storage_init("pipeline.mekfs", bytemuck::cast_slice(&mekfs)),
-                // Zero bits are RunAcc::default() (no estimate seen, nothing summed).
-                gpu.storage("pipeline.accs", (n * std::mem::size_of::<RunAccGpu<R>>()) as u64),
-            ],
+            params: gpu.storage_init("pipeline.params", bytemuck::cast_slice(&tp)),
+            est_params: gpu.storage_init("pipeline.est_params", bytemuck::cast_slice(&ep)),
+            states: gpu.storage_init("pipeline.states", bytemuck::cast_slice(&ts)),
+            filters: gpu.storage_init("pipeline.filters", bytemuck::cast_slice(&filters)),
+            smos: gpu.storage_init("pipeline.smos", bytemuck::cast_slice(&smos)),
+            mekfs: gpu.storage_init("pipeline.mekfs", bytemuck::cast_slice(&mekfs)),
+            // Zero bits are RunAcc::default() (no estimate seen, nothing summed).
+            accs: gpu.storage("pipeline.accs", (n * std::mem::size_of::<RunAccGpu<R>>()) as u64),
             trace: gpu.storage("pipeline.trace", trace_len as u64),
             trace_steps: trace_steps.max(1),
             _real: std::marker::PhantomData,
@@ -226,9 +230,10 @@ impl<R: Real> PipelineBatch<R> {
         window_start: u32,
     ) -> Result<Vec<f64>, GpuError> {
         assert!(!trace || n_steps <= self.trace_steps, "trace longer than its buffer");
-        let refs: Vec<&wgpu::Buffer> = self.bufs.iter().collect();
+        let mut entries = self.buffers().to_vec();
+        entries.push((bindings::pipeline::trace, &self.trace));
         let at = Chunk { seed, run_base, step0, n_steps, workgroup_size, trace, window_start };
-        dispatch_chunk(gpu, pipeline, &refs, &self.trace, self.n, &at);
+        dispatch_chunk(gpu, pipeline, &entries, self.n, &at);
         if !trace {
             return Ok(Vec::new());
         }
@@ -237,36 +242,50 @@ impl<R: Real> PipelineBatch<R> {
         Ok(bytemuck::cast_slice::<u8, R>(&bytes).iter().map(|v| v.to_f64()).collect())
     }
 
-    /// Every buffer: params, est_params, states, filters, smos, mekfs, accs (the stage's
-    /// bindings 1 … 7), for kernels that share them (the benchmarks' split kernels).
-    pub fn buffers(&self) -> [&wgpu::Buffer; 7] {
-        let b = &self.bufs;
-        [&b[0], &b[1], &b[2], &b[3], &b[4], &b[5], &b[6]]
+    /// Every per-instance buffer at its `pipeline` stage binding (all but the uniform and the
+    /// trace), also for kernels that share them (the benchmarks' split kernels).
+    pub fn buffers(&self) -> [(u32, &wgpu::Buffer); 7] {
+        use bindings::pipeline as b;
+        [
+            (b::params, &self.params),
+            (b::est_params, &self.est_params),
+            (b::states, &self.states),
+            (b::filters, &self.filters),
+            (b::smos, &self.smos),
+            (b::mekfs, &self.mekfs),
+            (b::accs, &self.accs),
+        ]
     }
 
-    /// The buffers the `run` stage reads and writes: params, states, filters, smos, mekfs,
-    /// accs (its bindings 1 … 6).
-    pub fn run_stage_buffers(&self) -> [&wgpu::Buffer; 6] {
-        let b = &self.bufs;
-        [&b[0], &b[2], &b[3], &b[4], &b[5], &b[6]]
+    /// The buffers the `run` stage reads and writes, at its bindings.
+    pub fn run_stage_buffers(&self) -> [(u32, &wgpu::Buffer); 6] {
+        use bindings::run as b;
+        [
+            (b::params, &self.params),
+            (b::states, &self.states),
+            (b::filters, &self.filters),
+            (b::smos, &self.smos),
+            (b::mekfs, &self.mekfs),
+            (b::accs, &self.accs),
+        ]
     }
 
     /// The run accumulators of every instance.
     pub fn read_accs(&self, gpu: &GpuContext) -> Result<Vec<RunAccGpu<R>>, GpuError> {
         let size = self.n * std::mem::size_of::<RunAccGpu<R>>();
-        Ok(bytemuck::pod_collect_to_vec(&gpu.read(&self.bufs[6], size as u64)?))
+        Ok(bytemuck::pod_collect_to_vec(&gpu.read(&self.accs, size as u64)?))
     }
 
     /// The estimator bank of every instance as the reference types (widened to f64).
     pub fn read_banks(&self, gpu: &GpuContext) -> Result<Vec<Bank>, GpuError> {
         let filters: Vec<Filter7Gpu<R>> = bytemuck::pod_collect_to_vec(
-            &gpu.read(&self.bufs[3], (2 * self.n * std::mem::size_of::<Filter7Gpu<R>>()) as u64)?,
+            &gpu.read(&self.filters, (2 * self.n * std::mem::size_of::<Filter7Gpu<R>>()) as u64)?,
         );
         let smos: Vec<SmoGpu<R>> = bytemuck::pod_collect_to_vec(
-            &gpu.read(&self.bufs[4], (self.n * std::mem::size_of::<SmoGpu<R>>()) as u64)?,
+            &gpu.read(&self.smos, (self.n * std::mem::size_of::<SmoGpu<R>>()) as u64)?,
         );
         let mekfs: Vec<MekfGpu<R>> = bytemuck::pod_collect_to_vec(
-            &gpu.read(&self.bufs[5], (self.n * std::mem::size_of::<MekfGpu<R>>()) as u64)?,
+            &gpu.read(&self.mekfs, (self.n * std::mem::size_of::<MekfGpu<R>>()) as u64)?,
         );
         Ok((0..self.n)
             .map(|i| Bank {

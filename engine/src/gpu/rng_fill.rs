@@ -1,6 +1,7 @@
 //! Host sides of the check kernels, each with a `#[repr(C)]` Pod twin of its WGSL struct.
 
-use crate::gpu::{GpuContext, GpuError};
+use super::bindings;
+use super::{GpuContext, GpuError};
 use attmc_shaders::{Precision, RNG_FILL};
 use bytemuck::{Pod, Zeroable};
 
@@ -44,7 +45,14 @@ pub fn rng_fill(
     let out_u32 = gpu.storage("rng_fill.out_u32", n * 16);
     let normal_bytes = if p.normals != 0 { n * 4 * precision.size() as u64 } else { 16 };
     let out_normals = gpu.storage("rng_fill.out_normals", normal_bytes);
-    let bind = gpu.bind(&pipeline, &[(0, &uniform), (1, &out_u32), (2, &out_normals)]);
+    let bind = gpu.bind(
+        &pipeline,
+        &[
+            (bindings::rng_fill::params, &uniform),
+            (bindings::rng_fill::out_u32, &out_u32),
+            (bindings::rng_fill::out_normals, &out_normals),
+        ],
+    );
     gpu.dispatch_1d(&pipeline, &bind, p.count);
     let raw = gpu.read(&out_u32, n * 16)?;
     let blocks = bytemuck::cast_slice::<u8, [u32; 4]>(&raw).to_vec();

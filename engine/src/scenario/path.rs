@@ -27,7 +27,7 @@ impl std::fmt::Display for ParamPath {
     }
 }
 
-fn leaf_paths(v: &toml::Value, prefix: &str, out: &mut Vec<(String, toml::Value)>) {
+pub(super) fn leaf_paths(v: &toml::Value, prefix: &str, out: &mut Vec<(String, toml::Value)>) {
     match v {
         // A dispersion declaration (a table with `dist`) is a leaf: a parameter.
         toml::Value::Table(t) if prefix.is_empty() || !is_dist(v) => {

@@ -333,3 +333,66 @@ proptest! {
         }
     }
 }
+
+/// Every field path the schema accepts, `[]` for an element of an array of tables: the leaves
+/// of every preset with its optional fields filled in.
+fn schema_paths() -> std::collections::BTreeSet<String> {
+    let mut out = std::collections::BTreeSet::new();
+    for p in PRESETS {
+        let mut s = Scenario::load(p.name).unwrap();
+        s.control.kp_n_m.get_or_insert([1.0; 3]);
+        s.control.kd_n_m_s.get_or_insert([1.0; 3]);
+        s.control.saturation_n_m.get_or_insert([1.0; 3]);
+        s.star_tracker.max_rate_deg_s.get_or_insert(1.0);
+        let tree: toml::Value = toml::from_str(&s.to_toml()).unwrap();
+        let mut leaves = Vec::new();
+        super::path::leaf_paths(&tree, "", &mut leaves);
+        for (path, _) in leaves {
+            let mut norm = String::new();
+            let mut in_index = false;
+            for c in path.chars() {
+                match c {
+                    '[' => {
+                        in_index = true;
+                        norm.push('[');
+                    }
+                    ']' => {
+                        in_index = false;
+                        norm.push(']');
+                    }
+                    _ if in_index => {}
+                    _ => norm.push(c),
+                }
+            }
+            out.insert(norm);
+        }
+    }
+    out
+}
+
+/// docs/scenarios.md documents every field the schema accepts (as `` `path` ``), and every
+/// field its tables document is one the schema accepts.
+#[test]
+fn docs_scenarios_md_names_every_field_and_no_other() {
+    let doc = include_str!("../../../docs/scenarios.md");
+    let fields = schema_paths();
+    assert!(fields.len() > 50, "only {} fields: is the walk over the presets broken?", fields.len());
+    let missing: Vec<&String> = fields.iter().filter(|f| !doc.contains(&format!("`{f}`"))).collect();
+    assert!(missing.is_empty(), "docs/scenarios.md does not document {missing:?}");
+    let is_path = |t: &str| {
+        t.starts_with(|c: char| c.is_ascii_lowercase())
+            && t.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || "_.[]".contains(c))
+    };
+    for line in doc.lines() {
+        let Some(rest) = line.strip_prefix("| `") else { continue };
+        let Some(end) = rest.find('`') else { continue };
+        let first = &rest[..end];
+        if is_path(first) {
+            let table = first == "star_tracker.heads";
+            assert!(
+                table || fields.contains(first),
+                "docs/scenarios.md documents `{first}`, which the schema does not accept"
+            );
+        }
+    }
+}

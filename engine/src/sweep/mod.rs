@@ -5,10 +5,11 @@
 //! convergence time, chattering and divergence rate; the best point by each and the Pareto
 //! front over all five.
 
+mod write;
+
+use crate::backend::Engine;
 use crate::campaign::{EnsembleStats, Headline, Instance, RunRecord, headline};
 use crate::scenario::{ParamPath, Scenario, ScenarioError};
-use attmc_reference::bank::NAMES;
-use std::path::Path;
 
 /// How one swept parameter takes its values.
 #[derive(Clone, Debug, PartialEq)]
@@ -76,24 +77,9 @@ pub fn parse_param(scenario: &Scenario, text: &str) -> Result<SweptParam, String
     Ok(SweptParam { name: name.trim().to_string(), path, axis })
 }
 
-/// SplitMix64 (Steele, Lea & Flood 2014): the Latin hypercube's permutations and jitter.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn uniform(&mut self) -> f64 {
-        (self.next() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-}
-
 /// The points: the grid (first parameter slowest) or, with `lhs = Some(n)`, a Latin hypercube
-/// of n points over the ranges (one point per stratum of every parameter, seeded by `seed`).
+/// of n points over the ranges (one point per stratum of every parameter), drawn from the
+/// campaign seed's Philox stream `STREAM_SWEEP_LHS` through rand (shuffle, uniform).
 pub fn points(params: &[SweptParam], lhs: Option<u32>, seed: u64) -> Result<Vec<Vec<f64>>, String> {
     match lhs {
         None => {
@@ -118,7 +104,14 @@ pub fn points(params: &[SweptParam], lhs: Option<u32>, seed: u64) -> Result<Vec<
         Some(0) => Err("--lhs: at least 1 point".into()),
         Some(n) => {
             let n = n as usize;
-            let mut rng = SplitMix(seed ^ 0x4c48_535f_7377_6565); // "LHS_swee"
+            use rand::RngExt;
+            use rand::seq::SliceRandom;
+            let mut rng = attmc_reference::rng::PhiloxRng::new(
+                seed,
+                0,
+                attmc_reference::constants::STREAM_SWEEP_LHS,
+                0,
+            );
             let mut cols = Vec::new();
             for p in params {
                 let (lo, hi) = match &p.axis {
@@ -130,14 +123,11 @@ pub fn points(params: &[SweptParam], lhs: Option<u32>, seed: u64) -> Result<Vec<
                     Axis::Values(v) => (v[0], v[0]),
                 };
                 let mut strata: Vec<usize> = (0..n).collect();
-                for i in (1..n).rev() {
-                    let j = (rng.next() % (i as u64 + 1)) as usize;
-                    strata.swap(i, j);
-                }
+                strata.shuffle(&mut rng);
                 cols.push(
                     strata
                         .into_iter()
-                        .map(|k| lo + (hi - lo) * (k as f64 + rng.uniform()) / n as f64)
+                        .map(|k| lo + (hi - lo) * (k as f64 + rng.random::<f64>()) / n as f64)
                         .collect::<Vec<_>>(),
                 );
             }
@@ -185,45 +175,25 @@ impl Plan {
         Ok(Plan { base, params, points, runs, seed, instances })
     }
 
-    /// Run every point × its runs in one campaign on the CPU reference or the GPU.
+    /// Run every point × its runs in one campaign on `engine`.
     pub fn run(
         self,
-        gpu: Option<(&crate::gpu::GpuContext, attmc_shaders::Precision)>,
-        progress: impl FnMut(u32),
+        engine: &dyn Engine,
+        mut progress: impl FnMut(u32),
     ) -> Result<SweepOutput, crate::campaign::CampaignError> {
         let Plan { base, params, points, runs, seed, instances } = self;
         let started = jiff::Timestamp::now().to_string();
         let t0 = std::time::Instant::now();
-        let groups = points.len();
-        let (stats, records, device, precision) = match gpu {
-            None => {
-                let (s, r) = crate::campaign::run_cpu_instances(&base, seed, instances, groups, progress);
-                (s, r, format!("reference ({} threads)", rayon::current_num_threads()), "f64".to_string())
-            }
-            Some((g, p)) => {
-                use crate::gpu_campaign::{GpuOptions, run_gpu_instances};
-                let o = GpuOptions::default();
-                let (s, r) = match p {
-                    attmc_shaders::Precision::F32 => {
-                        run_gpu_instances::<f32>(g, &base, seed, instances, groups, &o, progress)?
-                    }
-                    attmc_shaders::Precision::F64 => {
-                        run_gpu_instances::<f64>(g, &base, seed, instances, groups, &o, progress)?
-                    }
-                };
-                (s, r, g.report.name.clone(), p.to_string())
-            }
-        };
+        let (stats, records) = engine.run(&base, seed, instances, points.len(), &mut progress)?;
         let results = results(&points, &records, runs);
-        let backend = if gpu.is_some() { "gpu" } else { "cpu" };
         Ok(SweepOutput {
             plan: Plan { base, params, points, runs, seed, instances: Vec::new() },
             stats,
             records,
             results,
-            backend: backend.into(),
-            device,
-            precision,
+            backend: engine.backend().to_string(),
+            device: engine.device(),
+            precision: engine.precision().to_string(),
             started,
             compute_s: t0.elapsed().as_secs_f64(),
         })
@@ -322,148 +292,9 @@ pub struct SweepOutput {
 /// The best points and the Pareto front of a written sweep, for the caller to print.
 pub struct Ranking {
     /// The manifest written.
-    pub manifest: crate::report::Manifest,
+    pub manifest: crate::output::Manifest,
     /// Best point by each of [`CRITERIA`].
     pub best: Vec<usize>,
     /// The Pareto front.
     pub pareto: Vec<usize>,
-}
-
-impl SweepOutput {
-    /// The swept parameters' full paths.
-    pub fn names(&self) -> Vec<String> {
-        self.plan.params.iter().map(|p| p.path.to_string()).collect()
-    }
-
-    /// "path = value, ..." of point i.
-    pub fn describe(&self, i: usize) -> String {
-        self.names()
-            .iter()
-            .zip(&self.results[i].values)
-            .map(|(n, v)| format!("{n} = {v:.6}"))
-            .collect::<Vec<_>>()
-            .join(", ")
-    }
-
-    /// Write the sweep's directory (each file under a temporary name, then renamed):
-    /// points.csv, stats.csv and runs.csv with a leading point column, one plot per criterion,
-    /// report.html and last manifest.json. Points are ranked by estimator `e`.
-    pub fn write(&self, dir: &Path, e: usize) -> anyhow::Result<Ranking> {
-        use crate::output::{self, write_file};
-        use crate::report::esc;
-        let names = self.names();
-        let est = NAMES[e];
-        let pareto = pareto(&self.results, e);
-        let best: Vec<usize> = (0..CRITERIA.len()).map(|c| best(&self.results, e, c)).collect();
-        let mut files = vec!["points.csv".to_string(), "stats.csv".into(), "runs.csv".into()];
-        write_file(&dir.join("points.csv"), |f| {
-            let mut w = csv::Writer::from_writer(f);
-            let mut h: Vec<String> = vec!["point".into()];
-            h.extend(names.iter().cloned());
-            for n in NAMES {
-                h.extend(CRITERIA.iter().map(|c| format!("{n}_{c}")));
-            }
-            h.push(format!("pareto_{est}"));
-            w.write_record(&h)?;
-            for (i, r) in self.results.iter().enumerate() {
-                let mut row = vec![i.to_string()];
-                row.extend(r.values.iter().map(|v| format!("{v:e}")));
-                for k in 0..4 {
-                    row.extend(r.criteria(k).iter().map(|v| format!("{v:e}")));
-                }
-                row.push(u8::from(pareto.contains(&i)).to_string());
-                w.write_record(&row)?;
-            }
-            Ok(w.flush()?)
-        })?;
-        write_file(&dir.join("stats.csv"), |w| Ok(output::write_stats_points(w, &self.stats)?))?;
-        write_file(&dir.join("runs.csv"), |f| {
-            let draw_paths = self.plan.base.dispersed_paths();
-            let mut w = csv::Writer::from_writer(f);
-            let mut h = vec!["point".to_string()];
-            h.extend(names.iter().cloned());
-            h.extend(output::runs_header(&draw_paths));
-            w.write_record(&h)?;
-            for (k, r) in self.records.iter().enumerate() {
-                let p = k / self.plan.runs as usize;
-                let mut row = vec![p.to_string()];
-                row.extend(self.results[p].values.iter().map(|v| format!("{v:e}")));
-                row.extend(output::runs_row(r, &draw_paths));
-                w.write_record(&row)?;
-            }
-            Ok(w.flush()?)
-        })?;
-        // One plot per criterion but the divergence rate.
-        let mut plots = Vec::new();
-        for (c, crit) in CRITERIA.iter().enumerate().take(4) {
-            let vals: Vec<f64> = self.results.iter().map(|r| r.criteria(e)[c]).collect();
-            let title = format!("{} {crit}", est.to_uppercase());
-            let stem = format!("sweep_{crit}");
-            plots.extend(crate::report::sweep_plot(
-                dir,
-                &stem,
-                &names,
-                &self.plan.points,
-                &vals,
-                &title,
-                best[c],
-            )?);
-        }
-        files.extend(plots.iter().cloned());
-        files.extend(["report.html".into(), "manifest.json".into()]);
-        let mut best_html = String::from(
-            "<table><tr><th>criterion</th><th>point</th><th>parameters</th><th>value</th></tr>\n",
-        );
-        for (c, crit) in CRITERIA.iter().enumerate() {
-            best_html += &format!(
-                "<tr><td>{crit}</td><td>{}</td><td>{}</td><td>{:.4}</td></tr>\n",
-                best[c],
-                esc(&self.describe(best[c])),
-                self.results[best[c]].criteria(e)[c]
-            );
-        }
-        best_html += "</table>\n";
-        let mut front = String::from("<table><tr><th>point</th><th>parameters</th>");
-        for c in CRITERIA {
-            front += &format!("<th>{c}</th>");
-        }
-        front += "</tr>\n";
-        for &i in &pareto {
-            front += &format!("<tr><td>{i}</td><td>{}</td>", esc(&self.describe(i)));
-            for v in self.results[i].criteria(e) {
-                front += &format!("<td>{v:.4}</td>");
-            }
-            front += "</tr>\n";
-        }
-        front += "</table>\n";
-        let manifest = crate::report::Manifest {
-            seed: self.plan.seed,
-            backend: self.backend.clone(),
-            adapter: self.device.clone(),
-            precision: self.precision.clone(),
-            start_time: self.started.clone(),
-            headline: self.results[best[0]].headline.clone(),
-            files,
-            ..crate::report::Manifest::new("sweep", &self.plan.base, self.records.len(), self.compute_s)
-        };
-        let sections = vec![
-            (
-                format!(
-                    "Sweep: {} point(s) × {} run(s), ranked by the {est}",
-                    self.plan.points.len(),
-                    self.plan.runs
-                ),
-                format!(
-                    "<p>Swept: {}. The key figures above are those of the best point by {}.</p>",
-                    esc(&names.join(", ")),
-                    CRITERIA[0]
-                ),
-            ),
-            ("Best point by each criterion".to_string(), best_html),
-            (format!("Pareto front ({} point(s))", pareto.len()), front),
-        ];
-        crate::report::write_report(dir, &manifest, &sections, &plots)?;
-        crate::report::write_json_pretty(&dir.join("manifest.json"), &manifest)?;
-        Ok(Ranking { manifest, best, pareto })
-    }
 }

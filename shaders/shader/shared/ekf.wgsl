@@ -3,7 +3,7 @@
 #import dynamics
 #import filter7_mat
 
-/// x = [q (4); ω (3)], P row-major 7×7. Host twin: attmc::gpu_pipeline::Filter7Gpu.
+/// x = [q (4); ω (3)], P row-major 7×7. Host twin: attmc::gpu::Filter7Gpu.
 struct Filter7Gpu {
     x: array<real, 7>,
     p: array<real, 49>,

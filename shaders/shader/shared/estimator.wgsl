@@ -5,7 +5,7 @@
 #import lvlh
 
 /// Estimator settings per instance (cpu-reference params::EstimatorParams, flattened).
-/// Host twin: attmc::gpu_pipeline::EstimatorParamsGpu.
+/// Host twin: attmc::gpu::EstimatorParamsGpu.
 struct EstimatorParamsGpu {
     initial_q_bl: array<real, 4>,
     initial_rate: array<real, 3>,

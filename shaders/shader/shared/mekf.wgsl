@@ -6,11 +6,8 @@
 #import star_tracker
 #import mekf_cov
 
-const MEKF_N: u32 = 27u;
-const MEKF_LF0: u32 = 15u;
-const MEKF_CAL_HEADS: u32 = 2u;
 
-/// Host twin: attmc::gpu_pipeline::MekfGpu.
+/// Host twin: attmc::gpu::MekfGpu.
 struct MekfGpu {
     initialised: real,
     q: array<real, 4>,
@@ -20,7 +17,7 @@ struct MekfGpu {
     lf_a: array<real, 6>,
     lf_b: array<real, 6>,
     w: array<real, 3>,
-    p: array<real, 729>,
+    p: array<real, MEKF_P_LEN>,
 }
 
 fn mekf_mis(m: ptr<function, MekfGpu>, h: u32) -> vec3<real> {

@@ -1,7 +1,7 @@
 // Per-instance parameters and truth state as the GPU stores them: structs of `real` scalars and
 // arrays only (no vectors, whose f64 alignment is 32), so the layout is the same dense array in
 // f32 and f64, without padding. Host twins:
-// attmc::gpu_truth::{TruthParamsGpu, TruthStateGpu}; built from attmc_reference::params.
+// attmc::gpu::{TruthParamsGpu, TruthStateGpu}; built from attmc_reference::params.
 
 /// One star-tracker head (cpu-reference params::HeadParams).
 struct HeadGpu {

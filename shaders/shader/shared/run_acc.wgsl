@@ -5,10 +5,9 @@
 
 /// Metrics per logged time (run.rs N_METRICS): per estimator (KF, EKF, MEKF, SMO) attitude
 /// error ″, rate error °/h, NEES; then MEKF bias °/h, scale ppm, mis1 ″, mis2 ″, attitude NEES.
-const RUN_N_METRICS: u32 = 17u;
 
 /// Settings of the metrics (run.rs RunSettings) for one campaign. Host twin:
-/// attmc::gpu_campaign::RunUniformGpu.
+/// attmc::gpu::RunUniformGpu.
 struct RunUniformGpu {
     convergence_rad: real,
     /// A quiet NaN, written by the host (WGSL has no NaN literal).
@@ -16,7 +15,7 @@ struct RunUniformGpu {
 }
 
 /// Per-instance accumulators of run.rs `RunAcc`, estimator-major (KF, EKF, MEKF, SMO); flags
-/// and counts as reals (exact up to 2^24 in f32). Host twin: attmc::gpu_campaign::RunAccGpu.
+/// and counts as reals (exact up to 2^24 in f32). Host twin: attmc::gpu::RunAccGpu.
 struct RunAccGpu {
     sum_sq: array<real, 4>,
     n_win: array<real, 4>,

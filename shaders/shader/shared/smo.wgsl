@@ -2,7 +2,7 @@
 // Twin of cpu-reference/src/smo.rs.
 #import estimator
 
-/// Host twin: attmc::gpu_pipeline::SmoGpu.
+/// Host twin: attmc::gpu::SmoGpu.
 struct SmoGpu {
     w: array<real, 3>,
     q: array<real, 4>,

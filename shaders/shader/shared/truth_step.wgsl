@@ -7,7 +7,7 @@
 #import estimator
 
 /// Per-dispatch uniform of the truth and pipeline stages. Host twin:
-/// attmc::gpu_truth::TruthStepUniform.
+/// attmc::gpu::TruthStepUniform.
 struct TruthStepUniform {
     key: vec2<u32>,
     /// Run index of instance 0 (instance i is run run_base + i).

@@ -1,0 +1,297 @@
+//! A campaign run into a directory, in blocks of runs: each block's statistics are merged in
+//! block order and checkpointed atomically (the block's `runs.csv` rows appended and synced,
+//! then `state.json` replaced by rename), so `attmc run --resume DIR` after a kill -9 finishes
+//! with results identical to an uninterrupted run. A finished directory keeps its exact
+//! statistics in `campaign.json`, which `attmc merge` combines across shards (`--shard i/n`)
+//! and `attmc replay` reads.
+
+use super::state::{CAMPAIGN_FILE, Identity, JobError, PARTIAL_DIR, STATE_FORMAT, Shard, State};
+use super::state::{checkpoint, io, read_state, write_json};
+use super::{Backend, Campaign, EnsembleStats, RunRecord};
+use crate::backend::Engine;
+use crate::output;
+use std::io::{Seek, Write};
+use std::path::{Path, PathBuf};
+
+/// A campaign to run into a directory.
+pub struct Job {
+    /// The campaign over the shard's runs.
+    pub campaign: Campaign,
+    /// Its identity.
+    pub identity: Identity,
+    /// The shard.
+    pub shard: Shard,
+    /// The output directory.
+    pub dir: PathBuf,
+}
+
+/// What a finished job hands to the output writers.
+pub struct Finished {
+    /// The final state (complete, not yet written).
+    pub state: State,
+    /// Statistics.
+    pub stats: EnsembleStats,
+    /// Per-run records in run order.
+    pub records: Vec<RunRecord>,
+    /// Path of the runs file (header and every row) to move into place as `runs.csv`.
+    pub runs_file: PathBuf,
+}
+
+impl Job {
+    /// A job for `campaign` (whose `runs` is replaced by the shard's range); its backend is a
+    /// resolved one ([`Backend::resolve`]): anything but `Gpu` runs on the CPU.
+    pub fn new(mut campaign: Campaign, runs: u32, shard: Shard, block_runs: u32, dir: PathBuf) -> Self {
+        let identity = Identity {
+            format: STATE_FORMAT,
+            scenario_toml: campaign.scenario.to_toml(),
+            seed: campaign.seed,
+            runs,
+            backend: match campaign.backend {
+                Backend::Gpu => Backend::Gpu.name().into(),
+                _ => Backend::Cpu.name().into(),
+            },
+            precision: match campaign.backend {
+                Backend::Gpu => campaign.precision.to_string(),
+                _ => "f64".into(),
+            },
+            block_runs: block_runs.max(1),
+        };
+        campaign.runs = identity.shard_range(shard);
+        Job { campaign, identity, shard, dir }
+    }
+
+    /// The job of the checkpoint in `dir`.
+    pub fn resume(dir: &Path, gpu_options: crate::gpu::GpuOptions) -> Result<(Job, State), JobError> {
+        let path = checkpoint(dir).ok_or_else(|| {
+            JobError::Input(format!(
+                "--resume {}: no unfinished campaign there (no {PARTIAL_DIR}/state.json)",
+                dir.display()
+            ))
+        })?;
+        let st = read_state(&path)?;
+        let id = &st.identity;
+        let scenario = id.scenario().map_err(|e| JobError::Input(e.to_string()))?;
+        let mut campaign = Campaign::new(scenario, 0);
+        campaign.seed = id.seed;
+        campaign.backend = id.backend();
+        campaign.precision = id.precision();
+        campaign.gpu_options = gpu_options;
+        campaign.runs = id.shard_range(st.shard);
+        Ok((Job { campaign, identity: id.clone(), shard: st.shard, dir: dir.to_path_buf() }, st))
+    }
+
+    /// Blocks of the shard's runs.
+    fn blocks(&self) -> Vec<std::ops::Range<u32>> {
+        let r = &self.campaign.runs;
+        let b = self.identity.block_runs;
+        (r.start..r.end).step_by(b as usize).map(|s| s..(s + b).min(r.end)).collect()
+    }
+
+    /// Run the blocks not yet done (all of them unless `resume_from` is the checkpoint),
+    /// checkpointing after each; `progress` is told the runs done in the shard.
+    pub fn run(
+        &self,
+        engine: &dyn Engine,
+        resume_from: Option<State>,
+        mut progress: impl FnMut(u32),
+    ) -> Result<Finished, JobError> {
+        let partial = self.dir.join(PARTIAL_DIR);
+        let state_path = partial.join("state.json");
+        let runs_path = partial.join("runs.csv");
+        let draw_paths = self.campaign.scenario.dispersed_paths();
+        let blocks = self.blocks();
+        let (mut st, mut stats) = match resume_from {
+            Some(st) => {
+                if st.identity != self.identity || st.shard != self.shard {
+                    return Err(JobError::Input("the checkpoint belongs to another campaign".into()));
+                }
+                let f = std::fs::OpenOptions::new().write(true).open(&runs_path).map_err(io(&runs_path))?;
+                f.set_len(st.runs_bytes).map_err(io(&runs_path))?;
+                let stats = st
+                    .stats
+                    .to_stats()
+                    .map_err(|e| JobError::Input(format!("{}: {e}", state_path.display())))?;
+                log::info!(
+                    "resuming {}: {} of {} blocks done",
+                    self.dir.display(),
+                    st.blocks_done,
+                    blocks.len()
+                );
+                (st, stats)
+            }
+            None => {
+                if partial.exists() {
+                    std::fs::remove_dir_all(&partial).map_err(io(&partial))?;
+                }
+                std::fs::create_dir_all(&partial).map_err(io(&partial))?;
+                let mut header = csv::Writer::from_writer(Vec::new());
+                header.write_record(output::runs_header(&draw_paths)).expect("in memory");
+                let header = header.into_inner().expect("in memory");
+                std::fs::write(&runs_path, &header).map_err(io(&runs_path))?;
+                let set = crate::campaign::settings(&self.campaign.scenario);
+                let stats = EnsembleStats::new(crate::campaign::log_times(&self.campaign.scenario, &set));
+                let st = State {
+                    identity: self.identity.clone(),
+                    shard: self.shard,
+                    blocks_done: 0,
+                    runs_bytes: header.len() as u64,
+                    complete: false,
+                    device: engine.device(),
+                    started: jiff::Timestamp::now().to_string(),
+                    compute_s: 0.0,
+                    stats: (&stats).into(),
+                };
+                write_json(&state_path, &st)?;
+                (st, stats)
+            }
+        };
+        let shard_start = self.campaign.runs.start;
+        for block in blocks.iter().skip(st.blocks_done as usize) {
+            let t0 = std::time::Instant::now();
+            let mut c = self.campaign.clone();
+            c.runs = block.clone();
+            let base = block.start - shard_start;
+            let out = c.run_on(engine, |done| progress(base + done))?;
+            stats.merge(&out.stats);
+            // The block's rows, synced, before the state that counts them.
+            let mut f = std::fs::OpenOptions::new().write(true).open(&runs_path).map_err(io(&runs_path))?;
+            f.seek(std::io::SeekFrom::Start(st.runs_bytes)).map_err(io(&runs_path))?;
+            {
+                let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(&mut f);
+                for r in &out.records {
+                    w.write_record(output::runs_row(r, &draw_paths))
+                        .map_err(|e| JobError::Io(e.to_string()))?;
+                }
+                w.flush().map_err(io(&runs_path))?;
+            }
+            f.flush().map_err(io(&runs_path))?;
+            f.sync_all().map_err(io(&runs_path))?;
+            st.runs_bytes = f.stream_position().map_err(io(&runs_path))?;
+            st.blocks_done += 1;
+            st.compute_s += t0.elapsed().as_secs_f64();
+            st.stats = (&stats).into();
+            write_json(&state_path, &st)?;
+            log::info!("block {}/{} (runs {block:?}) checkpointed", st.blocks_done, blocks.len());
+        }
+        let records = output::read_runs(&runs_path, &draw_paths).map_err(JobError::Io)?;
+        if records.len() != self.campaign.runs.len() {
+            return Err(JobError::Io(format!(
+                "{}: {} rows for {} runs",
+                runs_path.display(),
+                records.len(),
+                self.campaign.runs.len()
+            )));
+        }
+        st.complete = true;
+        Ok(Finished { state: st, stats, records, runs_file: runs_path })
+    }
+}
+
+/// Remove the checkpoint once the outputs are in place.
+pub fn finish(dir: &Path) -> Result<(), JobError> {
+    let partial = dir.join(PARTIAL_DIR);
+    if partial.exists() {
+        std::fs::remove_dir_all(&partial).map_err(io(&partial))?;
+    }
+    Ok(())
+}
+
+/// The parts of a campaign from finished shard directories, merged exactly: statistics merged
+/// in shard order, records concatenated in run order. Every shard of the campaign must be
+/// there exactly once.
+pub fn merge(dirs: &[PathBuf]) -> Result<(State, EnsembleStats, Vec<RunRecord>), JobError> {
+    if dirs.is_empty() {
+        return Err(JobError::Input("merge: give at least one shard directory".into()));
+    }
+    let mut parts = Vec::new();
+    for d in dirs {
+        let p = d.join(CAMPAIGN_FILE);
+        if !p.exists() {
+            let why = if checkpoint(d).is_some() {
+                "an unfinished campaign (resume it first)"
+            } else {
+                "not an attmc output directory"
+            };
+            return Err(JobError::Input(format!("merge: {} is {why}: no {CAMPAIGN_FILE}", d.display())));
+        }
+        parts.push((d.clone(), read_state(&p)?));
+    }
+    let first = parts[0].1.clone();
+    for (d, st) in &parts {
+        if st.identity != first.identity {
+            return Err(JobError::Input(format!(
+                "merge: {} is from another campaign (scenario, seed, runs, backend, precision or block size differ from {})",
+                d.display(),
+                parts[0].0.display()
+            )));
+        }
+        if st.shard.count != first.shard.count {
+            return Err(JobError::Input(format!(
+                "merge: {} is shard {}/{}, {} is shard {}/{}",
+                d.display(),
+                st.shard.index,
+                st.shard.count,
+                parts[0].0.display(),
+                first.shard.index,
+                first.shard.count
+            )));
+        }
+    }
+    parts.sort_by_key(|(_, st)| st.shard.index);
+    for (k, (d, st)) in parts.iter().enumerate() {
+        if st.shard.index as usize != k {
+            let missing = if (st.shard.index as usize) < k {
+                format!("shard {} given twice ({})", st.shard.index, d.display())
+            } else {
+                format!("shard {k}/{} is missing", first.shard.count)
+            };
+            return Err(JobError::Input(format!("merge: {missing}")));
+        }
+    }
+    if parts.len() != first.shard.count as usize {
+        return Err(JobError::Input(format!(
+            "merge: shard {}/{} is missing",
+            parts.len(),
+            first.shard.count
+        )));
+    }
+    let scenario = first.identity.scenario().map_err(|e| JobError::Input(e.to_string()))?;
+    let draw_paths = scenario.dispersed_paths();
+    let mut stats: Option<EnsembleStats> = None;
+    let mut records = Vec::new();
+    let mut compute_s = 0.0;
+    let mut devices: Vec<String> = Vec::new();
+    for (d, st) in &parts {
+        let s = st.stats.to_stats().map_err(|e| JobError::Input(format!("{}: {e}", d.display())))?;
+        match &mut stats {
+            Some(all) => all.merge(&s),
+            None => stats = Some(s),
+        }
+        let rs = output::read_runs(&d.join("runs.csv"), &draw_paths).map_err(JobError::Input)?;
+        if rs.iter().map(|r| r.run).ne(st.identity.shard_range(st.shard)) {
+            return Err(JobError::Input(format!(
+                "merge: {}/runs.csv does not hold exactly its shard's runs",
+                d.display()
+            )));
+        }
+        records.extend(rs);
+        compute_s += st.compute_s;
+        if !devices.contains(&st.device) {
+            devices.push(st.device.clone());
+        }
+    }
+    let started = parts.iter().map(|(_, st)| st.started.clone()).min().unwrap_or_default();
+    let stats = stats.expect("at least one part");
+    let state = State {
+        identity: first.identity.clone(),
+        shard: Shard::WHOLE,
+        blocks_done: 0,
+        runs_bytes: 0,
+        complete: true,
+        device: devices.join(" + "),
+        started,
+        compute_s,
+        stats: (&stats).into(),
+    };
+    Ok((state, stats, records))
+}

@@ -1,0 +1,176 @@
+//! The command line's arguments (clap derive), one struct per subcommand.
+
+use crate::backend::Backend;
+use std::path::PathBuf;
+
+/// GPU arithmetic precision.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub(super) enum PrecisionArg {
+    /// 32-bit floats.
+    F32,
+    /// 64-bit floats (adapters with SHADER_F64).
+    F64,
+}
+
+impl PrecisionArg {
+    pub(super) fn precision(self) -> attmc_shaders::Precision {
+        match self {
+            PrecisionArg::F32 => attmc_shaders::Precision::F32,
+            PrecisionArg::F64 => attmc_shaders::Precision::F64,
+        }
+    }
+}
+
+#[derive(clap::Args, Debug)]
+pub(super) struct ValidateArgs {
+    /// Preset name or TOML scenario file.
+    #[arg(long, default_value = "thesis-case1")]
+    pub(super) scenario: String,
+    /// Number of Monte Carlo runs.
+    #[arg(long, default_value_t = 16)]
+    pub(super) runs: u32,
+    /// Override the scenario's duration, s.
+    #[arg(long, default_value_t = 60.0, allow_negative_numbers = true)]
+    pub(super) duration: f64,
+    /// Campaign seed.
+    #[arg(long, default_value_t = 1)]
+    pub(super) seed: u64,
+    /// GPU precision (tolerances differ: see `attmc::validate`).
+    #[arg(long, value_enum, default_value_t = PrecisionArg::F64)]
+    pub(super) precision: PrecisionArg,
+}
+
+#[derive(clap::Args, Debug)]
+pub(super) struct RunArgs {
+    /// Preset name or TOML scenario file [default: thesis-case1].
+    #[arg(long)]
+    pub(super) scenario: Option<String>,
+    /// Number of Monte Carlo runs of the whole campaign (all shards) [default: 1].
+    #[arg(long)]
+    pub(super) runs: Option<u32>,
+    /// Override the scenario's duration, s.
+    #[arg(long, allow_negative_numbers = true)]
+    pub(super) duration: Option<f64>,
+    /// Campaign seed (64 bits): run i of seed s is the same wherever and however it runs [default: 1].
+    #[arg(long)]
+    pub(super) seed: Option<u64>,
+    /// Output directory (created if missing).
+    #[arg(long, default_value = "attmc-out")]
+    pub(super) out: PathBuf,
+    /// Where to run [default: auto].
+    #[arg(long, value_enum)]
+    pub(super) backend: Option<Backend>,
+    /// GPU arithmetic precision [default: f32].
+    #[arg(long, value_enum)]
+    pub(super) precision: Option<PrecisionArg>,
+    /// Runs whose full per-step traces (truth, sensor outputs, control, every estimator's
+    /// estimate) are written to timeseries.csv, computed on the backend the campaign runs on
+    /// (comma-separated indices; empty for none).
+    #[arg(long, default_value = "0")]
+    pub(super) trace_runs: String,
+    /// Run only shard i of n (0-based): runs [i N / n, (i + 1) N / n); `attmc merge` combines
+    /// the shards' directories.
+    #[arg(long, value_name = "I/N")]
+    pub(super) shard: Option<String>,
+    /// Runs per checkpointed block (a kill loses at most one block) [default: 1024 on the CPU,
+    /// 65536 on a GPU].
+    #[arg(long)]
+    pub(super) block_runs: Option<u32>,
+    /// Finish the unfinished campaign in DIR (its checkpoint gives every setting; options
+    /// given as well must agree with it).
+    #[arg(long, value_name = "DIR", conflicts_with = "out")]
+    pub(super) resume: Option<PathBuf>,
+    /// No progress or summary on stderr.
+    #[arg(long)]
+    pub(super) quiet: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub(super) struct SweepArgs {
+    /// Preset name or TOML scenario file.
+    #[arg(long, default_value = "thesis-case1")]
+    pub(super) scenario: String,
+    /// A swept parameter: PATH=LO:HI:N (N values from LO to HI), PATH=V1,V2,.. or, with
+    /// --lhs, PATH=LO:HI. PATH is a scenario field (a unique suffix is enough:
+    /// smo.switching_gain); an array field without [i] gets the value in every element.
+    #[arg(long = "param", value_name = "PATH=SPEC", required = true)]
+    pub(super) params: Vec<String>,
+    /// Latin hypercube of this many points over the --param ranges instead of their grid.
+    #[arg(long, value_name = "POINTS")]
+    pub(super) lhs: Option<u32>,
+    /// Monte Carlo runs per point (point p's run m uses run m's random streams: common random
+    /// numbers across points).
+    #[arg(long, default_value_t = 16)]
+    pub(super) runs: u32,
+    /// Override the scenario's duration, s.
+    #[arg(long, allow_negative_numbers = true)]
+    pub(super) duration: Option<f64>,
+    /// Campaign seed.
+    #[arg(long, default_value_t = 1)]
+    pub(super) seed: u64,
+    /// The estimator whose figures rank the points.
+    #[arg(long, value_enum, default_value_t = EstimatorArg::Smo)]
+    pub(super) estimator: EstimatorArg,
+    /// Output directory (created if missing).
+    #[arg(long, default_value = "attmc-sweep")]
+    pub(super) out: PathBuf,
+    /// Where to run.
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub(super) backend: Backend,
+    /// GPU arithmetic precision.
+    #[arg(long, value_enum, default_value_t = PrecisionArg::F32)]
+    pub(super) precision: PrecisionArg,
+    /// No progress or summary on stderr.
+    #[arg(long)]
+    pub(super) quiet: bool,
+}
+
+/// An estimator.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub(super) enum EstimatorArg {
+    /// Linear Kalman filter.
+    Kf,
+    /// Extended Kalman filter.
+    Ekf,
+    /// Multiplicative EKF with misalignment states.
+    Mekf,
+    /// Sliding-mode observer.
+    Smo,
+}
+
+impl EstimatorArg {
+    pub(super) fn index(self) -> usize {
+        use attmc_reference::bank;
+        match self {
+            EstimatorArg::Kf => bank::KF,
+            EstimatorArg::Ekf => bank::EKF,
+            EstimatorArg::Mekf => bank::MEKF,
+            EstimatorArg::Smo => bank::SMO,
+        }
+    }
+}
+
+#[derive(clap::Args, Debug)]
+pub(super) struct ReplayArgs {
+    /// Which run of the campaign.
+    #[arg(long)]
+    pub(super) run: u32,
+    /// A finished campaign's output directory.
+    pub(super) dir: PathBuf,
+    /// Where to write the per-step trace [default: DIR/replay/run-I.csv].
+    #[arg(long)]
+    pub(super) out: Option<PathBuf>,
+}
+
+#[derive(clap::Args, Debug)]
+pub(super) struct MergeArgs {
+    /// The shards' output directories (every shard of one campaign, any order).
+    #[arg(required = true)]
+    pub(super) dirs: Vec<PathBuf>,
+    /// Output directory of the merged campaign.
+    #[arg(long, default_value = "attmc-merged")]
+    pub(super) out: PathBuf,
+    /// No summary on stderr.
+    #[arg(long)]
+    pub(super) quiet: bool,
+}

@@ -1,0 +1,215 @@
+//! `attmc run` (new, resumed, one shard) and `attmc merge`.
+
+use super::args::{MergeArgs, PrecisionArg, RunArgs};
+use super::{CliError, Progress, input_err, load_scenario, prepare_out_dir};
+use crate::backend::Backend;
+use crate::campaign::Campaign;
+use std::path::Path;
+
+pub(super) fn parse_trace_runs(text: &str, runs: u32) -> Result<Vec<u32>, CliError> {
+    let mut v = Vec::new();
+    for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let r: u32 = part
+            .parse()
+            .map_err(|_| CliError::Input(format!("--trace-runs: `{part}` is not a run index")))?;
+        if r >= runs {
+            return Err(CliError::Input(format!("--trace-runs: run {r} is not in 0..{runs}")));
+        }
+        if !v.contains(&r) {
+            v.push(r);
+        }
+    }
+    v.sort_unstable();
+    Ok(v)
+}
+
+fn print_headline(records: &[crate::campaign::RunRecord]) {
+    eprintln!(
+        "  {:<5} {:>8} {:>14} {:>14} {:>12} {:>12} {:>14} {:>14}",
+        "",
+        "diverged",
+        "att rms mean\"",
+        "att rms p95\"",
+        "conv med s",
+        "chatter\"",
+        "thesis mis\"",
+        "mekf mis\""
+    );
+    for h in crate::campaign::headline(records) {
+        eprintln!(
+            "  {:<5} {:>8} {:>14.3} {:>14.3} {:>12.1} {:>12.3} {:>14.3} {:>14.3}",
+            h.estimator,
+            h.diverged,
+            h.att_rms_mean_arcsec,
+            h.att_rms_p95_arcsec,
+            h.convergence_median_s,
+            h.chatter_mean_arcsec,
+            h.thesis_mis_rms_arcsec,
+            h.mekf_mis_rms_arcsec
+        );
+    }
+}
+
+/// Check that an option given together with --resume agrees with the checkpoint.
+fn agree<T: PartialEq + std::fmt::Debug>(
+    opt: &str,
+    given: Option<T>,
+    stored: T,
+    dir: &Path,
+) -> Result<(), CliError> {
+    match given {
+        Some(g) if g != stored => Err(CliError::Input(format!(
+            "--resume {}: {opt} {g:?} disagrees with the checkpoint's {stored:?} (leave it out to resume)",
+            dir.display()
+        ))),
+        _ => Ok(()),
+    }
+}
+
+pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
+    let dir = a.resume.clone().unwrap_or_else(|| a.out.clone());
+    let (job, resume_from, resolved) = if let Some(rdir) = &a.resume {
+        let (job, st) = crate::campaign::Job::resume(rdir, Default::default()).map_err(input_err)?;
+        let id = &st.identity;
+        if let Some(name) = &a.scenario {
+            let given = load_scenario(name, a.duration)?;
+            if given.to_toml() != id.scenario_toml {
+                return Err(CliError::Input(format!(
+                    "--resume {}: the checkpoint is a campaign of scenario `{}`; --scenario {name}{} is another scenario",
+                    rdir.display(),
+                    job.campaign.scenario.name,
+                    a.duration.map(|d| format!(" --duration {d}")).unwrap_or_default()
+                )));
+            }
+        } else if a.duration.is_some() {
+            agree("--duration", a.duration, job.campaign.scenario.duration_s, rdir)?;
+        }
+        agree("--runs", a.runs, id.runs, rdir)?;
+        agree("--seed", a.seed, id.seed, rdir)?;
+        agree("--block-runs", a.block_runs, id.block_runs, rdir)?;
+        let shard =
+            a.shard.as_deref().map(crate::campaign::Shard::parse).transpose().map_err(CliError::Input)?;
+        agree("--shard", shard, st.shard, rdir)?;
+        let stored_backend = id.backend();
+        agree("--backend", a.backend.filter(|b| *b != Backend::Auto), stored_backend, rdir)?;
+        if stored_backend == Backend::Gpu {
+            agree("--precision", a.precision.map(|p| p.precision().to_string()), id.precision.clone(), rdir)?;
+        }
+        let resolved = super::resolve(stored_backend)?;
+        (job, Some(st), resolved)
+    } else {
+        let runs = a.runs.unwrap_or(1);
+        if runs == 0 {
+            return Err(CliError::Input("--runs must be at least 1".into()));
+        }
+        let shard = match &a.shard {
+            Some(t) => crate::campaign::Shard::parse(t).map_err(CliError::Input)?,
+            None => crate::campaign::Shard::WHOLE,
+        };
+        if a.block_runs == Some(0) {
+            return Err(CliError::Input("--block-runs must be at least 1".into()));
+        }
+        let scenario = load_scenario(a.scenario.as_deref().unwrap_or("thesis-case1"), a.duration)?;
+        let seed = a.seed.unwrap_or(1);
+        parse_trace_runs(&a.trace_runs, runs)?;
+        // Every run's parameters must be drawable before any work starts.
+        for r in 0..runs {
+            scenario.instance(seed, r)?;
+        }
+        if crate::campaign::checkpoint(&dir).is_some() {
+            return Err(CliError::Input(format!(
+                "--out {}: holds an unfinished campaign; finish it with `attmc run --resume {}` or remove the directory",
+                dir.display(),
+                dir.display()
+            )));
+        }
+        prepare_out_dir(&dir)?;
+        let resolved = super::resolve(a.backend.unwrap_or(Backend::Auto))?;
+        let mut campaign = Campaign::new(scenario, runs);
+        campaign.seed = seed;
+        campaign.precision = a.precision.unwrap_or(PrecisionArg::F32).precision();
+        campaign.backend = resolved.backend;
+        let block = a.block_runs.unwrap_or(if resolved.backend == Backend::Gpu { 1 << 16 } else { 1024 });
+        (crate::campaign::Job::new(campaign, runs, shard, block, dir.clone()), None, resolved)
+    };
+    let scenario = job.campaign.scenario.clone();
+    let shard_runs = job.campaign.runs.clone();
+    let traced: Vec<u32> = parse_trace_runs(&a.trace_runs, job.identity.runs)?
+        .into_iter()
+        .filter(|r| shard_runs.contains(r))
+        .collect();
+    let c = &job.campaign;
+    let engine = crate::backend::engine(resolved.backend, c.precision, c.gpu_options, resolved.gpu.as_ref())?;
+    if !a.quiet {
+        let how = engine.describe();
+        let part = if job.shard == crate::campaign::Shard::WHOLE {
+            String::new()
+        } else {
+            format!(
+                ", shard {}/{} = runs {}..{}",
+                job.shard.index, job.shard.count, shard_runs.start, shard_runs.end
+            )
+        };
+        let resumed = resume_from.as_ref().map_or(String::new(), |st| {
+            format!(", resuming after {} block(s) of {}", st.blocks_done, st.identity.block_runs)
+        });
+        eprintln!(
+            "attmc: {} — {} run(s) of {} s, seed {}{part}{resumed}, {how}",
+            scenario.name, job.identity.runs, scenario.duration_s, job.identity.seed
+        );
+    }
+    let already =
+        resume_from.as_ref().map_or(0, |st| u64::from(st.blocks_done) * u64::from(st.identity.block_runs));
+    let mut progress = Progress::new(
+        shard_runs.len() as u64,
+        already.min(shard_runs.len() as u64),
+        scenario.timing().steps,
+        a.quiet,
+    );
+    let fin =
+        job.run(engine.as_ref(), resume_from, |done| progress.set(u64::from(done))).map_err(input_err)?;
+    progress.finish();
+    let manifest = crate::output::write_campaign_dir(&crate::output::CampaignDir {
+        kind: "run",
+        dir: &dir,
+        scenario: &scenario,
+        state: &fin.state,
+        stats: &fin.stats,
+        records: &fin.records,
+        runs_file: Some(&fin.runs_file),
+        traced: &traced,
+        trace: &|r| Ok(engine.trace(&scenario, job.campaign.seed, r)?),
+    })?;
+    if !a.quiet {
+        eprintln!(
+            "  {:.2} s of computation, {:.3e} instance-steps/s (truth, sensors and four estimators)",
+            manifest.compute_s, manifest.instance_steps_per_s
+        );
+        print_headline(&fin.records);
+        eprintln!("attmc: wrote {} in {}", manifest.files.join(", "), dir.display());
+    }
+    Ok(())
+}
+
+pub(super) fn merge(a: MergeArgs) -> Result<(), CliError> {
+    let (state, stats, records) = crate::campaign::merge(&a.dirs).map_err(input_err)?;
+    let scenario = state.identity.scenario()?;
+    prepare_out_dir(&a.out)?;
+    let manifest = crate::output::write_campaign_dir(&crate::output::CampaignDir {
+        kind: "merge",
+        dir: &a.out,
+        scenario: &scenario,
+        state: &state,
+        stats: &stats,
+        records: &records,
+        runs_file: None,
+        traced: &[],
+        trace: &|_| Err(anyhow::anyhow!("a merge writes no traces")),
+    })?;
+    if !a.quiet {
+        eprintln!("attmc merge: {} shard(s), {} runs of {}", a.dirs.len(), records.len(), scenario.name);
+        print_headline(&records);
+        eprintln!("attmc: wrote {} in {}", manifest.files.join(", "), a.out.display());
+    }
+    Ok(())
+}

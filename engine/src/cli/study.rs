@@ -1,0 +1,218 @@
+//! `attmc validate`, `attmc replay` and `attmc sweep`.
+
+use super::args::{ReplayArgs, SweepArgs, ValidateArgs};
+use super::{CliError, Progress, input_err, io_err, load_scenario, prepare_out_dir};
+use crate::backend::Backend;
+use crate::campaign::Campaign;
+use crate::output::{self, AtomicFile};
+
+pub(super) fn validate(a: ValidateArgs) -> Result<(), CliError> {
+    if a.runs == 0 {
+        return Err(CliError::Input("--runs must be at least 1".into()));
+    }
+    let scenario = load_scenario(&a.scenario, Some(a.duration))?;
+    for r in 0..a.runs {
+        scenario.instance(a.seed, r)?;
+    }
+    let resolved = super::resolve(Backend::Gpu)?;
+    let precision = a.precision.precision();
+    let mut c = Campaign::new(scenario, a.runs);
+    c.seed = a.seed;
+    c.precision = precision;
+    let gpu = crate::backend::engine(Backend::Gpu, precision, c.gpu_options, resolved.gpu.as_ref())?;
+    eprintln!(
+        "attmc validate: {} — {} run(s) of {} s, seed {}: {} vs the f64 reference",
+        c.scenario.name,
+        a.runs,
+        c.scenario.duration_s,
+        a.seed,
+        gpu.describe()
+    );
+    let v = crate::validate::validate(&c, gpu.as_ref())?;
+    let (g, r, rows) = (&v.gpu, &v.reference, &v.rows);
+    println!(
+        "{:<5} {:<16} {:>12} {:>12} {:>10} {:>7}  result",
+        "est", "metric", "mean rel", "std rel", "tolerance", "counts"
+    );
+    for row in rows {
+        println!(
+            "{:<5} {:<16} {:>12.3e} {:>12.3e} {:>10.1e} {:>7}  {}",
+            row.estimator,
+            row.metric,
+            row.mean_rel,
+            row.std_rel,
+            row.tolerance,
+            if row.counts_equal { "equal" } else { "DIFFER" },
+            if row.ok() { "ok" } else { "FAIL" }
+        );
+    }
+    println!(
+        "diverged runs per estimator (kf, ekf, mekf, smo): GPU {:?}, reference {:?}",
+        g.stats.excluded, r.stats.excluded
+    );
+    if v.ok() {
+        println!("attmc validate: PASS");
+        Ok(())
+    } else {
+        Err(CliError::Other(anyhow::anyhow!(
+            "attmc validate: FAIL (GPU and reference disagree beyond tolerance)"
+        )))
+    }
+}
+
+pub(super) fn replay(a: ReplayArgs) -> Result<(), CliError> {
+    let path = a.dir.join(crate::campaign::CAMPAIGN_FILE);
+    if !path.exists() {
+        return Err(CliError::Input(format!(
+            "replay: {} is not a finished attmc campaign directory (no {})",
+            a.dir.display(),
+            crate::campaign::CAMPAIGN_FILE
+        )));
+    }
+    let st = crate::campaign::read_state(&path).map_err(input_err)?;
+    let scenario = st.identity.scenario()?;
+    let range = st.identity.shard_range(st.shard);
+    if !range.contains(&a.run) {
+        return Err(CliError::Input(format!(
+            "replay: --run {} is not in this directory's runs {}..{}",
+            a.run, range.start, range.end
+        )));
+    }
+    let records =
+        output::read_runs(&a.dir.join("runs.csv"), &scenario.dispersed_paths()).map_err(CliError::Input)?;
+    let recorded = records
+        .iter()
+        .find(|r| r.run == a.run)
+        .ok_or_else(|| CliError::Input(format!("replay: run {} is not in runs.csv", a.run)))?;
+    let out = a.out.clone().unwrap_or_else(|| a.dir.join("replay").join(format!("run-{}.csv", a.run)));
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        prepare_out_dir(parent)?;
+    }
+    let (p, _) = scenario.instance(st.identity.seed, a.run)?;
+    let set = crate::campaign::settings(&scenario);
+    let mut f = AtomicFile::create(&out).map_err(io_err(&out))?;
+    let n_heads = scenario.star_tracker.heads.len();
+    let f64_trace = attmc_shaders::Precision::F64;
+    let mut att_errs: Vec<[Option<f64>; 4]> = Vec::with_capacity(set.steps as usize);
+    let replayed = {
+        let mut w = csv::Writer::from_writer(f.writer());
+        w.write_record(crate::output::trace::header(n_heads)).map_err(anyhow::Error::from)?;
+        let mut err = None;
+        let o = attmc_reference::run::simulate_traced(&p, st.identity.seed, a.run, &set, |v| {
+            let step = crate::output::trace::TraceStep::from_view(&p, v);
+            att_errs.push(std::array::from_fn(|e| step.att_err_arcsec(e)));
+            if err.is_none() {
+                err = w.write_record(crate::output::trace::row(a.run, &step, n_heads, f64_trace)).err();
+            }
+        });
+        if let Some(e) = err {
+            return Err(CliError::Other(e.into()));
+        }
+        w.flush().map_err(anyhow::Error::from)?;
+        o
+    };
+    f.commit().map_err(io_err(&out))?;
+    println!(
+        "attmc replay: run {} of {} (seed {}), recorded on {} ({}), replayed on the f64 reference",
+        a.run, scenario.name, st.identity.seed, st.device, st.identity.precision
+    );
+    println!("{:<5} {:<22} {:>16} {:>16} {:>12}", "est", "summary", "recorded", "replayed", "rel diff");
+    for (e, name) in attmc_reference::bank::NAMES.iter().enumerate() {
+        let (g, r) = (&recorded.summary[e], &replayed.summary[e]);
+        for (what, x, y) in [
+            ("att_rms_arcsec", g.att_rms_arcsec, r.att_rms_arcsec),
+            ("att_max_arcsec", g.att_max_arcsec, r.att_max_arcsec),
+            ("convergence_s", g.convergence_s, r.convergence_s),
+            ("chatter_arcsec", g.chatter_arcsec, r.chatter_arcsec),
+            ("diverged", f64::from(u8::from(g.diverged)), f64::from(u8::from(r.diverged))),
+        ] {
+            let rel = if x == y { 0.0 } else { (x - y).abs() / x.abs().max(y.abs()) };
+            println!("{name:<5} {what:<22} {x:>16.6e} {y:>16.6e} {rel:>12.2e}");
+        }
+    }
+    println!("trace: {} ({} steps)", out.display(), set.steps);
+    // The campaign's own trace of this run, when it made one: how far its attitude errors are
+    // from the replay's, step by step.
+    let recorded = a.dir.join("timeseries.csv");
+    if recorded.exists() {
+        match crate::output::trace::att_err_gap(&recorded, a.run, &att_errs) {
+            Ok(Some(gap)) => {
+                let per: Vec<String> = attmc_reference::bank::NAMES
+                    .iter()
+                    .zip(gap)
+                    .map(|(n, g)| format!("{n} {g:.2e}"))
+                    .collect();
+                println!(
+                    "recorded trace (timeseries.csv, {} on {}) vs replayed: largest |Δ att err| per step, arcsec: {}",
+                    st.identity.precision,
+                    st.device,
+                    per.join(", ")
+                );
+            }
+            Ok(None) => {}
+            Err(e) => eprintln!("attmc replay: cannot compare with the recorded trace: {e}"),
+        }
+    }
+    Ok(())
+}
+
+pub(super) fn sweep(a: SweepArgs) -> Result<(), CliError> {
+    use crate::sweep::{self as sw, CRITERIA};
+    if a.runs == 0 {
+        return Err(CliError::Input("--runs must be at least 1".into()));
+    }
+    let scenario = load_scenario(&a.scenario, a.duration)?;
+    let params: Vec<sw::SweptParam> = a
+        .params
+        .iter()
+        .map(|t| sw::parse_param(&scenario, t))
+        .collect::<Result<_, _>>()
+        .map_err(CliError::Input)?;
+    for (i, p) in params.iter().enumerate() {
+        if params[..i].iter().any(|q| q.path == p.path) {
+            return Err(CliError::Input(format!("--param `{}`: swept twice", p.name)));
+        }
+    }
+    let pts = sw::points(&params, a.lhs, a.seed).map_err(CliError::Input)?;
+    // Every point's scenario and every run's draws must be valid before any work starts.
+    let plan = sw::Plan::new(scenario, params, pts, a.runs, a.seed)?;
+    prepare_out_dir(&a.out)?;
+    let resolved = super::resolve(a.backend)?;
+    let engine = crate::backend::engine(
+        resolved.backend,
+        a.precision.precision(),
+        Default::default(),
+        resolved.gpu.as_ref(),
+    )?;
+    if !a.quiet {
+        let how = engine.describe();
+        eprintln!(
+            "attmc sweep: {} — {} point(s) × {} run(s) of {} s, seed {}, {how}",
+            plan.base.name,
+            plan.points.len(),
+            a.runs,
+            plan.base.duration_s,
+            a.seed
+        );
+    }
+    let total = plan.points.len() as u64 * u64::from(a.runs);
+    let mut progress = Progress::new(total, 0, plan.base.timing().steps, a.quiet);
+    let out = plan.run(engine.as_ref(), |d| progress.set(u64::from(d)))?;
+    progress.finish();
+    let e = a.estimator.index();
+    let rank = out.write(&a.out, e).map_err(CliError::Other)?;
+    if !a.quiet {
+        eprintln!("  best {} point by criterion:", attmc_reference::bank::NAMES[e]);
+        for (c, crit) in CRITERIA.iter().enumerate() {
+            let b = rank.best[c];
+            eprintln!(
+                "    {crit:<22} point {b:>3}: {} ({:.4})",
+                out.describe(b),
+                out.results[b].criteria(e)[c]
+            );
+        }
+        eprintln!("  Pareto front: points {:?}", rank.pareto);
+        eprintln!("attmc: wrote {} in {}", rank.manifest.files.join(", "), a.out.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,241 @@
+//! `stats.csv` (per logged time × estimator × metric) and `runs.csv` (per run: its draws and
+//! per-estimator summary, written exactly so it reads back bit for bit).
+
+use crate::campaign::{EnsembleStats, RunRecord};
+use attmc_reference::bank::NAMES;
+use attmc_reference::mekf::CALIBRATED_HEADS;
+use attmc_reference::run;
+use std::io::Write;
+use std::path::Path;
+
+/// Header of `stats.csv`.
+pub const STATS_HEADER: [&str; 13] = [
+    "t_s",
+    "estimator",
+    "metric",
+    "count",
+    "excluded",
+    "mean",
+    "std",
+    "rms",
+    "min",
+    "max",
+    "p50",
+    "p95",
+    "p99",
+];
+
+/// The `stats.csv` rows of one set of statistics.
+pub fn stats_rows(st: &EnsembleStats) -> Vec<Vec<String>> {
+    let f = |v: f64| format!("{v:e}");
+    let mut rows = Vec::new();
+    for (t, row) in st.times_s.iter().zip(&st.stats) {
+        for (k, ms) in row.iter().enumerate() {
+            let (est, metric) = run::metric_name(k);
+            let m = &ms.moments;
+            let (min, max) = if m.count == 0 { (f64::NAN, f64::NAN) } else { (m.min, m.max) };
+            rows.push(vec![
+                format!("{t}"),
+                est.to_string(),
+                metric.to_string(),
+                m.count.to_string(),
+                st.excluded[run::metric_estimator(k)].to_string(),
+                f(if m.count == 0 { f64::NAN } else { m.mean }),
+                f(m.std()),
+                f(m.rms()),
+                f(min),
+                f(max),
+                f(ms.quantile(0.5)),
+                f(ms.quantile(0.95)),
+                f(ms.quantile(0.99)),
+            ]);
+        }
+    }
+    rows
+}
+
+/// Write `stats.csv`: one row per logged time × estimator × metric.
+pub fn write_stats<W: Write>(w: W, st: &EnsembleStats) -> csv::Result<()> {
+    let mut w = csv::Writer::from_writer(w);
+    w.write_record(STATS_HEADER)?;
+    for r in stats_rows(st) {
+        w.write_record(r)?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+/// Write a sweep's `stats.csv`: a leading `point` column, then the rows of each point.
+pub fn write_stats_points<W: Write>(w: W, points: &[EnsembleStats]) -> csv::Result<()> {
+    let mut w = csv::Writer::from_writer(w);
+    w.write_record(std::iter::once("point").chain(STATS_HEADER))?;
+    for (i, st) in points.iter().enumerate() {
+        for r in stats_rows(st) {
+            w.write_record(std::iter::once(i.to_string()).chain(r))?;
+        }
+    }
+    w.flush()?;
+    Ok(())
+}
+
+/// Per-estimator columns of `runs.csv` (after the estimator's name and `_`).
+const RUN_SUMMARY_COLUMNS: [&str; 5] =
+    ["att_rms_arcsec", "att_max_arcsec", "convergence_s", "diverged", "chatter_arcsec"];
+
+/// Header of `runs.csv` for a scenario whose dispersed parameters are `draw_paths`.
+pub fn runs_header(draw_paths: &[String]) -> Vec<String> {
+    let mut h: Vec<String> = vec!["run".into()];
+    h.extend(draw_paths.iter().cloned());
+    for e in NAMES {
+        for c in RUN_SUMMARY_COLUMNS {
+            h.push(format!("{e}_{c}"));
+        }
+        for hd in 0..CALIBRATED_HEADS {
+            for a in ["x", "y", "z"] {
+                h.push(format!("{e}_thesis_mis{}_{a}_err_arcsec", hd + 1));
+            }
+        }
+    }
+    for hd in 0..CALIBRATED_HEADS {
+        for a in ["x", "y", "z"] {
+            h.push(format!("mekf_mis{}_{a}_err_arcsec", hd + 1));
+        }
+    }
+    h
+}
+
+impl RunRecord {
+    /// The record as the numbers of its `runs.csv` row (`diverged` as 0 or 1), in header order;
+    /// draws of paths the record lacks are NaN.
+    pub fn to_row(&self, draw_paths: &[String]) -> Vec<f64> {
+        let mut row = vec![f64::from(self.run)];
+        for p in draw_paths {
+            row.push(self.draws.iter().find(|(k, _)| k == p).map_or(f64::NAN, |(_, v)| *v));
+        }
+        for s in &self.summary {
+            row.extend([
+                s.att_rms_arcsec,
+                s.att_max_arcsec,
+                s.convergence_s,
+                f64::from(u8::from(s.diverged)),
+                s.chatter_arcsec,
+            ]);
+            row.extend(s.thesis_mis_err_arcsec.iter().flatten());
+        }
+        row.extend(self.mekf_mis_err_arcsec.iter().flatten());
+        row
+    }
+
+    /// The record back from a `runs.csv` row (the inverse of [`RunRecord::to_row`]; exact,
+    /// since rows are written in the shortest form that reads back to the same f64).
+    pub fn from_row(row: &[f64], draw_paths: &[String]) -> Option<RunRecord> {
+        let mut it = row.iter().copied();
+        let run = it.next()?;
+        if run.fract() != 0.0 || !(0.0..=f64::from(u32::MAX)).contains(&run) {
+            return None;
+        }
+        let draws =
+            draw_paths.iter().map(|p| it.next().map(|v| (p.clone(), v))).collect::<Option<Vec<_>>>()?;
+        let mut next = || it.next();
+        let mut summary = Vec::with_capacity(4);
+        for _ in 0..4 {
+            let (rms, max, conv, div, chat) = (next()?, next()?, next()?, next()?, next()?);
+            let mut th = [[0.0; 3]; CALIBRATED_HEADS];
+            for v in th.iter_mut().flatten() {
+                *v = next()?;
+            }
+            summary.push(run::EstimatorSummary {
+                att_rms_arcsec: rms,
+                att_max_arcsec: max,
+                convergence_s: conv,
+                diverged: div != 0.0,
+                chatter_arcsec: chat,
+                thesis_mis_err_arcsec: th,
+            });
+        }
+        let mut mis = [[0.0; 3]; CALIBRATED_HEADS];
+        for v in mis.iter_mut().flatten() {
+            *v = next()?;
+        }
+        if next().is_some() {
+            return None;
+        }
+        Some(RunRecord {
+            run: run as u32,
+            draws,
+            summary: summary.try_into().ok()?,
+            mekf_mis_err_arcsec: mis,
+        })
+    }
+}
+
+/// A number as `runs.csv` writes it: integral values as integers (`diverged` reads 0 or 1),
+/// others in the shortest exponent form; either reads back to the same f64.
+fn exact(v: f64) -> String {
+    if v.fract() == 0.0 && v.abs() < 1e16 { format!("{v}") } else { format!("{v:e}") }
+}
+
+/// One `runs.csv` row as text.
+pub fn runs_row(r: &RunRecord, draw_paths: &[String]) -> Vec<String> {
+    r.to_row(draw_paths).into_iter().map(exact).collect()
+}
+
+/// Write `runs.csv`: one row per run, its drawn values and per-estimator summary.
+pub fn write_runs<W: Write>(w: W, records: &[RunRecord], draw_paths: &[String]) -> csv::Result<()> {
+    let mut w = csv::Writer::from_writer(w);
+    w.write_record(runs_header(draw_paths))?;
+    for r in records {
+        w.write_record(runs_row(r, draw_paths))?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+/// Read `runs.csv` back (exactly); the header must be the one this scenario writes.
+pub fn read_runs(path: &Path, draw_paths: &[String]) -> Result<Vec<RunRecord>, String> {
+    let mut rd = csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let header: Vec<String> =
+        rd.headers().map_err(|e| format!("{}: {e}", path.display()))?.iter().map(String::from).collect();
+    if header != runs_header(draw_paths) {
+        return Err(format!("{}: the columns are not those of this campaign's scenario", path.display()));
+    }
+    let mut out = Vec::new();
+    for (i, rec) in rd.records().enumerate() {
+        let rec = rec.map_err(|e| format!("{}: {e}", path.display()))?;
+        let row: Option<Vec<f64>> = rec.iter().map(|f| f.parse::<f64>().ok()).collect();
+        let r = row
+            .and_then(|row| RunRecord::from_row(&row, draw_paths))
+            .ok_or_else(|| format!("{}: row {} is malformed", path.display(), i + 2))?;
+        out.push(r);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    /// Every value `runs.csv` can hold reads back to the same bits.
+    #[test]
+    fn runs_csv_numbers_read_back_exactly() {
+        for v in [
+            0.0,
+            -0.0,
+            1.0,
+            3.0,
+            1e15,
+            1e16,
+            1e300,
+            1e-12,
+            0.1,
+            -2.5,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ] {
+            let t = super::exact(v);
+            let back: f64 = t.parse().unwrap();
+            assert!(back.to_bits() == v.to_bits() || (v.is_nan() && back.is_nan()), "{v} wrote {t}");
+        }
+        assert_eq!(super::exact(1.0), "1");
+        assert_eq!(super::exact(0.0), "0");
+    }
+}

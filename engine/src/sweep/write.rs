@@ -1,0 +1,145 @@
+//! A sweep's directory: points.csv, stats.csv and runs.csv with a leading point column, one
+//! plot per criterion, report.html and manifest.json.
+
+use super::{CRITERIA, Ranking, SweepOutput, best, pareto};
+use attmc_reference::bank::NAMES;
+use std::path::Path;
+
+impl SweepOutput {
+    /// The swept parameters' full paths.
+    pub fn names(&self) -> Vec<String> {
+        self.plan.params.iter().map(|p| p.path.to_string()).collect()
+    }
+
+    /// "path = value, ..." of point i.
+    pub fn describe(&self, i: usize) -> String {
+        self.names()
+            .iter()
+            .zip(&self.results[i].values)
+            .map(|(n, v)| format!("{n} = {v:.6}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// Write the sweep's directory (each file under a temporary name, then renamed):
+    /// points.csv, stats.csv and runs.csv with a leading point column, one plot per criterion,
+    /// report.html and last manifest.json. Points are ranked by estimator `e`.
+    pub fn write(&self, dir: &Path, e: usize) -> anyhow::Result<Ranking> {
+        use crate::output::html::esc;
+        use crate::output::{self, write_file};
+        let names = self.names();
+        let est = NAMES[e];
+        let pareto = pareto(&self.results, e);
+        let best: Vec<usize> = (0..CRITERIA.len()).map(|c| best(&self.results, e, c)).collect();
+        let mut files = vec!["points.csv".to_string(), "stats.csv".into(), "runs.csv".into()];
+        write_file(&dir.join("points.csv"), |f| {
+            let mut w = csv::Writer::from_writer(f);
+            let mut h: Vec<String> = vec!["point".into()];
+            h.extend(names.iter().cloned());
+            for n in NAMES {
+                h.extend(CRITERIA.iter().map(|c| format!("{n}_{c}")));
+            }
+            h.push(format!("pareto_{est}"));
+            w.write_record(&h)?;
+            for (i, r) in self.results.iter().enumerate() {
+                let mut row = vec![i.to_string()];
+                row.extend(r.values.iter().map(|v| format!("{v:e}")));
+                for k in 0..4 {
+                    row.extend(r.criteria(k).iter().map(|v| format!("{v:e}")));
+                }
+                row.push(u8::from(pareto.contains(&i)).to_string());
+                w.write_record(&row)?;
+            }
+            Ok(w.flush()?)
+        })?;
+        write_file(&dir.join("stats.csv"), |w| Ok(output::write_stats_points(w, &self.stats)?))?;
+        write_file(&dir.join("runs.csv"), |f| {
+            let draw_paths = self.plan.base.dispersed_paths();
+            let mut w = csv::Writer::from_writer(f);
+            let mut h = vec!["point".to_string()];
+            h.extend(names.iter().cloned());
+            h.extend(output::runs_header(&draw_paths));
+            w.write_record(&h)?;
+            for (k, r) in self.records.iter().enumerate() {
+                let p = k / self.plan.runs as usize;
+                let mut row = vec![p.to_string()];
+                row.extend(self.results[p].values.iter().map(|v| format!("{v:e}")));
+                row.extend(output::runs_row(r, &draw_paths));
+                w.write_record(&row)?;
+            }
+            Ok(w.flush()?)
+        })?;
+        // One plot per criterion but the divergence rate.
+        let mut plots = Vec::new();
+        for (c, crit) in CRITERIA.iter().enumerate().take(4) {
+            let vals: Vec<f64> = self.results.iter().map(|r| r.criteria(e)[c]).collect();
+            let title = format!("{} {crit}", est.to_uppercase());
+            let stem = format!("sweep_{crit}");
+            plots.extend(crate::output::plots::sweep_plot(
+                dir,
+                &stem,
+                &names,
+                &self.plan.points,
+                &vals,
+                &title,
+                best[c],
+            )?);
+        }
+        files.extend(plots.iter().cloned());
+        files.extend(["report.html".into(), "manifest.json".into()]);
+        let mut best_html = String::from(
+            "<table><tr><th>criterion</th><th>point</th><th>parameters</th><th>value</th></tr>\n",
+        );
+        for (c, crit) in CRITERIA.iter().enumerate() {
+            best_html += &format!(
+                "<tr><td>{crit}</td><td>{}</td><td>{}</td><td>{:.4}</td></tr>\n",
+                best[c],
+                esc(&self.describe(best[c])),
+                self.results[best[c]].criteria(e)[c]
+            );
+        }
+        best_html += "</table>\n";
+        let mut front = String::from("<table><tr><th>point</th><th>parameters</th>");
+        for c in CRITERIA {
+            front += &format!("<th>{c}</th>");
+        }
+        front += "</tr>\n";
+        for &i in &pareto {
+            front += &format!("<tr><td>{i}</td><td>{}</td>", esc(&self.describe(i)));
+            for v in self.results[i].criteria(e) {
+                front += &format!("<td>{v:.4}</td>");
+            }
+            front += "</tr>\n";
+        }
+        front += "</table>\n";
+        let manifest = crate::output::Manifest {
+            seed: self.plan.seed,
+            backend: self.backend.clone(),
+            adapter: self.device.clone(),
+            precision: self.precision.clone(),
+            start_time: self.started.clone(),
+            headline: self.results[best[0]].headline.clone(),
+            files,
+            ..crate::output::Manifest::new("sweep", &self.plan.base, self.records.len(), self.compute_s)
+        };
+        let sections = vec![
+            (
+                format!(
+                    "Sweep: {} point(s) × {} run(s), ranked by the {est}",
+                    self.plan.points.len(),
+                    self.plan.runs
+                ),
+                format!(
+                    "<p>Swept: {}. The key figures above are those of the best point by {}.</p>",
+                    esc(&names.join(", ")),
+                    CRITERIA[0]
+                ),
+            ),
+            ("Best point by each criterion".to_string(), best_html),
+            (format!("Pareto front ({} point(s))", pareto.len()), front),
+        ];
+        crate::output::html::write_report(dir, &manifest, &sections, &plots)?;
+        crate::output::write_json_pretty(&dir.join("manifest.json"), &manifest)?;
+        Ok(Ranking { manifest, best, pareto })
+    }
+}
