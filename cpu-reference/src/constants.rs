@@ -177,13 +177,41 @@ shared_constants! {
     u32 MEKF_P_LEN = MEKF_N * MEKF_N;
 
     // ---- GPU stage buffers (shaders/*.wgsl; the host sizes and reads them with these) ----
-    /// Reals per step of a truth record (truth_step.wgsl `truth_record`, the truth stage's
-    /// trace): q_BI (4), ω_BI (3), gyro valid and rate (4), per head valid and q_SI (3 × 5),
-    /// gyro bias (3), control torque applied over the step (3).
-    u32 TRACE_WIDTH = 32;
-    /// Reals per step of the estimates at the head of a pipeline trace record: q (4) and ω (3)
-    /// of KF, EKF, SMO and MEKF, then the MEKF's initialised flag.
-    u32 ESTIMATES_TRACE_WIDTH = 29;
+    /// Truth record (truth_step.wgsl `truth_record`, the truth stage's trace, the tail of a
+    /// pipeline trace record): q_BI, 4 reals from here.
+    u32 TR_Q_BI = 0;
+    /// Truth record: ω_BI, rad/s (3).
+    u32 TR_W_BI = 4;
+    /// Truth record: 1 when a gyro sample ends the step, else 0.
+    u32 TR_GYRO_VALID = 7;
+    /// Truth record: the gyro sample, rad/s (3; zero without a sample).
+    u32 TR_GYRO = 8;
+    /// Truth record: head 0's block, valid flag then q_SI (4); head h's at TR_HEAD0 + TR_HEAD_STRIDE·h.
+    u32 TR_HEAD0 = 11;
+    /// Truth record: reals per head block.
+    u32 TR_HEAD_STRIDE = 5;
+    /// Truth record: gyro bias β, rad/s (3).
+    u32 TR_GYRO_BIAS = TR_HEAD0 + TR_HEAD_STRIDE * MAX_HEADS;
+    /// Truth record: control torque applied over the step, N·m (3).
+    u32 TR_CONTROL = TR_GYRO_BIAS + 3;
+    /// Reals per step of a truth record.
+    u32 TRACE_WIDTH = TR_CONTROL + 3;
+    /// Estimates at the head of a pipeline trace record: the KF's x = [q; ω] (7).
+    u32 EST_KF_X = 0;
+    /// Estimates: the EKF's x = [q; ω] (7).
+    u32 EST_EKF_X = 7;
+    /// Estimates: the SMO's q_BL (4).
+    u32 EST_SMO_Q = 14;
+    /// Estimates: the SMO's ω (3).
+    u32 EST_SMO_W = 18;
+    /// Estimates: the MEKF's q̂_BI (4).
+    u32 EST_MEKF_Q = 21;
+    /// Estimates: the MEKF's last corrected rate (3).
+    u32 EST_MEKF_W = 25;
+    /// Estimates: 1 once the MEKF is initialised.
+    u32 EST_MEKF_ON = 28;
+    /// Reals per step of the estimates at the head of a pipeline trace record.
+    u32 ESTIMATES_TRACE_WIDTH = EST_MEKF_ON + 1;
     /// Reals per instance-step in the pipeline stage's trace: the estimates, then the truth
     /// record of the same step.
     u32 PIPELINE_TRACE_WIDTH = ESTIMATES_TRACE_WIDTH + TRACE_WIDTH;

@@ -59,18 +59,18 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         if (u.trace != 0u) {
             let base = (i * u.n_steps + j) * PIPELINE_TRACE_WIDTH;
             for (var c = 0u; c < 7u; c = c + 1u) {
-                trace[base + c] = kf.x[c];
-                trace[base + 7u + c] = ekf.x[c];
+                trace[base + EST_KF_X + c] = kf.x[c];
+                trace[base + EST_EKF_X + c] = ekf.x[c];
             }
             for (var c = 0u; c < 4u; c = c + 1u) {
-                trace[base + 14u + c] = smo.q[c];
-                trace[base + 21u + c] = mk.q[c];
+                trace[base + EST_SMO_Q + c] = smo.q[c];
+                trace[base + EST_MEKF_Q + c] = mk.q[c];
             }
             for (var c = 0u; c < 3u; c = c + 1u) {
-                trace[base + 18u + c] = smo.w[c];
-                trace[base + 25u + c] = mk.w[c];
+                trace[base + EST_SMO_W + c] = smo.w[c];
+                trace[base + EST_MEKF_W + c] = mk.w[c];
             }
-            trace[base + 28u] = mk.initialised;
+            trace[base + EST_MEKF_ON] = mk.initialised;
             let rec = truth_record(c, inp);
             for (var r = 0u; r < TRACE_WIDTH; r = r + 1u) {
                 trace[base + ESTIMATES_TRACE_WIDTH + r] = rec[r];

@@ -39,11 +39,24 @@ fn reference_trace(params: &[InstanceParams], steps: u32) -> Vec<f64> {
 /// Largest |gpu − ref| of each estimator's attitude and rate: [kf q, kf ω, ekf q, ekf ω, smo q,
 /// smo ω, mekf q, mekf ω].
 fn worst(gpu: &[f64], reference: &[f64]) -> [f64; 8] {
-    let groups: [(usize, usize); 8] =
-        [(0, 4), (4, 7), (7, 11), (11, 14), (14, 18), (18, 21), (21, 25), (25, 28)];
+    use attmc_reference::constants::{
+        EST_EKF_X, EST_KF_X, EST_MEKF_ON, EST_MEKF_Q, EST_MEKF_W, EST_SMO_Q, EST_SMO_W,
+    };
+    let g = |at: u32, n: usize| (at as usize, at as usize + n);
+    let groups: [(usize, usize); 8] = [
+        g(EST_KF_X, 4),
+        g(EST_KF_X + 4, 3),
+        g(EST_EKF_X, 4),
+        g(EST_EKF_X + 4, 3),
+        g(EST_SMO_Q, 4),
+        g(EST_SMO_W, 3),
+        g(EST_MEKF_Q, 4),
+        g(EST_MEKF_W, 3),
+    ];
+    let on = EST_MEKF_ON as usize;
     let mut out = [0.0f64; 8];
     for (g, r) in gpu.chunks(PIPELINE_TRACE_WIDTH).zip(reference.chunks(PIPELINE_TRACE_WIDTH)) {
-        assert_eq!(g[28], r[28], "MEKF initialisation differs");
+        assert_eq!(g[on], r[on], "MEKF initialisation differs");
         for (k, (a, b)) in groups.iter().enumerate() {
             for c in *a..*b {
                 out[k] = out[k].max((g[c] - r[c]).abs());

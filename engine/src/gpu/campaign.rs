@@ -18,12 +18,15 @@ use super::bindings;
 use super::metrics::{REDUCE_BLOCK, reduce};
 use super::pipeline::{MekfGpu, PIPELINE_TRACE_WIDTH, PipelineBatch};
 use super::run_acc::{LogUniformGpu, RUN_WORK_REALS, RunUniformGpu};
-use super::{GpuContext, Real};
+use super::{GpuContext, KernelQueue, Real};
 use crate::campaign::stats::{CampaignError, EnsembleStats, Instance, RunRecord, log_times, settings};
 use crate::scenario::Scenario;
 use attmc_reference::params::InstanceParams;
 use attmc_reference::run::{self, N_METRICS, RunSettings};
 use attmc_shaders::{METRICS, PIPELINE, RUN};
+
+/// Most dispatches recorded into one encoder before it is submitted in a campaign batch.
+pub const QUEUE_DISPATCHES: u32 = 64;
 
 /// How a GPU campaign is cut up; none of it changes a run's results.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -172,10 +175,13 @@ fn run_batch<R: Real>(
     let metrics = gpu.storage("run.metrics", (n_log * N_METRICS * n * std::mem::size_of::<R>()) as u64);
     let ru = gpu.uniform("run.settings", bytemuck::bytes_of(&RunUniformGpu::<R>::new(set)));
     let work = gpu.storage("run.work", (n * RUN_WORK_REALS * std::mem::size_of::<R>()) as u64);
+    // The pipeline chunks and run stages recorded into one encoder, submitted every
+    // QUEUE_DISPATCHES dispatches (bounded memory for their uniforms and bind groups).
+    let mut q = KernelQueue::new(gpu);
     let mut step0 = 0;
     while step0 < set.steps {
         let k = chunk.min(set.steps - step0).min(period - step0 % period);
-        gb.dispatch(gpu, &st.pipeline, seed, first_run, step0, k, o.workgroup_size, false, window_start)?;
+        gb.record(&mut q, &st.pipeline, seed, first_run, step0, k, o.workgroup_size, false, window_start);
         step0 += k;
         if step0.is_multiple_of(period) {
             let lu = LogUniformGpu {
@@ -190,9 +196,13 @@ fn run_batch<R: Real>(
             entries.extend(gb.run_stage_buffers());
             entries.extend([(b::ru, &ru), (b::metrics, &metrics), (b::work, &work)]);
             let bind = gpu.bind(&st.run, &entries);
-            gpu.dispatch_1d_wg(&st.run, &bind, n as u32, o.workgroup_size);
+            q.dispatch(&st.run, &bind, n as u32, o.workgroup_size);
+        }
+        if q.len() >= QUEUE_DISPATCHES {
+            q.submit();
         }
     }
+    q.submit();
     // Summaries: the reference's own code on the accumulators, with the final states' finiteness.
     let accs = gb.read_accs(gpu)?;
     let banks = gb.read_banks(gpu)?;

@@ -342,8 +342,8 @@ impl GpuContext {
         self.dispatch_1d_wg(pipeline, bind_group, threads, DEFAULT_WORKGROUP_SIZE);
     }
 
-    /// Dispatch over `threads` invocations of `workgroup_size`-wide workgroups, folding the
-    /// workgroup count into two dimensions when it exceeds the per-dimension limit.
+    /// Dispatch over `threads` invocations of `workgroup_size`-wide workgroups, submitted at
+    /// once (a [`KernelQueue`] of one dispatch).
     pub fn dispatch_1d_wg(
         &self,
         pipeline: &wgpu::ComputePipeline,
@@ -351,16 +351,76 @@ impl GpuContext {
         threads: u32,
         workgroup_size: u32,
     ) {
+        let mut q = KernelQueue::new(self);
+        q.dispatch(pipeline, bind_group, threads, workgroup_size);
+        q.submit();
+    }
+}
+
+/// Dispatches recorded into one command encoder and submitted together: one submission for
+/// many small dispatches (a campaign batch's pipeline chunks and `run` stages between two
+/// logged samples). wgpu runs the passes of an encoder in the order recorded, with the storage
+/// barriers between them, so the results are those of one submission per dispatch.
+pub struct KernelQueue<'g> {
+    gpu: &'g GpuContext,
+    enc: Option<wgpu::CommandEncoder>,
+    recorded: u32,
+}
+
+impl<'g> KernelQueue<'g> {
+    /// An empty queue on `gpu`.
+    pub fn new(gpu: &'g GpuContext) -> Self {
+        Self { gpu, enc: None, recorded: 0 }
+    }
+
+    /// Record a dispatch over `threads` invocations of `workgroup_size`-wide workgroups,
+    /// folding the workgroup count into two dimensions when it exceeds the per-dimension limit.
+    pub fn dispatch(
+        &mut self,
+        pipeline: &wgpu::ComputePipeline,
+        bind_group: &wgpu::BindGroup,
+        threads: u32,
+        workgroup_size: u32,
+    ) {
         let groups = threads.div_ceil(workgroup_size.max(1)).max(1);
-        let max = self.report.max_compute_workgroups_per_dimension.max(1);
+        let max = self.gpu.report.max_compute_workgroups_per_dimension.max(1);
         let (x, y) = if groups <= max { (groups, 1) } else { (max, groups.div_ceil(max)) };
-        let mut enc = self.device.create_command_encoder(&Default::default());
-        {
-            let mut pass = enc.begin_compute_pass(&Default::default());
-            pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, bind_group, &[]);
-            pass.dispatch_workgroups(x, y, 1);
+        let device = &self.gpu.device;
+        let enc = self.enc.get_or_insert_with(|| device.create_command_encoder(&Default::default()));
+        let mut pass = enc.begin_compute_pass(&Default::default());
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, bind_group, &[]);
+        pass.dispatch_workgroups(x, y, 1);
+        self.recorded += 1;
+    }
+
+    /// The device it records for.
+    pub fn gpu(&self) -> &'g GpuContext {
+        self.gpu
+    }
+
+    /// Dispatches recorded since the last submission.
+    pub fn len(&self) -> u32 {
+        self.recorded
+    }
+
+    /// Whether nothing is waiting to be submitted.
+    pub fn is_empty(&self) -> bool {
+        self.recorded == 0
+    }
+
+    /// Submit what was recorded (nothing when empty).
+    pub fn submit(&mut self) {
+        if let Some(enc) = self.enc.take() {
+            self.gpu.queue.submit([enc.finish()]);
         }
-        self.queue.submit([enc.finish()]);
+        self.recorded = 0;
+    }
+}
+
+impl Drop for KernelQueue<'_> {
+    /// What was recorded is never dropped unsubmitted.
+    fn drop(&mut self) {
+        self.submit();
     }
 }

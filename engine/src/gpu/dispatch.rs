@@ -3,7 +3,7 @@
 //! or the workgroup size.
 
 use super::bindings;
-use super::{GpuContext, GpuError, Real};
+use super::{GpuContext, GpuError, KernelQueue, Real};
 use bytemuck::{Pod, Zeroable};
 
 /// Twin of WGSL `TruthStepUniform`.
@@ -70,7 +70,7 @@ const _: () = assert!(bindings::pipeline::u == UNIFORM);
 /// One dispatch of a stepping stage over `n` instances: the [`TruthStepUniform`] at its
 /// binding, then `buffers` at theirs (the trace buffer among them).
 pub(crate) fn dispatch_chunk(
-    gpu: &GpuContext,
+    q: &mut KernelQueue,
     pipeline: &wgpu::ComputePipeline,
     buffers: &[(u32, &wgpu::Buffer)],
     n: usize,
@@ -85,11 +85,12 @@ pub(crate) fn dispatch_chunk(
         trace: u32::from(c.trace),
         window_start: c.window_start,
     };
+    let gpu = q.gpu();
     let ubuf = gpu.uniform("step.uniform", bytemuck::bytes_of(&u));
     let mut entries = vec![(UNIFORM, &ubuf)];
     entries.extend_from_slice(buffers);
     let bind = gpu.bind(pipeline, &entries);
-    gpu.dispatch_1d_wg(pipeline, &bind, n as u32, c.workgroup_size);
+    q.dispatch(pipeline, &bind, n as u32, c.workgroup_size);
 }
 
 /// Dispatch a stepping stage (truth or pipeline) over `steps` steps, `chunk` per dispatch:
@@ -128,7 +129,9 @@ pub(crate) fn dispatch_steps<R: Real>(
         };
         let mut entries = buffers.to_vec();
         entries.push((trace_binding, &trace_buf));
-        dispatch_chunk(gpu, pipeline, &entries, n, &at);
+        let mut q = KernelQueue::new(gpu);
+        dispatch_chunk(&mut q, pipeline, &entries, n, &at);
+        q.submit();
         if trace {
             let bytes =
                 gpu.read(&trace_buf, (n * n_steps as usize * trace_width * std::mem::size_of::<R>()) as u64)?;

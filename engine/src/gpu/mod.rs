@@ -20,7 +20,7 @@ pub use campaign::{
     run_gpu_instances,
 };
 pub use context::{
-    ADAPTER_ENV, AdapterReport, DEFAULT_WORKGROUP_SIZE, GpuContext, GpuError, INSTALL_HINT,
+    ADAPTER_ENV, AdapterReport, DEFAULT_WORKGROUP_SIZE, GpuContext, GpuError, INSTALL_HINT, KernelQueue,
     LLVMPIPE_PIPELINE_MAX_STEPS, list_adapters,
 };
 pub use dispatch::{Dispatch, NO_WINDOW, TruthStepUniform};

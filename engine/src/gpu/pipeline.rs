@@ -6,7 +6,7 @@ use super::dispatch::{Chunk, Dispatch, NO_WINDOW, dispatch_chunk};
 use super::real::real_pod;
 use super::run_acc::RunAccGpu;
 use super::truth::{TruthParamsGpu, TruthStateGpu};
-use super::{GpuContext, GpuError, Real};
+use super::{GpuContext, GpuError, KernelQueue, Real};
 use attmc_reference::bank::Bank;
 use attmc_reference::constants::MEKF_P_LEN;
 use attmc_reference::mekf::{CALIBRATED_HEADS, LF0, Mekf, N};
@@ -230,16 +230,36 @@ impl<R: Real> PipelineBatch<R> {
         window_start: u32,
     ) -> Result<Vec<f64>, GpuError> {
         assert!(!trace || n_steps <= self.trace_steps, "trace longer than its buffer");
-        let mut entries = self.buffers().to_vec();
-        entries.push((bindings::pipeline::trace, &self.trace));
-        let at = Chunk { seed, run_base, step0, n_steps, workgroup_size, trace, window_start };
-        dispatch_chunk(gpu, pipeline, &entries, self.n, &at);
+        let mut q = KernelQueue::new(gpu);
+        self.record(&mut q, pipeline, seed, run_base, step0, n_steps, workgroup_size, trace, window_start);
+        q.submit();
         if !trace {
             return Ok(Vec::new());
         }
         let size = self.n * n_steps as usize * PIPELINE_TRACE_WIDTH * std::mem::size_of::<R>();
         let bytes = gpu.read(&self.trace, size as u64)?;
         Ok(bytemuck::cast_slice::<u8, R>(&bytes).iter().map(|v| v.to_f64()).collect())
+    }
+
+    /// Record the dispatch of [`PipelineBatch::dispatch`] into `q` without submitting it (a
+    /// trace written this way is read back by the caller after submission).
+    #[allow(clippy::too_many_arguments)]
+    pub fn record(
+        &self,
+        q: &mut KernelQueue,
+        pipeline: &wgpu::ComputePipeline,
+        seed: u64,
+        run_base: u32,
+        step0: u32,
+        n_steps: u32,
+        workgroup_size: u32,
+        trace: bool,
+        window_start: u32,
+    ) {
+        let mut entries = self.buffers().to_vec();
+        entries.push((bindings::pipeline::trace, &self.trace));
+        let at = Chunk { seed, run_base, step0, n_steps, workgroup_size, trace, window_start };
+        dispatch_chunk(q, pipeline, &entries, self.n, &at);
     }
 
     /// Every per-instance buffer at its `pipeline` stage binding (all but the uniform and the

@@ -6,7 +6,9 @@
 use attmc_reference::bank::Bank;
 use attmc_reference::bank::NAMES;
 use attmc_reference::constants::{
-    ARCSEC_PER_RAD, DEG_PER_RAD, ESTIMATES_TRACE_WIDTH, MAX_HEADS, TRACE_WIDTH,
+    ARCSEC_PER_RAD, DEG_PER_RAD, EST_EKF_X, EST_KF_X, EST_MEKF_ON, EST_MEKF_Q, EST_MEKF_W, EST_SMO_Q,
+    EST_SMO_W, ESTIMATES_TRACE_WIDTH, MAX_HEADS, TR_CONTROL, TR_GYRO, TR_GYRO_BIAS, TR_GYRO_VALID,
+    TR_HEAD_STRIDE, TR_HEAD0, TR_Q_BI, TR_W_BI, TRACE_WIDTH,
 };
 use attmc_reference::nalgebra::Vector3;
 use attmc_reference::params::InstanceParams;
@@ -55,12 +57,26 @@ pub struct RunTrace {
     pub steps: Vec<TraceStep>,
 }
 
-fn q4(s: &[f64]) -> Quat {
-    Quat([s[0], s[1], s[2], s[3]])
+/// The quaternion at offset `at` of a record.
+fn q4(s: &[f64], at: u32) -> Quat {
+    let a = at as usize;
+    Quat([s[a], s[a + 1], s[a + 2], s[a + 3]])
 }
 
-fn v3(s: &[f64]) -> Vector3<f64> {
-    Vector3::new(s[0], s[1], s[2])
+/// The 3-vector at offset `at` of a record.
+fn v3(s: &[f64], at: u32) -> Vector3<f64> {
+    let a = at as usize;
+    Vector3::new(s[a], s[a + 1], s[a + 2])
+}
+
+/// Head `h`'s block in a truth record.
+fn head_at(h: usize) -> usize {
+    (TR_HEAD0 + TR_HEAD_STRIDE * h as u32) as usize
+}
+
+/// Write `v` at offset `at` of a record.
+fn put(r: &mut [f64], at: u32, v: &[f64]) {
+    r[at as usize..at as usize + v.len()].copy_from_slice(v);
 }
 
 fn truth_state(step: u32, q_bi: Quat, w_bi: Vector3<f64>, gyro_bias: Vector3<f64>) -> TruthState {
@@ -99,13 +115,18 @@ impl TraceStep {
         let (e, tr) = rec.split_at(ESTIMATES_TRACE_WIDTH as usize);
         assert_eq!(tr.len(), TRACE_WIDTH as usize, "a pipeline trace record");
         let t_s = truth::time_of(p, step);
-        let s = truth_state(step, q4(&tr[0..4]), v3(&tr[4..7]), v3(&tr[26..29]));
+        let s = truth_state(step, q4(tr, TR_Q_BI), v3(tr, TR_W_BI), v3(tr, TR_GYRO_BIAS));
         let (q_bl, w_bl) = truth::relative_to_lvlh(p, &s);
-        let (kf, ekf, smo, mekf) = (q4(&e[0..4]), q4(&e[7..11]), q4(&e[14..18]), q4(&e[21..25]));
-        let mekf_on = e[28] != 0.0;
+        let (kf, ekf, smo, mekf) = (q4(e, EST_KF_X), q4(e, EST_EKF_X), q4(e, EST_SMO_Q), q4(e, EST_MEKF_Q));
+        let mekf_on = e[EST_MEKF_ON as usize] != 0.0;
         let q_hat = estimates_bi(p, t_s, &kf, &ekf, &smo, mekf_on.then_some(mekf));
-        let rates =
-            [Some(v3(&e[4..7])), Some(v3(&e[11..14])), mekf_on.then(|| v3(&e[25..28])), Some(v3(&e[18..21]))];
+        // x = [q; ω]: a filter's rate follows its quaternion.
+        let rates = [
+            Some(v3(e, EST_KF_X + 4)),
+            Some(v3(e, EST_EKF_X + 4)),
+            mekf_on.then(|| v3(e, EST_MEKF_W)),
+            Some(v3(e, EST_SMO_W)),
+        ];
         Self {
             step,
             t_s,
@@ -114,9 +135,9 @@ impl TraceStep {
             q_bl,
             w_bl,
             gyro_bias: s.gyro_bias,
-            control_nm: v3(&tr[29..32]),
-            gyro: (tr[7] != 0.0).then(|| v3(&tr[8..11])),
-            heads: std::array::from_fn(|h| (tr[11 + 5 * h] != 0.0).then(|| q4(&tr[12 + 5 * h..16 + 5 * h]))),
+            control_nm: v3(tr, TR_CONTROL),
+            gyro: (tr[TR_GYRO_VALID as usize] != 0.0).then(|| v3(tr, TR_GYRO)),
+            heads: std::array::from_fn(|h| (tr[head_at(h)] != 0.0).then(|| q4(tr, head_at(h) as u32 + 1))),
             estimates: std::array::from_fn(|k| q_hat[k].zip(rates[k])),
         }
     }
@@ -136,20 +157,20 @@ impl TraceStep {
 /// truth_step.wgsl `truth_record`, which [`TraceStep::from_pipeline_record`] decodes.
 pub fn truth_record(s: &TruthState, control_nm: &Vector3<f64>, meas: &Measurements) -> Vec<f64> {
     let mut r = vec![0.0; TRACE_WIDTH as usize];
-    r[..4].copy_from_slice(&s.q_bi.0);
-    r[4..7].copy_from_slice(s.w_bi.as_slice());
+    put(&mut r, TR_Q_BI, &s.q_bi.0);
+    put(&mut r, TR_W_BI, s.w_bi.as_slice());
     if let Some(g) = meas.gyro {
-        r[7] = 1.0;
-        r[8..11].copy_from_slice(g.as_slice());
+        r[TR_GYRO_VALID as usize] = 1.0;
+        put(&mut r, TR_GYRO, g.as_slice());
     }
     for (h, head) in meas.heads.iter().enumerate() {
         if let Some(q) = head {
-            r[11 + 5 * h] = 1.0;
-            r[12 + 5 * h..16 + 5 * h].copy_from_slice(&q.0);
+            r[head_at(h)] = 1.0;
+            put(&mut r, head_at(h) as u32 + 1, &q.0);
         }
     }
-    r[26..29].copy_from_slice(s.gyro_bias.as_slice());
-    r[29..32].copy_from_slice(control_nm.as_slice());
+    put(&mut r, TR_GYRO_BIAS, s.gyro_bias.as_slice());
+    put(&mut r, TR_CONTROL, control_nm.as_slice());
     r
 }
 
@@ -158,13 +179,13 @@ pub fn truth_record(s: &TruthState, control_nm: &Vector3<f64>, meas: &Measuremen
 /// flag), then [`truth_record`]; the host twin of pipeline.wgsl's trace writes.
 pub fn pipeline_record(b: &Bank, s: &TruthState, control_nm: &Vector3<f64>, meas: &Measurements) -> Vec<f64> {
     let mut r = vec![0.0; ESTIMATES_TRACE_WIDTH as usize];
-    r[..7].copy_from_slice(b.kf.x.as_slice());
-    r[7..14].copy_from_slice(b.ekf.x.as_slice());
-    r[14..18].copy_from_slice(&b.smo.q.0);
-    r[18..21].copy_from_slice(b.smo.w.as_slice());
-    r[21..25].copy_from_slice(&b.mekf.q.0);
-    r[25..28].copy_from_slice(b.mekf.w.as_slice());
-    r[28] = f64::from(u8::from(b.mekf.initialised));
+    put(&mut r, EST_KF_X, b.kf.x.as_slice());
+    put(&mut r, EST_EKF_X, b.ekf.x.as_slice());
+    put(&mut r, EST_SMO_Q, &b.smo.q.0);
+    put(&mut r, EST_SMO_W, b.smo.w.as_slice());
+    put(&mut r, EST_MEKF_Q, &b.mekf.q.0);
+    put(&mut r, EST_MEKF_W, b.mekf.w.as_slice());
+    r[EST_MEKF_ON as usize] = f64::from(u8::from(b.mekf.initialised));
     r.extend(truth_record(s, control_nm, meas));
     r
 }

@@ -95,39 +95,40 @@ fn truth_advance(p: TruthParamsGpu, c: ptr<function, TruthCarry>, k: u32, key: v
     return inp;
 }
 
-/// The truth record of one step for a trace (TRACE_WIDTH reals, a shared constant; host
-/// decoder attmc::trace::truth_from_record): q_BI (4), ω_BI (3), gyro valid + rate (4), per
-/// head valid + q_SI (3 × 5), gyro bias (3), control torque applied over the step (3). Sensor
-/// fields are zero where no sample was produced.
+/// The truth record of one step for a trace (TRACE_WIDTH reals at the shared TR_* offsets;
+/// host twin and decoder attmc::output::trace): q_BI (4), ω_BI (3), gyro valid + rate (4), per
+/// head valid + q_SI (MAX_HEADS × 5), gyro bias (3), control torque applied over the step (3).
+/// Sensor fields are zero where no sample was produced.
 fn truth_record(c: TruthCarry, inp: StepInputs) -> array<real, TRACE_WIDTH> {
     var r: array<real, TRACE_WIDTH>;
-    r[0] = c.q.x;
-    r[1] = c.q.y;
-    r[2] = c.q.z;
-    r[3] = c.q.w;
-    r[4] = c.w.x;
-    r[5] = c.w.y;
-    r[6] = c.w.z;
+    r[TR_Q_BI] = c.q.x;
+    r[TR_Q_BI + 1u] = c.q.y;
+    r[TR_Q_BI + 2u] = c.q.z;
+    r[TR_Q_BI + 3u] = c.q.w;
+    r[TR_W_BI] = c.w.x;
+    r[TR_W_BI + 1u] = c.w.y;
+    r[TR_W_BI + 2u] = c.w.z;
     if (inp.has_gyro) {
-        r[7] = 1.0;
-        r[8] = inp.gyro.x;
-        r[9] = inp.gyro.y;
-        r[10] = inp.gyro.z;
+        r[TR_GYRO_VALID] = 1.0;
+        r[TR_GYRO] = inp.gyro.x;
+        r[TR_GYRO + 1u] = inp.gyro.y;
+        r[TR_GYRO + 2u] = inp.gyro.z;
     }
-    for (var h = 0u; h < 3u; h = h + 1u) {
+    for (var h = 0u; h < MAX_HEADS; h = h + 1u) {
         if (inp.has_head[h]) {
-            r[11u + 5u * h] = 1.0;
-            r[12u + 5u * h] = inp.heads[h].x;
-            r[13u + 5u * h] = inp.heads[h].y;
-            r[14u + 5u * h] = inp.heads[h].z;
-            r[15u + 5u * h] = inp.heads[h].w;
+            let b = TR_HEAD0 + TR_HEAD_STRIDE * h;
+            r[b] = 1.0;
+            r[b + 1u] = inp.heads[h].x;
+            r[b + 2u] = inp.heads[h].y;
+            r[b + 3u] = inp.heads[h].z;
+            r[b + 4u] = inp.heads[h].w;
         }
     }
-    r[26] = c.bias.x;
-    r[27] = c.bias.y;
-    r[28] = c.bias.z;
-    r[29] = inp.control.x;
-    r[30] = inp.control.y;
-    r[31] = inp.control.z;
+    r[TR_GYRO_BIAS] = c.bias.x;
+    r[TR_GYRO_BIAS + 1u] = c.bias.y;
+    r[TR_GYRO_BIAS + 2u] = c.bias.z;
+    r[TR_CONTROL] = inp.control.x;
+    r[TR_CONTROL + 1u] = inp.control.y;
+    r[TR_CONTROL + 2u] = inp.control.z;
     return r;
 }
