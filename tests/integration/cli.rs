@@ -182,3 +182,38 @@ fn gpu_run_and_validate() {
     assert_eq!(attmc(&["replay", "--run", "0", o]), 0);
     assert_eq!(attmc(&["validate", "--runs", "4", "--duration", "20"]), 0);
 }
+
+/// `run --set` is the same campaign as a run of the edited file, bit for bit, and records the
+/// override; a bad path or value exits 2 naming it and writes nothing.
+#[test]
+fn set_overrides_equal_an_edited_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let text = Scenario::load("thesis-case1").unwrap().to_toml();
+    assert_eq!(text.matches("rate_hz = 10.0").count(), 2, "gyro and star tracker at 10 Hz");
+    // The gyro's rate is the first `rate_hz` of the normalised file (its table comes first).
+    let edited = d.join("edited.toml");
+    std::fs::write(&edited, text.replacen("rate_hz = 10.0", "rate_hz = 5.0", 1)).unwrap();
+    let common = ["run", "--backend", "cpu", "--runs", "3", "--duration", "30", "--seed", "4", "--quiet"];
+    let (a, b) = (d.join("set"), d.join("file"));
+    let mut args = common.to_vec();
+    args.extend(["--set", "gyro.rate_hz=5", "--trace-runs", "1", "--out", a.to_str().unwrap()]);
+    assert_eq!(attmc(&args), 0);
+    let mut args = common.to_vec();
+    args.extend(["--scenario", edited.to_str().unwrap(), "--trace-runs", "1", "--out", b.to_str().unwrap()]);
+    assert_eq!(attmc(&args), 0);
+    for f in ["stats.csv", "runs.csv", "timeseries.csv"] {
+        assert_eq!(std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap(), "{f}");
+    }
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["overrides"], serde_json::json!(["gyro.rate_hz=5"]));
+    assert!(m["scenario_toml"].as_str().unwrap().contains("rate_hz = 5.0"));
+    for bad in ["gyro.no_such=1", "gyro.rate_hz=-5", "gyro.rate_hz", "torques.drag.enabled=perhaps"] {
+        let out = d.join("bad");
+        let mut args = common.to_vec();
+        args.extend(["--set", bad, "--out", out.to_str().unwrap()]);
+        assert_eq!(attmc(&args), 2, "--set {bad}");
+        assert!(!out.exists(), "--set {bad} wrote {:?}", files_in(&out));
+    }
+}

@@ -23,6 +23,8 @@ pub struct Job {
     pub shard: Shard,
     /// The output directory.
     pub dir: PathBuf,
+    /// The `--set` overrides its scenario was made with (recorded, not applied again).
+    pub overrides: Vec<String>,
 }
 
 /// What a finished job hands to the output writers.
@@ -57,7 +59,7 @@ impl Job {
             block_runs: block_runs.max(1),
         };
         campaign.runs = identity.shard_range(shard);
-        Job { campaign, identity, shard, dir }
+        Job { campaign, identity, shard, dir, overrides: Vec::new() }
     }
 
     /// The job of the checkpoint in `dir`.
@@ -77,7 +79,14 @@ impl Job {
         campaign.precision = id.precision();
         campaign.gpu_options = gpu_options;
         campaign.runs = id.shard_range(st.shard);
-        Ok((Job { campaign, identity: id.clone(), shard: st.shard, dir: dir.to_path_buf() }, st))
+        let job = Job {
+            campaign,
+            identity: id.clone(),
+            shard: st.shard,
+            dir: dir.to_path_buf(),
+            overrides: st.overrides.clone(),
+        };
+        Ok((job, st))
     }
 
     /// Blocks of the shard's runs.
@@ -139,6 +148,7 @@ impl Job {
                     device: engine.device(),
                     started: jiff::Timestamp::now().to_string(),
                     compute_s: 0.0,
+                    overrides: self.overrides.clone(),
                     stats: (&stats).into(),
                 };
                 write_json(&state_path, &st)?;
@@ -291,6 +301,7 @@ pub fn merge(dirs: &[PathBuf]) -> Result<(State, EnsembleStats, Vec<RunRecord>),
         device: devices.join(" + "),
         started,
         compute_s,
+        overrides: first.overrides.clone(),
         stats: (&stats).into(),
     };
     Ok((state, stats, records))

@@ -182,6 +182,10 @@ pub struct State {
     pub started: String,
     /// Seconds spent running blocks, summed over every (resumed) invocation.
     pub compute_s: f64,
+    /// The `--set PATH=VALUE` overrides the scenario was made with, in order (the identity's
+    /// scenario already holds them; kept for the manifest).
+    #[serde(default)]
+    pub overrides: Vec<String>,
     /// The statistics of the finished blocks.
     pub stats: StoredStats,
 }

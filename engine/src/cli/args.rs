@@ -32,6 +32,12 @@ pub(super) struct ValidateArgs {
     /// Override the scenario's duration, s.
     #[arg(long, default_value_t = 60.0, allow_negative_numbers = true)]
     pub(super) duration: f64,
+    /// Override one scenario field, PATH=VALUE (repeatable, applied in order): PATH as in
+    /// `sweep --param` (a unique suffix is enough; `[i]` for one element), VALUE a TOML value
+    /// (`5`, `false`, `[1, 2, 3]`, `"mekf"`; a bare word is a string). Checked like the file;
+    /// recorded in manifest.json.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    pub(super) set: Vec<String>,
     /// Campaign seed.
     #[arg(long, default_value_t = 1)]
     pub(super) seed: u64,
@@ -51,6 +57,12 @@ pub(super) struct RunArgs {
     /// Override the scenario's duration, s.
     #[arg(long, allow_negative_numbers = true)]
     pub(super) duration: Option<f64>,
+    /// Override one scenario field, PATH=VALUE (repeatable, applied in order): PATH as in
+    /// `sweep --param` (a unique suffix is enough; `[i]` for one element), VALUE a TOML value
+    /// (`5`, `false`, `[1, 2, 3]`, `"mekf"`; a bare word is a string). Checked like the file;
+    /// recorded in manifest.json.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    pub(super) set: Vec<String>,
     /// Campaign seed (64 bits): run i of seed s is the same wherever and however it runs [default: 1].
     #[arg(long)]
     pub(super) seed: Option<u64>,
@@ -105,6 +117,12 @@ pub(super) struct SweepArgs {
     /// Override the scenario's duration, s.
     #[arg(long, allow_negative_numbers = true)]
     pub(super) duration: Option<f64>,
+    /// Override one scenario field, PATH=VALUE (repeatable, applied in order): PATH as in
+    /// `sweep --param` (a unique suffix is enough; `[i]` for one element), VALUE a TOML value
+    /// (`5`, `false`, `[1, 2, 3]`, `"mekf"`; a bare word is a string). Checked like the file;
+    /// recorded in manifest.json.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    pub(super) set: Vec<String>,
     /// Campaign seed.
     #[arg(long, default_value_t = 1)]
     pub(super) seed: u64,

@@ -215,13 +215,17 @@ fn io_err(path: &Path) -> impl Fn(std::io::Error) -> CliError + '_ {
     move |e| CliError::Other(anyhow::anyhow!("{}: {e}", path.display()))
 }
 
-fn load_scenario(name: &str, duration: Option<f64>) -> Result<Scenario, CliError> {
+/// A preset or file with `--duration` and then every `--set` applied, each checked.
+fn load_scenario(name: &str, duration: Option<f64>, set: &[String]) -> Result<Scenario, CliError> {
     let mut scenario = Scenario::load(name)?;
     if let Some(d) = duration {
         scenario.duration_s = d;
         scenario.validate(&format!("{name} with --duration {d}")).map_err(|e| {
             CliError::Input(e.to_string().replace("`duration_s`", "`duration_s` (--duration)"))
         })?;
+    }
+    for s in set {
+        scenario = scenario.with_setting(s)?;
     }
     Ok(scenario)
 }

@@ -72,7 +72,7 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         let (job, st) = crate::campaign::Job::resume(rdir, Default::default()).map_err(input_err)?;
         let id = &st.identity;
         if let Some(name) = &a.scenario {
-            let given = load_scenario(name, a.duration)?;
+            let given = load_scenario(name, a.duration, &a.set)?;
             if given.to_toml() != id.scenario_toml {
                 return Err(CliError::Input(format!(
                     "--resume {}: the checkpoint is a campaign of scenario `{}`; --scenario {name}{} is another scenario",
@@ -81,8 +81,21 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
                     a.duration.map(|d| format!(" --duration {d}")).unwrap_or_default()
                 )));
             }
-        } else if a.duration.is_some() {
-            agree("--duration", a.duration, job.campaign.scenario.duration_s, rdir)?;
+        } else {
+            if a.duration.is_some() {
+                agree("--duration", a.duration, job.campaign.scenario.duration_s, rdir)?;
+            }
+            let mut s = job.campaign.scenario.clone();
+            for x in &a.set {
+                s = s.with_setting(x)?;
+            }
+            if s.to_toml() != id.scenario_toml {
+                return Err(CliError::Input(format!(
+                    "--resume {}: --set {} changes the checkpoint's scenario (leave it out to resume)",
+                    rdir.display(),
+                    a.set.join(" --set ")
+                )));
+            }
         }
         agree("--runs", a.runs, id.runs, rdir)?;
         agree("--seed", a.seed, id.seed, rdir)?;
@@ -109,7 +122,7 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         if a.block_runs == Some(0) {
             return Err(CliError::Input("--block-runs must be at least 1".into()));
         }
-        let scenario = load_scenario(a.scenario.as_deref().unwrap_or("thesis-case1"), a.duration)?;
+        let scenario = load_scenario(a.scenario.as_deref().unwrap_or("thesis-case1"), a.duration, &a.set)?;
         let seed = a.seed.unwrap_or(1);
         parse_trace_runs(&a.trace_runs, runs)?;
         // Every run's parameters must be drawable before any work starts.
@@ -130,7 +143,9 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         campaign.precision = a.precision.unwrap_or(PrecisionArg::F32).precision();
         campaign.backend = resolved.backend;
         let block = a.block_runs.unwrap_or(if resolved.backend == Backend::Gpu { 1 << 16 } else { 1024 });
-        (crate::campaign::Job::new(campaign, runs, shard, block, dir.clone()), None, resolved)
+        let mut job = crate::campaign::Job::new(campaign, runs, shard, block, dir.clone());
+        job.overrides = a.set.clone();
+        (job, None, resolved)
     };
     let scenario = job.campaign.scenario.clone();
     let shard_runs = job.campaign.runs.clone();

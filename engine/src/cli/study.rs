@@ -10,7 +10,7 @@ pub(super) fn validate(a: ValidateArgs) -> Result<(), CliError> {
     if a.runs == 0 {
         return Err(CliError::Input("--runs must be at least 1".into()));
     }
-    let scenario = load_scenario(&a.scenario, Some(a.duration))?;
+    let scenario = load_scenario(&a.scenario, Some(a.duration), &a.set)?;
     for r in 0..a.runs {
         scenario.instance(a.seed, r)?;
     }
@@ -161,7 +161,7 @@ pub(super) fn sweep(a: SweepArgs) -> Result<(), CliError> {
     if a.runs == 0 {
         return Err(CliError::Input("--runs must be at least 1".into()));
     }
-    let scenario = load_scenario(&a.scenario, a.duration)?;
+    let scenario = load_scenario(&a.scenario, a.duration, &a.set)?;
     let params: Vec<sw::SweptParam> = a
         .params
         .iter()
@@ -197,7 +197,8 @@ pub(super) fn sweep(a: SweepArgs) -> Result<(), CliError> {
     }
     let total = plan.points.len() as u64 * u64::from(a.runs);
     let mut progress = Progress::new(total, 0, plan.base.timing().steps, a.quiet);
-    let out = plan.run(engine.as_ref(), |d| progress.set(u64::from(d)))?;
+    let mut out = plan.run(engine.as_ref(), |d| progress.set(u64::from(d)))?;
+    out.overrides = a.set.clone();
     progress.finish();
     let e = a.estimator.index();
     let rank = out.write(&a.out, e).map_err(CliError::Other)?;

@@ -74,6 +74,7 @@ pub fn write_campaign_dir(o: &CampaignDir) -> anyhow::Result<Manifest> {
         precision: id.precision.clone(),
         start_time: o.state.started.clone(),
         headline: headline(o.records),
+        overrides: o.state.overrides.clone(),
         files,
         ..Manifest::new(o.kind, o.scenario, o.records.len(), o.state.compute_s)
     };

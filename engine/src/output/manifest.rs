@@ -42,6 +42,9 @@ pub struct Manifest {
     pub instance_steps_per_s: f64,
     /// Headline figures per estimator.
     pub headline: Vec<Headline>,
+    /// The `--set PATH=VALUE` overrides applied to the scenario, in order (`scenario_toml`
+    /// holds the result).
+    pub overrides: Vec<String>,
     /// Files in the directory, relative paths.
     pub files: Vec<String>,
 }
@@ -70,6 +73,7 @@ impl Manifest {
             instance_steps_per_s: steps / compute_s.max(1e-9),
             headline: Vec::new(),
             files: Vec::new(),
+            overrides: Vec::new(),
         }
     }
 }

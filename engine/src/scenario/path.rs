@@ -73,7 +73,24 @@ fn is_numeric(v: &toml::Value) -> bool {
 impl Scenario {
     /// Resolve a user's parameter path: a full dotted path, or a unique suffix of one
     /// (`smo.switching_gain`), optionally with `[i]`. Errors say why and list close matches.
+    /// A swept parameter must be numeric and must not change the step timing.
     pub fn resolve_param(&self, text: &str) -> Result<ParamPath, String> {
+        let (path, value) = self.resolve_field(text)?;
+        let field = &path.field;
+        if TIMING_FIELDS.contains(&field.as_str()) {
+            return Err(format!(
+                "`{field}` changes the step timing, which every point of a sweep shares; run separate campaigns"
+            ));
+        }
+        if !is_numeric(&value) {
+            return Err(format!("`{field}` is not a numeric parameter"));
+        }
+        Ok(path)
+    }
+
+    /// Resolve a field path as [`Scenario::resolve_param`] does (suffix rule, `[i]`), for any
+    /// field: its path and current value.
+    fn resolve_field(&self, text: &str) -> Result<(ParamPath, toml::Value), String> {
         let text = text.trim();
         let (name, index) =
             match text.strip_suffix(']').and_then(|t| t.rsplit_once('[')).filter(|(_, i)| !i.contains('.')) {
@@ -113,22 +130,62 @@ impl Scenario {
                 return Err(format!("`{text}` is ambiguous: {}", all.join(", ")));
             }
         };
-        if TIMING_FIELDS.contains(&field.as_str()) {
-            return Err(format!(
-                "`{field}` changes the step timing, which every point of a sweep shares; run separate campaigns"
-            ));
-        }
-        if !is_numeric(value) {
-            return Err(format!("`{field}` is not a numeric parameter"));
-        }
         match (value, index) {
             (toml::Value::Array(a), Some(i)) if i >= a.len() => {
                 Err(format!("`{text}`: index {i} is out of range (`{field}` has {} elements)", a.len()))
             }
-            (toml::Value::Array(_), _) => Ok(ParamPath { field, index }),
+            (toml::Value::Array(_), _) => Ok((ParamPath { field, index }, value.clone())),
             (_, Some(_)) => Err(format!("`{text}`: `{field}` is not an array")),
-            (_, None) => Ok(ParamPath { field, index: None }),
+            (_, None) => Ok((ParamPath { field, index: None }, value.clone())),
         }
+    }
+
+    /// The scenario with one `PATH=VALUE` override applied (`attmc run --set`): PATH as
+    /// [`Scenario::resolve_param`] resolves it but for any field (timing and text fields too);
+    /// VALUE a TOML value (`5`, `0.01`, `false`, `[1.0, 2.0, 3.0]`, `{ dist = "normal", mean = 0.0,
+    /// std = 1.0 }`, `"mekf"`), or else taken as a string (`truth`). A scalar given to an array
+    /// field without `[i]` goes to every element. The result is checked as a file would be;
+    /// errors name the path and the reason.
+    pub fn with_setting(&self, setting: &str) -> Result<Scenario, ScenarioError> {
+        let bad = |field: &str, reason: String| ScenarioError::one(&self.name, field.to_string(), reason);
+        let Some((path_text, value_text)) = setting.split_once('=') else {
+            return Err(bad("--set", format!("`{setting}`: expected PATH=VALUE")));
+        };
+        let (path, _) = self.resolve_field(path_text).map_err(|e| bad("--set", e))?;
+        let value_text = value_text.trim();
+        let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value_text}")) {
+            Ok(mut t) => t.remove("v").expect("the key just parsed"),
+            Err(_) if !value_text.is_empty() => toml::Value::String(value_text.to_string()),
+            Err(_) => return Err(bad(&path.to_string(), "--set gives no value".into())),
+        };
+        // The TOML type of the slot decides between an integer and a float written alike.
+        let fit = |slot: &toml::Value, v: &toml::Value| -> toml::Value {
+            match (slot, v) {
+                (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(*i as f64),
+                (toml::Value::Integer(_), toml::Value::Float(f)) if f.fract() == 0.0 && f.is_finite() => {
+                    toml::Value::Integer(*f as i64)
+                }
+                _ => v.clone(),
+            }
+        };
+        let mut tree = toml::Value::try_from(self).expect("a scenario serialises");
+        let mut node = &mut tree;
+        for seg in path.field.split('.') {
+            let (key, index) = segment(seg);
+            node = node.get_mut(key).ok_or_else(|| bad(&path.field, format!("`{key}` not found")))?;
+            if let Some(i) = index {
+                node = node.get_mut(i).ok_or_else(|| bad(&path.field, format!("`{seg}` not found")))?;
+            }
+        }
+        match (node, path.index) {
+            (toml::Value::Array(a), Some(i)) => a[i] = fit(&a[i], &value),
+            (toml::Value::Array(a), None) if !value.is_array() => {
+                a.iter_mut().for_each(|x| *x = fit(x, &value))
+            }
+            (slot, _) => *slot = fit(slot, &value),
+        }
+        let text = toml::to_string(&tree).expect("a TOML tree serialises");
+        Scenario::from_toml_str(&text, &format!("{} with --set {path}={value_text}", self.name))
     }
 
     /// The scenario with `path` set to `value` (every element of an array field when no index
@@ -206,5 +263,36 @@ mod tests {
         assert!(s.resolve_param("name").unwrap_err().contains("ambiguous"), "scenario and head names");
         assert!(s.resolve_param("smo.switching_gain[7]").unwrap_err().contains("out of range"));
         assert!(s.resolve_param("smo.boundary_layer[0]").unwrap_err().contains("not an array"));
+    }
+
+    /// `--set` edits exactly what editing the file would, and says what is wrong otherwise.
+    #[test]
+    fn settings_equal_the_edited_file_and_bad_ones_name_the_field() {
+        let s = case1();
+        let edited = |from: &str, to: &str| {
+            let text = s.to_toml();
+            assert!(text.contains(from), "{from}");
+            Scenario::from_toml_str(&text.replacen(from, to, 1), "edited").unwrap()
+        };
+        let mut want = edited("rate_hz = 10.0", "rate_hz = 5.0");
+        want.name = s.name.clone();
+        let got = s.with_setting("gyro.rate_hz=5").unwrap();
+        assert_eq!(got.gyro, want.gyro);
+        assert_eq!(got.to_toml(), want.to_toml());
+        let t = s.with_setting("drag.enabled=false").unwrap();
+        assert!(!t.torques.drag.enabled);
+        let t = s.with_setting("smo.switching_gain[2] = 0.25").unwrap();
+        assert_eq!(t.estimators.smo.switching_gain[2], 0.25);
+        assert_eq!(t.estimators.smo.switching_gain[0], s.estimators.smo.switching_gain[0]);
+        let t = s.with_setting("smo.switching_gain=0.5").unwrap();
+        assert_eq!(t.estimators.smo.switching_gain, [0.5; 7]);
+        let t = s.with_setting("scenario_name_is_not_a_field=1");
+        assert!(t.unwrap_err().to_string().contains("not a parameter"));
+        let e = s.with_setting("gyro.rate_hz=-1").unwrap_err().to_string();
+        assert!(e.contains("gyro.rate_hz"), "{e}");
+        let e = s.with_setting("drag.enabled=maybe").unwrap_err().to_string();
+        assert!(e.contains("torques.drag.enabled"), "{e}");
+        let e = s.with_setting("gyro.rate_hz").unwrap_err().to_string();
+        assert!(e.contains("PATH=VALUE"), "{e}");
     }
 }

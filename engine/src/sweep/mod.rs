@@ -196,6 +196,7 @@ impl Plan {
             precision: engine.precision().to_string(),
             started,
             compute_s: t0.elapsed().as_secs_f64(),
+            overrides: Vec::new(),
         })
     }
 }
@@ -287,6 +288,8 @@ pub struct SweepOutput {
     pub started: String,
     /// Seconds of computation.
     pub compute_s: f64,
+    /// The `--set` overrides the base scenario was made with (recorded in manifest.json).
+    pub overrides: Vec<String>,
 }
 
 /// The best points and the Pareto front of a written sweep, for the caller to print.

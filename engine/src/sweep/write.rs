@@ -114,6 +114,7 @@ impl SweepOutput {
         front += "</table>\n";
         let manifest = crate::output::Manifest {
             seed: self.plan.seed,
+            overrides: self.overrides.clone(),
             backend: self.backend.clone(),
             adapter: self.device.clone(),
             precision: self.precision.clone(),
