@@ -500,3 +500,45 @@ fn campaign_tool_bad_inputs_exit_2_and_write_nothing() {
     ]);
     assert_eq!(code, 2);
 }
+
+/// A resumed campaign traces the runs its start asked for (the checkpoint records them), a
+/// disagreeing `--trace-runs` on resume is refused, and a hand-broken checkpoint is an input
+/// error (exit 2), never a panic.
+#[test]
+fn resume_keeps_trace_runs_and_refuses_a_malformed_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().join("c");
+    let ds = d.to_str().unwrap();
+    let mut s = Scenario::load("thesis-case1").unwrap();
+    s.duration_s = 20.0;
+    let mut c = attmc::Campaign::new(s, 6);
+    c.backend = attmc::Backend::Cpu;
+    c.seed = 5;
+    let mut job = attmc::Job::new(c, 6, attmc::Shard::WHOLE, 2, d.clone());
+    job.trace_runs = Some(vec![3]);
+    // Interrupted inside its second block: the first is checkpointed.
+    let stop = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        job.run(&attmc::backend::CpuEngine, None, |done| assert!(done <= 2, "interrupted"))
+    }));
+    assert!(stop.is_err());
+    let state = d.join(attmc::campaign::PARTIAL_DIR).join("state.json");
+    assert_eq!(read_state(&state).unwrap().blocks_done, 1);
+    let good = std::fs::read_to_string(&state).unwrap();
+    for (from, to) in [
+        ("\"block_runs\":2", "\"block_runs\":0"),
+        ("\"runs\":6", "\"runs\":0"),
+        ("\"blocks_done\":1", "\"blocks_done\":9"),
+        ("\"backend\":\"cpu\"", "\"backend\":\"tpu\""),
+        ("\"trace_runs\":[3]", "\"trace_runs\":[30]"),
+    ] {
+        assert!(good.contains(from), "{from} in {good}");
+        std::fs::write(&state, good.replace(from, to)).unwrap();
+        assert_eq!(attmc(&["run", "--resume", ds, "--quiet"]), 2, "{to}");
+    }
+    std::fs::write(&state, &good).unwrap();
+    assert_eq!(attmc(&["run", "--resume", ds, "--trace-runs", "1", "--quiet"]), 2);
+    assert_eq!(attmc(&["run", "--resume", ds, "--quiet"]), 0);
+    let mut ts = csv::Reader::from_path(d.join("timeseries.csv")).unwrap();
+    let runs: std::collections::BTreeSet<String> = ts.records().map(|r| r.unwrap()[0].to_string()).collect();
+    assert_eq!(runs.into_iter().collect::<Vec<_>>(), ["3"], "the runs the campaign was started with");
+}

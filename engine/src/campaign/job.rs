@@ -25,6 +25,9 @@ pub struct Job {
     pub dir: PathBuf,
     /// The `--set` overrides its scenario was made with (recorded, not applied again).
     pub overrides: Vec<String>,
+    /// The runs whose traces the caller writes to timeseries.csv, recorded in the checkpoint
+    /// so a resumed run writes the same ones (`None`: not recorded).
+    pub trace_runs: Option<Vec<u32>>,
 }
 
 /// What a finished job hands to the output writers.
@@ -59,7 +62,7 @@ impl Job {
             block_runs: block_runs.max(1),
         };
         campaign.runs = identity.shard_range(shard);
-        Job { campaign, identity, shard, dir, overrides: Vec::new() }
+        Job { campaign, identity, shard, dir, overrides: Vec::new(), trace_runs: None }
     }
 
     /// The job of the checkpoint in `dir`.
@@ -85,6 +88,7 @@ impl Job {
             shard: st.shard,
             dir: dir.to_path_buf(),
             overrides: st.overrides.clone(),
+            trace_runs: st.trace_runs.clone(),
         };
         Ok((job, st))
     }
@@ -149,6 +153,7 @@ impl Job {
                     started: jiff::Timestamp::now().to_string(),
                     compute_s: 0.0,
                     overrides: self.overrides.clone(),
+                    trace_runs: self.trace_runs.clone(),
                     stats: (&stats).into(),
                 };
                 write_json(&state_path, &st)?;
@@ -302,6 +307,7 @@ pub fn merge(dirs: &[PathBuf]) -> Result<(State, EnsembleStats, Vec<RunRecord>),
         started,
         compute_s,
         overrides: first.overrides.clone(),
+        trace_runs: first.trace_runs.clone(),
         stats: (&stats).into(),
     };
     Ok((state, stats, records))

@@ -186,6 +186,10 @@ pub struct State {
     /// scenario already holds them; kept for the manifest).
     #[serde(default)]
     pub overrides: Vec<String>,
+    /// The runs whose traces go to timeseries.csv (`--trace-runs`; `None` in a checkpoint
+    /// written before they were recorded).
+    #[serde(default)]
+    pub trace_runs: Option<Vec<u32>>,
     /// The statistics of the finished blocks.
     pub stats: StoredStats,
 }
@@ -227,6 +231,36 @@ pub fn read_state(path: &Path) -> Result<State, JobError> {
             path.display(),
             st.identity.format
         )));
+    }
+    let bad = |field: &str, why: String| JobError::Input(format!("{}: `{field}` {why}", path.display()));
+    let id = &st.identity;
+    if id.block_runs == 0 {
+        return Err(bad("identity.block_runs", "is 0; a block holds at least one run".into()));
+    }
+    if id.runs == 0 {
+        return Err(bad("identity.runs", "is 0; a campaign has at least one run".into()));
+    }
+    if st.shard.count == 0 || st.shard.index >= st.shard.count {
+        return Err(bad(
+            "shard",
+            format!("{}/{} is not a shard i/n with i < n", st.shard.index, st.shard.count),
+        ));
+    }
+    if Backend::from_name(&id.backend).is_none_or(|b| b == Backend::Auto) {
+        return Err(bad("identity.backend", format!("`{}` is not `cpu` or `gpu`", id.backend)));
+    }
+    if !["f32", "f64"].contains(&id.precision.as_str()) {
+        return Err(bad("identity.precision", format!("`{}` is not `f32` or `f64`", id.precision)));
+    }
+    if let Some(r) = st.trace_runs.iter().flatten().find(|&&r| r >= id.runs) {
+        return Err(bad("trace_runs", format!("names run {r}, not in 0..{}", id.runs)));
+    }
+    let blocks = id.shard_range(st.shard).len().div_ceil(id.block_runs as usize);
+    if st.blocks_done as usize > blocks {
+        return Err(bad(
+            "blocks_done",
+            format!("is {}, more than the shard's {blocks} blocks", st.blocks_done),
+        ));
     }
     Ok(st)
 }

@@ -77,9 +77,9 @@ pub(super) struct RunArgs {
     pub(super) precision: Option<PrecisionArg>,
     /// Runs whose full per-step traces (truth, sensor outputs, control, every estimator's
     /// estimate) are written to timeseries.csv, computed on the backend the campaign runs on
-    /// (comma-separated indices; empty for none).
-    #[arg(long, default_value = "0")]
-    pub(super) trace_runs: String,
+    /// (comma-separated indices; empty for none) [default: 0; on --resume, the checkpoint's].
+    #[arg(long)]
+    pub(super) trace_runs: Option<String>,
     /// Run only shard i of n (0-based): runs [i N / n, (i + 1) N / n); `attmc merge` combines
     /// the shards' directories.
     #[arg(long, value_name = "I/N")]

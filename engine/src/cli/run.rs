@@ -69,7 +69,7 @@ fn agree<T: PartialEq + std::fmt::Debug>(
 pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
     let dir = a.resume.clone().unwrap_or_else(|| a.out.clone());
     let (job, resume_from, resolved) = if let Some(rdir) = &a.resume {
-        let (job, st) = crate::campaign::Job::resume(rdir, Default::default()).map_err(input_err)?;
+        let (mut job, st) = crate::campaign::Job::resume(rdir, Default::default()).map_err(input_err)?;
         let id = &st.identity;
         if let Some(name) = &a.scenario {
             let given = load_scenario(name, a.duration, &a.set)?;
@@ -108,6 +108,16 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         if stored_backend == Backend::Gpu {
             agree("--precision", a.precision.map(|p| p.precision().to_string()), id.precision.clone(), rdir)?;
         }
+        if let Some(t) = &a.trace_runs {
+            let given = parse_trace_runs(t, id.runs)?;
+            agree(
+                "--trace-runs",
+                job.trace_runs.as_ref().map(|_| given.clone()),
+                job.trace_runs.clone().unwrap_or_default(),
+                rdir,
+            )?;
+            job.trace_runs = Some(given);
+        }
         let resolved = super::resolve(stored_backend)?;
         (job, Some(st), resolved)
     } else {
@@ -124,7 +134,7 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         }
         let scenario = load_scenario(a.scenario.as_deref().unwrap_or("thesis-case1"), a.duration, &a.set)?;
         let seed = a.seed.unwrap_or(1);
-        parse_trace_runs(&a.trace_runs, runs)?;
+        let trace_runs = parse_trace_runs(a.trace_runs.as_deref().unwrap_or("0"), runs)?;
         // Every run's parameters must be drawable before any work starts.
         for r in 0..runs {
             scenario.instance(seed, r)?;
@@ -145,11 +155,17 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         let block = a.block_runs.unwrap_or(if resolved.backend == Backend::Gpu { 1 << 16 } else { 1024 });
         let mut job = crate::campaign::Job::new(campaign, runs, shard, block, dir.clone());
         job.overrides = a.set.clone();
+        job.trace_runs = Some(trace_runs);
         (job, None, resolved)
     };
     let scenario = job.campaign.scenario.clone();
     let shard_runs = job.campaign.runs.clone();
-    let traced: Vec<u32> = parse_trace_runs(&a.trace_runs, job.identity.runs)?
+    // The runs to trace: as given, else the checkpoint's (a checkpoint from before they were
+    // recorded: the default, run 0).
+    let traced: Vec<u32> = job
+        .trace_runs
+        .clone()
+        .unwrap_or_else(|| vec![0])
         .into_iter()
         .filter(|r| shard_runs.contains(r))
         .collect();
