@@ -209,7 +209,7 @@ impl Scenario {
             * sm.nonneg("torques.solar_pressure.scale", &sp.scale)
             * sm.nonneg("torques.solar_pressure.pressure_n_m2", &sp.pressure_n_m2)
             * sm.nonneg("torques.solar_pressure.area_m2", &sp.area_m2)
-            * (1.0 + sm.nonneg("torques.solar_pressure.reflectance", &sp.reflectance));
+            * (1.0 + sm.within("torques.solar_pressure.reflectance", &sp.reflectance, 0.0, 1.0));
         let srp_cp_m = sm.vec3("torques.solar_pressure.cp_offset_m", &sp.cp_offset_m, 1.0);
         let sun = Vector3::from(sp.sun_direction_eci);
         let mg = &t.magnetic;
@@ -271,7 +271,7 @@ impl Scenario {
             let b = format!("star_tracker.heads[{h}]");
             let mis = sm.vec3(&format!("{b}.misalignment_arcsec"), &head.misalignment_arcsec, as_rad);
             let bias = sm.vec3(&format!("{b}.bias_arcsec"), &head.bias_arcsec, as_rad);
-            let lf_sigma = sm.vec3(
+            let lf_sigma = sm.vec3_nonneg(
                 &format!("{b}.low_frequency_arcsec_3sigma"),
                 &head.low_frequency_arcsec_3sigma,
                 as_rad / 3.0,
@@ -429,6 +429,31 @@ impl Sampler {
         let v = self.scalar(path, p);
         if v < 0.0 {
             self.error(path, format!("drew {v} (must be ≥ 0)"));
+        }
+        v
+    }
+
+    /// A parameter bounded on both sides (a reflectance in [0, 1]): its declaration must stay
+    /// inside (a normal within mean ± 6σ), and so must every draw.
+    fn within(&mut self, path: &str, p: &Param, lo: f64, hi: f64) -> f64 {
+        if p.check().is_none() && (p.lower_bound() < lo || p.upper_bound() > hi) {
+            self.error(
+                path,
+                format!("must lie in [{lo}, {hi}] (for a normal: mean ± 6σ inside; or use uniform)"),
+            );
+        }
+        let v = self.scalar(path, p);
+        if !(lo..=hi).contains(&v) {
+            self.error(path, format!("drew {v} (must lie in [{lo}, {hi}])"));
+        }
+        v
+    }
+
+    /// Three non-negative parameters (`base[i]`), each scaled by `scale`.
+    fn vec3_nonneg(&mut self, base: &str, a: &[Param; 3], scale: f64) -> Vector3<f64> {
+        let mut v = Vector3::zeros();
+        for i in 0..3 {
+            v[i] = self.nonneg(&format!("{base}[{i}]"), &a[i]) * scale;
         }
         v
     }

@@ -108,6 +108,15 @@ impl Param {
             Param::Uniform { min, .. } => min,
         }
     }
+
+    /// The largest value it can practically take (a normal's mean + 6σ).
+    pub fn upper_bound(&self) -> f64 {
+        match *self {
+            Param::Fixed(v) => v,
+            Param::Normal { mean, std } => mean + 6.0 * std,
+            Param::Uniform { max, .. } => max,
+        }
+    }
 }
 
 impl From<f64> for Param {

@@ -396,3 +396,33 @@ fn docs_scenarios_md_names_every_field_and_no_other() {
         }
     }
 }
+
+/// Values that used to pass the checks and give empty or non-finite outputs.
+#[test]
+fn out_of_range_values_that_would_spoil_the_outputs_are_rejected() {
+    let e = expect_field(with_line("log_interval_s = 1.0", "log_interval_s = 7200.0"), "log_interval_s");
+    assert!(e.contains("no sample would be logged"), "{e}");
+    let e = expect_field(
+        with_line(
+            "noise_y_arcsec_3sigma = [8.4, 11.6, 18.6, 45.0]",
+            "noise_y_arcsec_3sigma = [8.4, 11.6, 1e30, 45.0]",
+        ),
+        "star_tracker.noise_y_arcsec_3sigma",
+    );
+    assert!(e.contains("half a turn"), "{e}");
+    expect_field(
+        with_line(
+            "low_frequency_arcsec_3sigma = [4.5, 2.5, 2.5]",
+            "low_frequency_arcsec_3sigma = [4.5, -2.5, 2.5]",
+        ),
+        "star_tracker.heads[0].low_frequency_arcsec_3sigma[1]",
+    );
+    expect_field(with_line("reflectance = 0.6", "reflectance = 807.0"), "torques.solar_pressure.reflectance");
+    expect_field(
+        with_line("reflectance = 0.6", "reflectance = { dist = \"normal\", mean = 0.9, std = 0.1 }"),
+        "torques.solar_pressure.reflectance",
+    );
+    // The edges stay valid.
+    with_line("reflectance = 0.6", "reflectance = 1.0").unwrap();
+    with_line("log_interval_s = 1.0", "log_interval_s = 3600.0").unwrap();
+}

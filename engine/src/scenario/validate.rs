@@ -4,6 +4,11 @@ use super::{FieldError, Sampler, Scenario, ScenarioError};
 use attmc_reference::constants::MAX_HEADS;
 use attmc_reference::nalgebra::Matrix3;
 
+/// Largest star-tracker noise accepted, arcsec 3σ: half a turn. Beyond it a sample
+/// carries no attitude information, and values far beyond it overflow the statistics (a 1e30″
+/// noise gave an infinite NEES std).
+pub const MAX_STR_NOISE_ARCSEC_3SIGMA: f64 = 648_000.0;
+
 /// Relative slack allowed when an interval must be a whole number of steps (decimal inputs
 /// such as 0.1 s are not exact in binary).
 const WHOLE_STEPS_REL: f64 = 1e-9;
@@ -89,6 +94,15 @@ impl Scenario {
             c.positive("log_interval_s", self.log_interval_s);
             if self.log_interval_s > 0.0 {
                 c.whole_steps("log_interval_s", self.log_interval_s, self.dt_s, "log interval");
+            }
+            if self.duration_s.is_finite() && self.log_interval_s > self.duration_s {
+                c.err(
+                    "log_interval_s",
+                    format!(
+                        "{} s is longer than duration_s = {} s: no sample would be logged",
+                        self.log_interval_s, self.duration_s
+                    ),
+                );
             }
         }
 
@@ -181,6 +195,13 @@ impl Scenario {
         ] {
             if t.iter().any(|v| !v.is_finite() || *v < 0.0) {
                 c.err(name, format!("{t:?}: noise must be finite and ≥ 0"));
+            } else if t.iter().any(|v| *v > MAX_STR_NOISE_ARCSEC_3SIGMA) {
+                c.err(
+                    name,
+                    format!(
+                        "{t:?}: a 3σ noise above {MAX_STR_NOISE_ARCSEC_3SIGMA}″ (half a turn) is no star-tracker measurement"
+                    ),
+                );
             }
         }
         if st.heads.is_empty() || st.heads.len() > MAX_HEADS as usize {
