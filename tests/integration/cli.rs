@@ -217,3 +217,69 @@ fn set_overrides_equal_an_edited_file() {
         assert!(!out.exists(), "--set {bad} wrote {:?}", files_in(&out));
     }
 }
+
+/// An output directory is never overwritten by surprise: a different campaign's result needs
+/// --force (which removes that result's files, stale traces and replays included), the same
+/// campaign may rerun into its own directory, the user's own files and `/` are never written
+/// into, and a directory another live attmc is writing is refused.
+#[test]
+fn output_directories_are_not_overwritten_by_surprise() {
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path().join("d");
+    let ds = d.to_str().unwrap();
+    let run = |seed: &str, trace: &str, extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            "--backend",
+            "cpu",
+            "--runs",
+            "2",
+            "--duration",
+            "5",
+            "--quiet",
+            "--seed",
+            seed,
+            "--trace-runs",
+            trace,
+        ];
+        args.extend_from_slice(extra);
+        attmc(&args)
+    };
+    assert_eq!(run("1", "1", &["--out", ds]), 0);
+    assert_eq!(attmc(&["replay", "--run", "1", ds]), 0);
+    assert!(d.join("replay").is_dir());
+    let first = std::fs::read(d.join("stats.csv")).unwrap();
+    // Another campaign: refused, nothing touched.
+    assert_eq!(run("2", "", &["--out", ds]), 2);
+    assert_eq!(std::fs::read(d.join("stats.csv")).unwrap(), first);
+    // The same campaign again: allowed, same results.
+    assert_eq!(run("1", "1", &["--out", ds]), 0);
+    assert_eq!(std::fs::read(d.join("stats.csv")).unwrap(), first);
+    // --force: the earlier result goes, its trace and replay with it.
+    assert_eq!(run("2", "", &["--out", ds, "--force"]), 0);
+    assert_ne!(std::fs::read(d.join("stats.csv")).unwrap(), first);
+    assert!(!d.join("timeseries.csv").exists(), "stale trace removed");
+    assert!(!d.join("replay").exists(), "stale replay removed");
+    // The user's own files: never, even with --force.
+    let mine = t.path().join("mine");
+    std::fs::create_dir(&mine).unwrap();
+    std::fs::write(mine.join("stats.csv"), "my data").unwrap();
+    for extra in [&[][..], &["--force"][..]] {
+        let mut args = vec!["--out", mine.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        assert_eq!(run("1", "", &args), 2);
+        assert_eq!(std::fs::read_to_string(mine.join("stats.csv")).unwrap(), "my data");
+        assert_eq!(files_in(&mine), ["stats.csv"]);
+    }
+    // Merging into a shard's directory would replace the shard.
+    assert_eq!(attmc(&["merge", ds, "--out", ds]), 2);
+    assert_eq!(run("1", "", &["--out", "/"]), 2);
+    // A live writer's lock (pid 1 is always alive) keeps others out; a dead one's does not.
+    let e = t.path().join("e");
+    std::fs::create_dir(&e).unwrap();
+    std::fs::write(e.join(attmc::output::claim::LOCK_FILE), "1").unwrap();
+    assert_eq!(run("1", "", &["--out", e.to_str().unwrap()]), 2);
+    std::fs::write(e.join(attmc::output::claim::LOCK_FILE), "4294967295").unwrap();
+    assert_eq!(run("1", "", &["--out", e.to_str().unwrap()]), 0);
+    assert!(!e.join(attmc::output::claim::LOCK_FILE).exists(), "the lock is released");
+}

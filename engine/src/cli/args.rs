@@ -88,6 +88,10 @@ pub(super) struct RunArgs {
     /// 65536 on a GPU].
     #[arg(long)]
     pub(super) block_runs: Option<u32>,
+    /// Replace an earlier attmc result in the output directory (only the files it wrote; a
+    /// directory holding anything else is never written into).
+    #[arg(long, conflicts_with = "resume")]
+    pub(super) force: bool,
     /// Finish the unfinished campaign in DIR (its checkpoint gives every setting; options
     /// given as well must agree with it).
     #[arg(long, value_name = "DIR", conflicts_with = "out")]
@@ -138,6 +142,10 @@ pub(super) struct SweepArgs {
     /// GPU arithmetic precision.
     #[arg(long, value_enum, default_value_t = PrecisionArg::F32)]
     pub(super) precision: PrecisionArg,
+    /// Replace an earlier attmc result in the output directory (only the files it wrote; a
+    /// directory holding anything else is never written into).
+    #[arg(long)]
+    pub(super) force: bool,
     /// No progress or summary on stderr.
     #[arg(long)]
     pub(super) quiet: bool,
@@ -188,6 +196,10 @@ pub(super) struct MergeArgs {
     /// Output directory of the merged campaign.
     #[arg(long, default_value = "attmc-merged")]
     pub(super) out: PathBuf,
+    /// Replace an earlier attmc result in the output directory (only the files it wrote; a
+    /// directory holding anything else is never written into).
+    #[arg(long)]
+    pub(super) force: bool,
     /// No summary on stderr.
     #[arg(long)]
     pub(super) quiet: bool,

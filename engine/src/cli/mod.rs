@@ -196,6 +196,39 @@ pub fn prepare_out_dir(dir: &Path) -> Result<(), CliError> {
     Ok(())
 }
 
+/// Make `dir` ready for a new result and lock it (the lock is held until the guard drops):
+/// never `/`; a new or empty directory as it is; an earlier attmc result replaced (its files
+/// removed first) when it is the same campaign (`same`) or with `force`; anything else refused.
+pub(crate) fn claim_out_dir(
+    dir: &Path,
+    force: bool,
+    same: impl Fn(&Path) -> bool,
+) -> Result<crate::output::claim::DirLock, CliError> {
+    use crate::output::claim::{Holds, holds, is_root, lock, remove_result};
+    let d = dir.display();
+    if is_root(dir) {
+        return Err(CliError::Input(format!("--out {d}: refusing to write into the root directory")));
+    }
+    let was = holds(dir).map_err(CliError::Input)?;
+    if let Holds::Foreign(p) = &was {
+        return Err(CliError::Input(format!(
+            "--out {d}: holds {}, which attmc did not write; choose a new or empty directory",
+            p.display()
+        )));
+    }
+    prepare_out_dir(dir)?;
+    let guard = lock(dir).map_err(CliError::Input)?;
+    if let Holds::Result { kind, files } = was {
+        if !(force || same(dir)) {
+            return Err(CliError::Input(format!(
+                "--out {d}: holds the result of an earlier `attmc {kind}` ({d}/manifest.json); choose a new directory, or add --force to replace it"
+            )));
+        }
+        remove_result(dir, &files).map_err(|e| CliError::Other(anyhow::anyhow!(e)))?;
+    }
+    Ok(guard)
+}
+
 /// Resolve a backend choice; a GPU that cannot be had is an error saying how to get one or to
 /// run on the CPU, and `auto`'s note (a software adapter passed over) goes to stderr.
 fn resolve(backend: Backend) -> Result<Resolved, CliError> {

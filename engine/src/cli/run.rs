@@ -1,7 +1,7 @@
 //! `attmc run` (new, resumed, one shard) and `attmc merge`.
 
 use super::args::{MergeArgs, PrecisionArg, RunArgs};
-use super::{CliError, Progress, input_err, load_scenario, prepare_out_dir};
+use super::{CliError, Progress, input_err, load_scenario};
 use crate::backend::Backend;
 use crate::campaign::Campaign;
 use std::path::Path;
@@ -146,7 +146,6 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
                 dir.display()
             )));
         }
-        prepare_out_dir(&dir)?;
         let resolved = super::resolve(a.backend.unwrap_or(Backend::Auto))?;
         let mut campaign = Campaign::new(scenario, runs);
         campaign.seed = seed;
@@ -157,6 +156,16 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         job.overrides = a.set.clone();
         job.trace_runs = Some(trace_runs);
         (job, None, resolved)
+    };
+    // The directory: locked for the whole run; a fresh run may replace an earlier result only
+    // of this same campaign and shard, or with --force.
+    let _lock = if resume_from.is_some() {
+        crate::output::claim::lock(&dir).map_err(CliError::Input)?
+    } else {
+        super::claim_out_dir(&dir, a.force, |d| {
+            crate::campaign::read_state(&d.join(crate::campaign::CAMPAIGN_FILE))
+                .is_ok_and(|st| st.identity == job.identity && st.shard == job.shard)
+        })?
     };
     let scenario = job.campaign.scenario.clone();
     let shard_runs = job.campaign.runs.clone();
@@ -225,7 +234,7 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
 pub(super) fn merge(a: MergeArgs) -> Result<(), CliError> {
     let (state, stats, records) = crate::campaign::merge(&a.dirs).map_err(input_err)?;
     let scenario = state.identity.scenario()?;
-    prepare_out_dir(&a.out)?;
+    let _lock = super::claim_out_dir(&a.out, a.force, |_| false)?;
     let manifest = crate::output::write_campaign_dir(&crate::output::CampaignDir {
         kind: "merge",
         dir: &a.out,

@@ -176,7 +176,7 @@ pub(super) fn sweep(a: SweepArgs) -> Result<(), CliError> {
     let pts = sw::points(&params, a.lhs, a.seed).map_err(CliError::Input)?;
     // Every point's scenario and every run's draws must be valid before any work starts.
     let plan = sw::Plan::new(scenario, params, pts, a.runs, a.seed)?;
-    prepare_out_dir(&a.out)?;
+    let _lock = super::claim_out_dir(&a.out, a.force, |_| false)?;
     let resolved = super::resolve(a.backend)?;
     let engine = crate::backend::engine(
         resolved.backend,

@@ -6,6 +6,7 @@
 //! ([`plots`]), `report.html` ([`html`]), and the whole directory in order ([`campaign_dir`]).
 
 pub mod campaign_dir;
+pub mod claim;
 pub mod html;
 pub mod manifest;
 pub mod plots;
