@@ -542,3 +542,64 @@ fn resume_keeps_trace_runs_and_refuses_a_malformed_checkpoint() {
     let runs: std::collections::BTreeSet<String> = ts.records().map(|r| r.unwrap()[0].to_string()).collect();
     assert_eq!(runs.into_iter().collect::<Vec<_>>(), ["3"], "the runs the campaign was started with");
 }
+
+/// Ctrl-C (SIGINT) and SIGTERM mid-campaign: the finished blocks are checkpointed, stderr says
+/// how to resume, the exit code is 130, and the resumed campaign equals one that ran through.
+#[test]
+fn sigint_checkpoints_says_how_to_resume_and_resumes_to_the_same_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("through"), dir.path().join("stopped"));
+    let args = [
+        "run",
+        "--runs",
+        "40",
+        "--duration",
+        "300",
+        "--seed",
+        "12",
+        "--backend",
+        "cpu",
+        "--block-runs",
+        "2",
+        "--quiet",
+        "--trace-runs",
+        "",
+    ];
+    let bin = attmc_binary();
+    assert!(std::process::Command::new(&bin).args(args).arg("--out").arg(&a).status().unwrap().success());
+    for (signal, out) in [("-INT", b.clone()), ("-TERM", dir.path().join("terminated"))] {
+        let child = std::process::Command::new(&bin)
+            .args(args)
+            .arg("--out")
+            .arg(&out)
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let state = out.join(attmc::campaign::PARTIAL_DIR).join("state.json");
+        let t0 = std::time::Instant::now();
+        while !read_state(&state).is_ok_and(|s| s.blocks_done >= 2) {
+            assert!(t0.elapsed().as_secs() < 120, "no checkpoint appeared");
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        let killed =
+            std::process::Command::new("kill").args([signal, &child.id().to_string()]).status().unwrap();
+        assert!(killed.success());
+        let done = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&done.stderr);
+        assert_eq!(done.status.code(), Some(130), "{signal}: {stderr}");
+        assert!(stderr.contains(&format!("attmc run --resume {}", out.display())), "{stderr}");
+        let st = read_state(&state).unwrap();
+        assert!(
+            st.blocks_done >= 2 && st.blocks_done < 20,
+            "stopped mid-campaign ({} blocks)",
+            st.blocks_done
+        );
+        assert!(!out.join("stats.csv").exists(), "nothing final after the stop");
+    }
+    let st =
+        std::process::Command::new(&bin).args(["run", "--resume"]).arg(&b).arg("--quiet").status().unwrap();
+    assert!(st.success());
+    for f in ["stats.csv", "runs.csv"] {
+        assert_eq!(std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap(), "{f} identical");
+    }
+}

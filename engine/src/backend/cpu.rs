@@ -41,6 +41,9 @@ impl Engine for CpuEngine {
         let batch = (rayon::current_num_threads() * 4).max(1);
         let mut done = 0;
         for block in instances.chunks(batch) {
+            if crate::campaign::stop_requested() {
+                return Err(CampaignError::Interrupted);
+            }
             let outs: Vec<RunOutput> =
                 block.par_iter().map(|i| run::simulate(&i.params, seed, i.run, &set)).collect();
             for (i, out) in block.iter().zip(outs) {

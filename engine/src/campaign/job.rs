@@ -7,11 +7,25 @@
 
 use super::state::{CAMPAIGN_FILE, Identity, JobError, PARTIAL_DIR, STATE_FORMAT, Shard, State};
 use super::state::{checkpoint, io, read_state, write_json};
-use super::{Backend, Campaign, EnsembleStats, RunRecord};
+use super::{Backend, Campaign, CampaignError, EnsembleStats, RunRecord};
 use crate::backend::Engine;
 use crate::output;
 use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
+
+/// Instance-steps in a default CPU block: about 10 s of the f64 reference on this project's
+/// 2-core machines (1.4e5 instance-steps/s, benchmarks/README.md), the most a kill or an
+/// interruption loses.
+pub const CPU_BLOCK_INSTANCE_STEPS: u64 = 1_000_000;
+
+/// Runs per checkpointed block unless the user says: on the CPU about
+/// [`CPU_BLOCK_INSTANCE_STEPS`] of work (1 to 1024 runs), on a GPU 65536 (a batch's worth).
+pub fn default_block_runs(backend: Backend, steps_per_run: u32) -> u32 {
+    match backend {
+        Backend::Gpu => 1 << 16,
+        _ => (CPU_BLOCK_INSTANCE_STEPS / u64::from(steps_per_run.max(1))).clamp(1, 1024) as u32,
+    }
+}
 
 /// A campaign to run into a directory.
 pub struct Job {
@@ -166,7 +180,12 @@ impl Job {
             let mut c = self.campaign.clone();
             c.runs = block.clone();
             let base = block.start - shard_start;
-            let out = c.run_on(engine, |done| progress(base + done))?;
+            let interrupted =
+                JobError::Interrupted { blocks_done: st.blocks_done, blocks: blocks.len() as u32 };
+            let out = match c.run_on(engine, |done| progress(base + done)) {
+                Err(CampaignError::Interrupted) => return Err(interrupted),
+                other => other?,
+            };
             stats.merge(&out.stats);
             // The block's rows, synced, before the state that counts them.
             let mut f = std::fs::OpenOptions::new().write(true).open(&runs_path).map_err(io(&runs_path))?;
@@ -187,6 +206,12 @@ impl Job {
             st.stats = (&stats).into();
             write_json(&state_path, &st)?;
             log::info!("block {}/{} (runs {block:?}) checkpointed", st.blocks_done, blocks.len());
+            if crate::campaign::stop_requested() && (st.blocks_done as usize) < blocks.len() {
+                return Err(JobError::Interrupted {
+                    blocks_done: st.blocks_done,
+                    blocks: blocks.len() as u32,
+                });
+            }
         }
         let records = output::read_runs(&runs_path, &draw_paths).map_err(JobError::Io)?;
         if records.len() != self.campaign.runs.len() {

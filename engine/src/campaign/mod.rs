@@ -9,12 +9,15 @@ pub(crate) mod stats;
 
 pub use crate::backend::Backend;
 pub use headline::{Headline, headline};
-pub use job::{Finished, Job, finish, merge};
+pub use job::{CPU_BLOCK_INSTANCE_STEPS, Finished, Job, default_block_runs, finish, merge};
 pub use state::{
     CAMPAIGN_FILE, Identity, JobError, PARTIAL_DIR, STATE_FORMAT, Shard, State, StoredStats, checkpoint,
     read_state, write_json,
 };
-pub use stats::{CampaignError, EnsembleStats, Instance, RunRecord, instances, log_times, settings};
+pub use stats::{
+    CampaignError, EnsembleStats, Instance, RunRecord, instances, log_times, request_stop, settings,
+    stop_requested,
+};
 
 use crate::backend::{self, Engine};
 use crate::gpu::{GpuContext, GpuOptions};

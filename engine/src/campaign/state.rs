@@ -206,6 +206,14 @@ pub enum JobError {
     /// Reading or writing failed.
     #[error("{0}")]
     Io(String),
+    /// A stop was requested: the finished blocks are checkpointed, the rest can be resumed.
+    #[error("interrupted with {blocks_done} of {blocks} blocks checkpointed")]
+    Interrupted {
+        /// Blocks in the checkpoint.
+        blocks_done: u32,
+        /// Blocks of the shard.
+        blocks: u32,
+    },
 }
 
 pub(super) fn io(path: &Path) -> impl Fn(std::io::Error) -> JobError + '_ {

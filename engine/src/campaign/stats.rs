@@ -129,4 +129,21 @@ pub enum CampaignError {
     /// One instance does not fit the device's buffer limits.
     #[error("{0}")]
     TooLarge(String),
+    /// A stop was requested ([`request_stop`]: SIGINT or SIGTERM in the CLI) and the work
+    /// ended early; nothing of the unfinished part was kept.
+    #[error("interrupted")]
+    Interrupted,
+}
+
+static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Ask every running campaign to stop at its next check (between the CPU's parallel chunks of
+/// runs, between the GPU's logged samples); async-signal-safe, for a signal handler.
+pub fn request_stop() {
+    STOP.store(true, std::sync::atomic::Ordering::SeqCst);
+}
+
+/// Whether a stop was requested.
+pub fn stop_requested() -> bool {
+    STOP.load(std::sync::atomic::Ordering::SeqCst)
 }

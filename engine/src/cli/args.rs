@@ -84,8 +84,8 @@ pub(super) struct RunArgs {
     /// the shards' directories.
     #[arg(long, value_name = "I/N")]
     pub(super) shard: Option<String>,
-    /// Runs per checkpointed block (a kill loses at most one block) [default: 1024 on the CPU,
-    /// 65536 on a GPU].
+    /// Runs per checkpointed block (a kill or Ctrl-C loses at most one block) [default: on the
+    /// CPU about 10 s of work, 10^6 instance-steps (1 to 1024 runs); 65536 on a GPU].
     #[arg(long)]
     pub(super) block_runs: Option<u32>,
     /// Replace an earlier attmc result in the output directory (only the files it wrote; a

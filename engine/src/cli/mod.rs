@@ -1,6 +1,7 @@
 //! The `attmc` command line: a thin front end over the library.
 //!
-//! Exit codes: 0 success; 2 bad input (arguments, scenario, output directory); 1 anything else.
+//! Exit codes: 0 success; 2 bad input (arguments, scenario, output directory); 130 stopped by
+//! SIGINT or SIGTERM; 1 anything else.
 
 mod args;
 mod run;
@@ -14,8 +15,8 @@ use clap::{Parser, Subcommand};
 use std::ffi::OsString;
 use std::path::Path;
 
-const VALIDATE_EXIT_CODES: &str = "Exit codes:\n  0  GPU and reference agree within tolerance\n  1  they do not, or another failure\n  2  bad input: arguments, scenario file";
-const EXIT_CODES: &str = "Exit codes:\n  0  success\n  2  bad input: arguments, scenario file, output directory\n  1  any other failure";
+const VALIDATE_EXIT_CODES: &str = "Exit codes:\n  0    GPU and reference agree within tolerance\n  1    they do not, or another failure\n  2    bad input: arguments, scenario file\n  130  stopped by SIGINT or SIGTERM";
+const EXIT_CODES: &str = "Exit codes:\n  0    success\n  2    bad input: arguments, scenario file, output directory\n  130  stopped by SIGINT or SIGTERM (a run checkpoints its finished blocks and prints how to resume)\n  1    any other failure";
 
 /// Monte Carlo campaigns of spacecraft attitude estimation.
 #[derive(Parser, Debug)]
@@ -82,6 +83,9 @@ pub enum CliError {
     /// Anything else: exit code 1.
     #[error(transparent)]
     Other(#[from] anyhow::Error),
+    /// Stopped by SIGINT or SIGTERM: exit code 130.
+    #[error("{0}")]
+    Interrupted(String),
 }
 
 impl CliError {
@@ -90,6 +94,7 @@ impl CliError {
         match self {
             CliError::Input(_) => 2,
             CliError::Other(_) => 1,
+            CliError::Interrupted(_) => 130,
         }
     }
 }
@@ -104,6 +109,9 @@ impl From<crate::campaign::CampaignError> for CliError {
     fn from(e: crate::campaign::CampaignError) -> Self {
         match e {
             crate::campaign::CampaignError::Scenario(s) => CliError::Input(s.to_string()),
+            crate::campaign::CampaignError::Interrupted => {
+                CliError::Interrupted("interrupted; nothing was written".into())
+            }
             other => CliError::Other(other.into()),
         }
     }
@@ -310,5 +318,28 @@ fn input_err(e: crate::campaign::JobError) -> CliError {
         crate::campaign::JobError::Input(m) => CliError::Input(m),
         crate::campaign::JobError::Campaign(c) => c.into(),
         crate::campaign::JobError::Io(m) => CliError::Other(anyhow::anyhow!(m)),
+        e @ crate::campaign::JobError::Interrupted { .. } => CliError::Interrupted(e.to_string()),
+    }
+}
+
+/// SIGINT and SIGTERM ask the running campaign to stop ([`crate::campaign::request_stop`]): a
+/// run checkpoints its finished blocks and says how to resume (exit 130). A second signal ends
+/// the process at once.
+pub fn install_signal_handlers() {
+    #[cfg(unix)]
+    {
+        extern "C" fn on_signal(_: libc::c_int) {
+            if crate::campaign::stop_requested() {
+                // SAFETY: _exit is async-signal-safe.
+                unsafe { libc::_exit(130) };
+            }
+            crate::campaign::request_stop();
+        }
+        let handler = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
+        // SAFETY: installing a handler that only touches an atomic and calls _exit.
+        unsafe {
+            libc::signal(libc::SIGINT, handler);
+            libc::signal(libc::SIGTERM, handler);
+        }
     }
 }

@@ -151,7 +151,9 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         campaign.seed = seed;
         campaign.precision = a.precision.unwrap_or(PrecisionArg::F32).precision();
         campaign.backend = resolved.backend;
-        let block = a.block_runs.unwrap_or(if resolved.backend == Backend::Gpu { 1 << 16 } else { 1024 });
+        let block = a.block_runs.unwrap_or_else(|| {
+            crate::campaign::default_block_runs(resolved.backend, campaign.scenario.timing().steps)
+        });
         let mut job = crate::campaign::Job::new(campaign, runs, shard, block, dir.clone());
         job.overrides = a.set.clone();
         job.trace_runs = Some(trace_runs);
@@ -207,7 +209,17 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         a.quiet,
     );
     let fin =
-        job.run(engine.as_ref(), resume_from, |done| progress.set(u64::from(done))).map_err(input_err)?;
+        job.run(engine.as_ref(), resume_from, |done| progress.set(u64::from(done))).map_err(|e| match e {
+            e @ crate::campaign::JobError::Interrupted { .. } => {
+                progress.finish();
+                CliError::Interrupted(format!(
+                    "{e} in {}; finish it with `attmc run --resume {}`",
+                    dir.display(),
+                    dir.display()
+                ))
+            }
+            e => input_err(e),
+        })?;
     progress.finish();
     let manifest = crate::output::write_campaign_dir(&crate::output::CampaignDir {
         kind: "run",

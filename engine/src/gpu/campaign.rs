@@ -180,6 +180,9 @@ fn run_batch<R: Real>(
     let mut q = KernelQueue::new(gpu);
     let mut step0 = 0;
     while step0 < set.steps {
+        if crate::campaign::stats::stop_requested() {
+            return Err(CampaignError::Interrupted);
+        }
         let k = chunk.min(set.steps - step0).min(period - step0 % period);
         gb.record(&mut q, &st.pipeline, seed, first_run, step0, k, o.workgroup_size, false, window_start);
         step0 += k;
