@@ -603,3 +603,129 @@ fn sigint_checkpoints_says_how_to_resume_and_resumes_to_the_same_result() {
         assert_eq!(std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap(), "{f} identical");
     }
 }
+
+/// A kill during the final write-out, at three moments (before any final file, after some, after
+/// all of them but before the checkpoint is removed): `--resume` finishes the directory with the
+/// results of an uninterrupted run. The moments are made by stopping a job after its last block
+/// (the state a kill leaves once every block is checkpointed) and writing the final files a kill
+/// at each moment would have left.
+#[test]
+fn a_kill_during_the_final_write_out_is_resumed() {
+    let dir = tempfile::tempdir().unwrap();
+    let through = dir.path().join("through");
+    let args = [
+        "run",
+        "--runs",
+        "6",
+        "--duration",
+        "20",
+        "--seed",
+        "8",
+        "--backend",
+        "cpu",
+        "--block-runs",
+        "2",
+        "--quiet",
+    ];
+    let mut a = args.to_vec();
+    a.extend(["--trace-runs", "1", "--out", through.to_str().unwrap()]);
+    assert_eq!(attmc(&a), 0);
+    let finals = ["timeseries.csv", "stats.csv", "runs.csv", "campaign.json", "report.html", "manifest.json"];
+    for moment in 0..3 {
+        let d = dir.path().join(format!("cut{moment}"));
+        let mut s = Scenario::load("thesis-case1").unwrap();
+        s.duration_s = 20.0;
+        let mut c = attmc::Campaign::new(s, 6);
+        c.backend = attmc::Backend::Cpu;
+        c.seed = 8;
+        let mut job = attmc::Job::new(c, 6, attmc::Shard::WHOLE, 2, d.clone());
+        job.trace_runs = Some(vec![1]);
+        // Every block computed and checkpointed; the write-out not begun.
+        job.run(&attmc::backend::CpuEngine, None, |_| {}).unwrap();
+        let partial = d.join(attmc::campaign::PARTIAL_DIR);
+        assert!(partial.join("runs.csv").exists() && partial.join("state.json").exists());
+        let written: &[&str] = match moment {
+            0 => &[],
+            1 => &finals[..3],
+            _ => &finals,
+        };
+        for f in written {
+            std::fs::copy(through.join(f), d.join(f)).unwrap();
+        }
+        if moment == 1 {
+            // A file half written under its temporary name.
+            std::fs::write(d.join(".campaign.json.tmp.1"), "{\"ident").unwrap();
+        }
+        assert_eq!(attmc(&["run", "--resume", d.to_str().unwrap(), "--quiet"]), 0, "moment {moment}");
+        for f in ["timeseries.csv", "stats.csv", "runs.csv"] {
+            assert_eq!(
+                std::fs::read(through.join(f)).unwrap(),
+                std::fs::read(d.join(f)).unwrap(),
+                "{f} at {moment}"
+            );
+        }
+        let (x, y) =
+            (read_state(&through.join(CAMPAIGN_FILE)).unwrap(), read_state(&d.join(CAMPAIGN_FILE)).unwrap());
+        assert_eq!(x.stats, y.stats, "statistics at {moment}");
+        assert!(!partial.exists(), "checkpoint removed at {moment}");
+    }
+}
+
+/// Issue 19's reproduction: kill -9 as soon as the final runs.csv appears (the plots, the
+/// report and the manifest still to come), then `--resume` finishes with the uninterrupted
+/// run's results. Retried when the kill came too late to cut the write-out.
+#[test]
+fn kill_9_after_the_final_runs_csv_is_resumed() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        "run",
+        "--backend",
+        "cpu",
+        "--runs",
+        "64",
+        "--block-runs",
+        "8",
+        "--duration",
+        "600",
+        "--seed",
+        "5",
+        "--trace-runs",
+        "",
+        "--quiet",
+    ];
+    let bin = attmc_binary();
+    let through = dir.path().join("through");
+    assert!(
+        std::process::Command::new(&bin).args(args).arg("--out").arg(&through).status().unwrap().success()
+    );
+    let mut cut = false;
+    for attempt in 0..5 {
+        let k = dir.path().join(format!("k{attempt}"));
+        let mut child = std::process::Command::new(&bin).args(args).arg("--out").arg(&k).spawn().unwrap();
+        let t0 = std::time::Instant::now();
+        while !k.join("runs.csv").exists() {
+            assert!(t0.elapsed().as_secs() < 300, "no runs.csv appeared");
+            std::thread::sleep(std::time::Duration::from_micros(200));
+        }
+        child.kill().unwrap();
+        child.wait().unwrap();
+        if !k.join(attmc::campaign::PARTIAL_DIR).join("state.json").exists() {
+            continue; // finished before the kill
+        }
+        cut = true;
+        assert!(!k.join("manifest.json").exists(), "the manifest is written last");
+        let st = std::process::Command::new(&bin)
+            .args(["run", "--resume"])
+            .arg(&k)
+            .arg("--quiet")
+            .status()
+            .unwrap();
+        assert!(st.success(), "the cut write-out resumes");
+        for f in ["stats.csv", "runs.csv"] {
+            assert_eq!(std::fs::read(through.join(f)).unwrap(), std::fs::read(k.join(f)).unwrap(), "{f}");
+        }
+        assert!(k.join("manifest.json").exists() && !k.join(attmc::campaign::PARTIAL_DIR).exists());
+        break;
+    }
+    assert!(cut, "no kill landed inside the write-out in 5 tries");
+}

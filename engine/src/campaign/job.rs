@@ -52,7 +52,7 @@ pub struct Finished {
     pub stats: EnsembleStats,
     /// Per-run records in run order.
     pub records: Vec<RunRecord>,
-    /// Path of the runs file (header and every row) to move into place as `runs.csv`.
+    /// Path of the runs file (header and every row) to copy into place as `runs.csv`.
     pub runs_file: PathBuf,
 }
 
@@ -230,6 +230,12 @@ impl Job {
 /// Remove the checkpoint once the outputs are in place.
 pub fn finish(dir: &Path) -> Result<(), JobError> {
     let partial = dir.join(PARTIAL_DIR);
+    // The state first: without it the directory is a finished one (its campaign.json is
+    // written), whatever of the rest a kill leaves behind.
+    let state = partial.join("state.json");
+    if state.exists() {
+        std::fs::remove_file(&state).map_err(io(&state))?;
+    }
     if partial.exists() {
         std::fs::remove_dir_all(&partial).map_err(io(&partial))?;
     }

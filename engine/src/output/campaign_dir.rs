@@ -23,7 +23,8 @@ pub struct CampaignDir<'a> {
     pub stats: &'a EnsembleStats,
     /// Per-run records in run order.
     pub records: &'a [RunRecord],
-    /// A runs file to move into place as runs.csv (else runs.csv is written from `records`).
+    /// A runs file to copy into place as runs.csv (else runs.csv is written from `records`); it
+    /// stays where it is, so a write-out cut short can be done again from the checkpoint.
     pub runs_file: Option<&'a Path>,
     /// Runs whose full per-step traces go to timeseries.csv, each made by `trace` (on the
     /// backend the campaign ran on) while the file is written, one run at a time.
@@ -32,7 +33,8 @@ pub struct CampaignDir<'a> {
     pub trace: &'a dyn Fn(u32) -> anyhow::Result<trace::RunTrace>,
 }
 
-/// Write a campaign directory file by file, each under a temporary name then renamed:
+/// Write a campaign directory file by file, each under a temporary name then renamed (a kill at
+/// any moment leaves the checkpoint whole, and `--resume` writes the directory again):
 /// timeseries.csv (its traces are computed here, so it comes first), stats.csv, runs.csv,
 /// plots, campaign.json, report.html and last manifest.json; then remove the checkpoint.
 pub fn write_campaign_dir(o: &CampaignDir) -> anyhow::Result<Manifest> {
@@ -54,9 +56,11 @@ pub fn write_campaign_dir(o: &CampaignDir) -> anyhow::Result<Manifest> {
     write_file(&dir.join("stats.csv"), |w| Ok(tables::write_stats(w, o.stats)?))?;
     let runs_path = dir.join("runs.csv");
     match o.runs_file {
-        Some(src) => {
-            std::fs::rename(src, &runs_path).map_err(|e| anyhow::anyhow!("{}: {e}", runs_path.display()))?
-        }
+        Some(src) => write_file(&runs_path, |w| {
+            let mut f = std::fs::File::open(src).map_err(|e| anyhow::anyhow!("{}: {e}", src.display()))?;
+            std::io::copy(&mut f, w)?;
+            Ok(())
+        })?,
         None => {
             write_file(&runs_path, |w| Ok(tables::write_runs(w, o.records, &o.scenario.dispersed_paths())?))?
         }

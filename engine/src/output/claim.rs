@@ -9,8 +9,9 @@ use std::path::{Path, PathBuf};
 /// The lock file of a directory being written.
 pub const LOCK_FILE: &str = ".attmc-lock";
 
-/// Files attmc writes outside a manifest's list: traces and replays.
-const ALSO_OURS: [&str; 2] = ["timeseries.csv", "replay"];
+/// Files attmc writes outside a manifest's list: traces, replays, and what a kill while the
+/// checkpoint was being removed leaves of it.
+const ALSO_OURS: [&str; 3] = ["timeseries.csv", "replay", crate::campaign::PARTIAL_DIR];
 
 /// What an output directory holds.
 #[derive(Debug, PartialEq)]
@@ -89,9 +90,11 @@ pub fn remove_result(dir: &Path, files: &[String]) -> Result<(), String> {
             folders.push(dir.join(first));
         }
     }
-    let replay = dir.join("replay");
-    if replay.is_dir() {
-        std::fs::remove_dir_all(&replay).map_err(|e| format!("{}: {e}", replay.display()))?;
+    for sub in ["replay", crate::campaign::PARTIAL_DIR] {
+        let p = dir.join(sub);
+        if p.is_dir() {
+            std::fs::remove_dir_all(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+        }
     }
     for d in folders {
         // Only when empty: anything else in it stays.
