@@ -352,6 +352,26 @@ fn attmc_binary() -> PathBuf {
     bin
 }
 
+/// Run the binary with `args` into `out` to the end.
+fn run_through(bin: &Path, args: &[&str], out: &Path) {
+    assert!(std::process::Command::new(bin).args(args).arg("--out").arg(out).status().unwrap().success());
+}
+
+/// Wait until the checkpoint in `out` counts at least `blocks` blocks; the count it reached.
+fn wait_for_blocks(out: &Path, blocks: u32) -> u32 {
+    let state = out.join(attmc::campaign::PARTIAL_DIR).join("state.json");
+    let t0 = std::time::Instant::now();
+    loop {
+        if let Ok(s) = read_state(&state)
+            && s.blocks_done >= blocks
+        {
+            return s.blocks_done;
+        }
+        assert!(t0.elapsed().as_secs() < 120, "no checkpoint of {blocks} blocks appeared");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}
+
 /// A campaign killed with SIGKILL after some checkpointed blocks, then resumed, writes the
 /// same files (stats.csv, runs.csv, campaign statistics) as one that ran through.
 #[test]
@@ -375,20 +395,9 @@ fn kill_9_and_resume_equals_an_uninterrupted_run() {
         "",
     ];
     let bin = attmc_binary();
-    let st = std::process::Command::new(&bin).args(args).arg("--out").arg(&a).status().unwrap();
-    assert!(st.success());
+    run_through(&bin, &args, &a);
     let mut child = std::process::Command::new(&bin).args(args).arg("--out").arg(&b).spawn().unwrap();
-    let state = b.join(attmc::campaign::PARTIAL_DIR).join("state.json");
-    let t0 = std::time::Instant::now();
-    let done_at_kill = loop {
-        if let Ok(s) = read_state(&state)
-            && s.blocks_done >= 3
-        {
-            break s.blocks_done;
-        }
-        assert!(t0.elapsed().as_secs() < 120, "no checkpoint appeared");
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    };
+    let done_at_kill = wait_for_blocks(&b, 3);
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(done_at_kill < 20, "killed before the end ({done_at_kill} of 20 blocks)");
@@ -566,7 +575,7 @@ fn sigint_checkpoints_says_how_to_resume_and_resumes_to_the_same_result() {
         "",
     ];
     let bin = attmc_binary();
-    assert!(std::process::Command::new(&bin).args(args).arg("--out").arg(&a).status().unwrap().success());
+    run_through(&bin, &args, &a);
     for (signal, out) in [("-INT", b.clone()), ("-TERM", dir.path().join("terminated"))] {
         let child = std::process::Command::new(&bin)
             .args(args)
@@ -575,12 +584,8 @@ fn sigint_checkpoints_says_how_to_resume_and_resumes_to_the_same_result() {
             .stderr(std::process::Stdio::piped())
             .spawn()
             .unwrap();
+        wait_for_blocks(&out, 2);
         let state = out.join(attmc::campaign::PARTIAL_DIR).join("state.json");
-        let t0 = std::time::Instant::now();
-        while !read_state(&state).is_ok_and(|s| s.blocks_done >= 2) {
-            assert!(t0.elapsed().as_secs() < 120, "no checkpoint appeared");
-            std::thread::sleep(std::time::Duration::from_millis(5));
-        }
         let killed =
             std::process::Command::new("kill").args([signal, &child.id().to_string()]).status().unwrap();
         assert!(killed.success());
@@ -695,9 +700,7 @@ fn kill_9_after_the_final_runs_csv_is_resumed() {
     ];
     let bin = attmc_binary();
     let through = dir.path().join("through");
-    assert!(
-        std::process::Command::new(&bin).args(args).arg("--out").arg(&through).status().unwrap().success()
-    );
+    run_through(&bin, &args, &through);
     let mut cut = false;
     for attempt in 0..5 {
         let k = dir.path().join(format!("k{attempt}"));

@@ -46,6 +46,16 @@ impl Backend {
         [Backend::Auto, Backend::Cpu, Backend::Gpu].into_iter().find(|b| b.name() == name)
     }
 
+    /// The concrete backend this choice is with `gpu` at hand: `auto` takes a hardware adapter
+    /// and never a software one (the one rule of `auto`).
+    pub fn with(self, gpu: Option<&GpuContext>) -> Backend {
+        match (self, gpu) {
+            (Backend::Auto, Some(g)) if !g.report.is_software() => Backend::Gpu,
+            (Backend::Auto, _) => Backend::Cpu,
+            (b, _) => b,
+        }
+    }
+
     /// Resolve the choice: `cpu` opens nothing; `gpu` opens the best adapter or fails saying
     /// how to get one; `auto` opens a hardware adapter when there is one and otherwise runs on
     /// the CPU. Returns the concrete backend, the adapter and, when `auto` passed over a
@@ -55,7 +65,7 @@ impl Backend {
             Backend::Cpu => Ok(Resolved { backend: Backend::Cpu, gpu: None, note: None }),
             Backend::Gpu => Ok(Resolved { backend: Backend::Gpu, gpu: Some(GpuContext::new()?), note: None }),
             Backend::Auto => Ok(match GpuContext::new() {
-                Ok(g) if !g.report.is_software() => {
+                Ok(g) if Backend::Auto.with(Some(&g)) == Backend::Gpu => {
                     Resolved { backend: Backend::Gpu, gpu: Some(g), note: None }
                 }
                 Ok(g) => Resolved {
@@ -127,19 +137,20 @@ pub trait Engine {
 
 /// The engine for `backend` at `precision` (the CPU is always f64): on the GPU, `gpu` is the
 /// adapter to use (a `Gpu` backend without one is an error; resolve the choice first with
-/// [`Backend::resolve`]). This is the one place the precision picks the shader real.
+/// [`Backend::resolve`]; `auto` with an adapter at hand is decided by [`Backend::with`]). This is
+/// the one place the precision picks the shader real.
 pub fn engine<'g>(
     backend: Backend,
     precision: Precision,
     options: GpuOptions,
     gpu: Option<&'g GpuContext>,
 ) -> Result<Box<dyn Engine + 'g>, CampaignError> {
-    match (backend, gpu) {
-        (Backend::Cpu, _) | (Backend::Auto, None) => Ok(Box::new(CpuEngine)),
-        (_, Some(g)) => Ok(match precision {
+    match (backend.with(gpu), gpu) {
+        (Backend::Gpu, Some(g)) => Ok(match precision {
             Precision::F32 => Box::new(GpuEngine::<f32>::new(g, options)),
             Precision::F64 => Box::new(GpuEngine::<f64>::new(g, options)),
         }),
         (Backend::Gpu, None) => Err(CampaignError::Gpu(crate::gpu::GpuError::NoAdapter)),
+        _ => Ok(Box::new(CpuEngine)),
     }
 }

@@ -175,15 +175,14 @@ impl Job {
             }
         };
         let shard_start = self.campaign.runs.start;
+        let interrupted = |blocks_done| JobError::Interrupted { blocks_done, blocks: blocks.len() as u32 };
         for block in blocks.iter().skip(st.blocks_done as usize) {
             let t0 = std::time::Instant::now();
             let mut c = self.campaign.clone();
             c.runs = block.clone();
             let base = block.start - shard_start;
-            let interrupted =
-                JobError::Interrupted { blocks_done: st.blocks_done, blocks: blocks.len() as u32 };
             let out = match c.run_on(engine, |done| progress(base + done)) {
-                Err(CampaignError::Interrupted) => return Err(interrupted),
+                Err(CampaignError::Interrupted) => return Err(interrupted(st.blocks_done)),
                 other => other?,
             };
             stats.merge(&out.stats);
@@ -207,10 +206,7 @@ impl Job {
             write_json(&state_path, &st)?;
             log::info!("block {}/{} (runs {block:?}) checkpointed", st.blocks_done, blocks.len());
             if crate::campaign::stop_requested() && (st.blocks_done as usize) < blocks.len() {
-                return Err(JobError::Interrupted {
-                    blocks_done: st.blocks_done,
-                    blocks: blocks.len() as u32,
-                });
+                return Err(interrupted(st.blocks_done));
             }
         }
         let records = output::read_runs(&runs_path, &draw_paths).map_err(JobError::Io)?;

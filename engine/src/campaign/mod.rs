@@ -90,11 +90,7 @@ impl Campaign {
         owned: &'a mut Option<GpuContext>,
     ) -> Result<Box<dyn Engine + 'a>, CampaignError> {
         let (backend, gpu) = match (self.backend, gpu) {
-            (Backend::Cpu, _) => (Backend::Cpu, None),
-            (b, Some(g)) => (
-                if b == Backend::Auto && g.report.is_software() { Backend::Cpu } else { Backend::Gpu },
-                Some(g),
-            ),
+            (Backend::Cpu, _) | (_, Some(_)) => (self.backend, gpu),
             (b, None) => {
                 let r = b.resolve()?;
                 *owned = r.gpu;

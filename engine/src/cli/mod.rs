@@ -217,15 +217,20 @@ pub(crate) fn claim_out_dir(
     if is_root(dir) {
         return Err(CliError::Input(format!("--out {d}: refusing to write into the root directory")));
     }
-    let was = holds(dir).map_err(CliError::Input)?;
-    if let Holds::Foreign(p) = &was {
-        return Err(CliError::Input(format!(
+    // Looked at before anything is created (a refused directory is left as it was), and again
+    // under the lock, which another writer may have taken in between.
+    let foreign = |was: &Holds| match was {
+        Holds::Foreign(p) => Err(CliError::Input(format!(
             "--out {d}: holds {}, which attmc did not write; choose a new or empty directory",
             p.display()
-        )));
-    }
+        ))),
+        _ => Ok(()),
+    };
+    foreign(&holds(dir).map_err(CliError::Input)?)?;
     prepare_out_dir(dir)?;
     let guard = lock(dir).map_err(CliError::Input)?;
+    let was = holds(dir).map_err(CliError::Input)?;
+    foreign(&was)?;
     if let Holds::Result { kind, files } = was {
         if !(force || same(dir)) {
             return Err(CliError::Input(format!(

@@ -110,12 +110,9 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         }
         if let Some(t) = &a.trace_runs {
             let given = parse_trace_runs(t, id.runs)?;
-            agree(
-                "--trace-runs",
-                job.trace_runs.as_ref().map(|_| given.clone()),
-                job.trace_runs.clone().unwrap_or_default(),
-                rdir,
-            )?;
+            if let Some(stored) = &job.trace_runs {
+                agree("--trace-runs", Some(given.clone()), stored.clone(), rdir)?;
+            }
             job.trace_runs = Some(given);
         }
         let resolved = super::resolve(stored_backend)?;
