@@ -204,7 +204,7 @@ pub fn split<R: Real>(
         run(&b, &rec64, p64.len(), 2, s, kk);
         s += kk;
     }
-    let same = format!("{:?}", a.read_banks(gpu)?) == format!("{:?}", b.read_banks(gpu)?);
+    let same = format!("{:?}", a.read_banks(gpu, &p64)?) == format!("{:?}", b.read_banks(gpu, &p64)?);
     // The MEKF and filter kernels' first dispatch (llvmpipe compiles there), outside the clock.
     run(&b, &rec64, p64.len(), 3, 1, 1);
     run(&b, &rec64, p64.len(), 4, 1, 1);

@@ -77,11 +77,16 @@ struct Args {
     /// Simulated seconds per Basilisk run.
     #[arg(long, default_value_t = 600.0)]
     basilisk_duration_s: f64,
-    /// Sections to run (scaling, stage, dispatch, workgroup, split, campaign, peer).
+    /// Runs and duration of the `studies` section's `attmc run` commands.
+    #[arg(long, default_value_t = 64)]
+    studies_runs: u32,
+    #[arg(long, default_value_t = 300.0)]
+    studies_duration_s: f64,
+    /// Sections to run (scaling, stage, dispatch, workgroup, split, campaign, studies, peer).
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "scaling,stage,dispatch,workgroup,split,campaign,peer"
+        default_value = "scaling,stage,dispatch,workgroup,split,campaign,studies,peer"
     )]
     sections: Vec<String>,
     /// Do not open a GPU adapter.
@@ -462,6 +467,90 @@ fn main() -> anyhow::Result<()> {
                 0,
                 format!("{} s per run, metrics every {} s", a.campaign_duration_s, csc.log_interval_s),
             );
+        }
+    }
+
+    // Studies: the `attmc run` command's wall time (start-up, compilation and writing included)
+    // with all four estimators, the SMO alone and the EKF alone; the GPU kernel's size and its
+    // first compile per estimator set.
+    if on("studies") {
+        let exe = std::env::current_exe()?.with_file_name("attmc");
+        let steps = (a.studies_duration_s / sc.dt_s).round() as u64;
+        let mut backends = vec![("cpu", "f64")];
+        if gpu.is_some() {
+            backends.push(("gpu", "f32"));
+        }
+        for (backend, prec) in backends {
+            for list in ["kf,ekf,mekf,smo", "smo", "ekf"] {
+                let dir = tempfile::tempdir()?;
+                let out = dir.path().join("out");
+                let t0 = Instant::now();
+                let status = std::process::Command::new(&exe)
+                    .args(["run", "--backend", backend, "--precision", prec, "--quiet", "--trace-runs", ""])
+                    .args([
+                        "--runs",
+                        &a.studies_runs.to_string(),
+                        "--duration",
+                        &a.studies_duration_s.to_string(),
+                    ])
+                    .args(["--estimators", list, "--out"])
+                    .arg(&out)
+                    .status();
+                let secs = t0.elapsed().as_secs_f64();
+                match status {
+                    Ok(s) if s.success() => {
+                        o.add(
+                            "studies",
+                            &format!("attmc run --estimators {}", list.replace(',', "+")),
+                            &format!("attmc-{backend}"),
+                            prec,
+                            if backend == "cpu" { threads } else { 0 },
+                            (0, 0),
+                            (u64::from(a.studies_runs), steps, secs),
+                            0,
+                            "wall time of the command: start-up, compile, campaign, files".into(),
+                        );
+                    }
+                    Ok(s) => println!("studies {backend} {list}: attmc exited with {s}"),
+                    Err(e) => println!(
+                        "studies: not measured ({}: {e}; cargo build the attmc binary)",
+                        exe.display()
+                    ),
+                }
+            }
+        }
+        if let Some(g) = gpu.as_ref() {
+            use attmc::gpu::Variant;
+            use attmc_reference::bank::{EKF, EstimatorSet, SMO};
+            for (name, v) in [
+                ("smo", Variant { estimators: EstimatorSet::only(SMO), feedback: None }),
+                ("ekf", Variant { estimators: EstimatorSet::only(EKF), feedback: None }),
+                ("kf+ekf+mekf+smo", Variant::FULL),
+            ] {
+                let d = v.defines();
+                let bytes = attmc_shaders::compose_with(&attmc_shaders::PIPELINE, Precision::F32, &d)?.len();
+                // A device of its own, so that nothing compiled earlier in this process is reused.
+                let fresh = attmc::gpu::GpuContext::new()?;
+                let t0 = Instant::now();
+                fresh.pipeline_variant(
+                    &attmc_shaders::PIPELINE,
+                    Precision::F32,
+                    attmc::gpu::DEFAULT_WORKGROUP_SIZE,
+                    &d,
+                )?;
+                let secs = t0.elapsed().as_secs_f64();
+                o.add(
+                    "studies",
+                    &format!("pipeline compile {name}"),
+                    &format!("gpu:{}", g.report.name.replace(',', " ")),
+                    "f32",
+                    0,
+                    (0, 0),
+                    (1, 0, secs),
+                    0,
+                    format!("composed WGSL {bytes} bytes; first pipeline build on a fresh device"),
+                );
+            }
         }
     }
 

@@ -43,7 +43,7 @@ impl Inst {
     fn advance(&mut self, steps: u32) {
         for _ in 0..steps {
             let inputs = self.truth_step();
-            self.bank.step(&self.p, &inputs);
+            self.bank.step(&self.p, &inputs, attmc_reference::bank::EstimatorSet::ALL);
         }
     }
 
@@ -120,7 +120,7 @@ pub fn stages(sc: &Scenario, n: u64, steps: u32) -> anyhow::Result<Vec<(&'static
     let t0 = Instant::now();
     for ((i, b), inp) in v.iter().zip(&mut banks).zip(&inputs) {
         for s in inp {
-            b.step(&i.p, s);
+            b.step(&i.p, s, attmc_reference::bank::EstimatorSet::ALL);
         }
     }
     out.push(("four estimators (bank)", t0.elapsed().as_secs_f64()));

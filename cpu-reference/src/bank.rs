@@ -1,4 +1,5 @@
-//! The four estimators of one instance, run side by side on the same measurements (SPEC §4).
+//! The four estimators of one instance, those a campaign chose run side by side on the same
+//! measurements (SPEC §4).
 
 use crate::ekf::{self, Filter7};
 use crate::estimator::StepInputs;
@@ -17,6 +18,71 @@ pub const MEKF: usize = 2;
 pub const SMO: usize = 3;
 /// Names, in index order.
 pub const NAMES: [&str; 4] = ["kf", "ekf", "mekf", "smo"];
+/// Index of the controller's slot in the per-run summaries beside the four estimators: the
+/// true pointing error (true attitude against the desired one).
+pub const CONTROL: usize = 4;
+/// Summary slots: the four estimators, then the controller.
+pub const SLOTS: usize = 5;
+/// Slot names, in index order (the `estimator` column of stats.csv).
+pub const SLOT_NAMES: [&str; SLOTS] = ["kf", "ekf", "mekf", "smo", "control"];
+
+/// Which estimators a campaign runs (scenario `estimators.run`, CLI `--estimators`): only these
+/// are stepped, measured and written; the controller's slot is always there.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct EstimatorSet(u8);
+
+impl EstimatorSet {
+    /// All four estimators (the default).
+    pub const ALL: Self = Self(0b1111);
+
+    /// The set of the named estimators (`kf`, `ekf`, `mekf`, `smo`); an unknown name is
+    /// returned as the error, and an empty list is refused (`None` name).
+    pub fn from_names<S: AsRef<str>>(names: &[S]) -> Result<Self, Option<String>> {
+        let mut bits = 0u8;
+        for n in names {
+            let n = n.as_ref().trim();
+            let i = NAMES.iter().position(|m| *m == n).ok_or_else(|| Some(n.to_string()))?;
+            bits |= 1 << i;
+        }
+        if bits == 0 { Err(None) } else { Ok(Self(bits)) }
+    }
+
+    /// The set holding estimator `i` alone.
+    pub fn only(i: usize) -> Self {
+        Self(1 << i)
+    }
+
+    /// Whether estimator `i` is run.
+    pub fn has(self, i: usize) -> bool {
+        i < 4 && self.0 & (1 << i) != 0
+    }
+
+    /// Whether summary slot `i` is written (a chosen estimator, or the controller).
+    pub fn has_slot(self, i: usize) -> bool {
+        i == CONTROL || self.has(i)
+    }
+
+    /// The chosen estimators' indices, in index order.
+    pub fn indices(self) -> impl Iterator<Item = usize> {
+        (0..4).filter(move |&i| self.has(i))
+    }
+
+    /// The written summary slots, in index order.
+    pub fn slots(self) -> impl Iterator<Item = usize> {
+        (0..SLOTS).filter(move |&i| self.has_slot(i))
+    }
+
+    /// The chosen estimators' names, in index order.
+    pub fn names(self) -> Vec<&'static str> {
+        self.indices().map(|i| NAMES[i]).collect()
+    }
+}
+
+impl Default for EstimatorSet {
+    fn default() -> Self {
+        Self::ALL
+    }
+}
 
 /// KF, EKF, MEKF and SMO of one instance.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -45,12 +111,21 @@ impl Bank {
         }
     }
 
-    /// Advance every estimator over one step with the same inputs.
-    pub fn step(&mut self, p: &InstanceParams, inputs: &StepInputs) {
-        kf::step(p, &mut self.kf, inputs);
-        ekf::step(p, &mut self.ekf, inputs);
-        mekf::step(p, &mut self.mekf, inputs);
-        smo::step(p, &mut self.smo, inputs);
+    /// Advance the chosen estimators over one step with the same inputs (the others keep
+    /// their initial state and are never read).
+    pub fn step(&mut self, p: &InstanceParams, inputs: &StepInputs, set: EstimatorSet) {
+        if set.has(KF) {
+            kf::step(p, &mut self.kf, inputs);
+        }
+        if set.has(EKF) {
+            ekf::step(p, &mut self.ekf, inputs);
+        }
+        if set.has(MEKF) {
+            mekf::step(p, &mut self.mekf, inputs);
+        }
+        if set.has(SMO) {
+            smo::step(p, &mut self.smo, inputs);
+        }
     }
 
     /// Whether estimator `i`'s state is finite.

@@ -223,8 +223,9 @@ shared_constants! {
     /// Offset of the solution in the NEES workspace (after the error vector).
     u32 RUN_WORK_X = RUN_WORK_E + MEKF_N;
     /// Metric columns per logged sample (run.rs `N_METRICS`): attitude error, rate error and
-    /// NEES of each estimator, then the MEKF's bias, scale-factor and misalignment errors.
-    u32 RUN_N_METRICS = 17;
+    /// NEES of each estimator, then the MEKF's bias, scale-factor and misalignment errors and
+    /// attitude NEES, then the controller's true pointing error.
+    u32 RUN_N_METRICS = 18;
 
     // ---- Units of the metrics (SPEC §5) ----
     /// Arcseconds per radian.

@@ -1,8 +1,9 @@
-//! One Monte Carlo run on the reference: truth, sensors and the four estimators side by side,
-//! with the SPEC §5 metrics at every logged time and the run's summary. The CPU engine runs this
-//! per instance; `attmc replay` uses it for a full trace.
+//! One Monte Carlo run on the reference: truth, sensors and the chosen estimators side by side,
+//! the controller fed the truth or one of them, with the SPEC §5 metrics at every logged time
+//! and the run's summary. The CPU engine runs this per instance; `attmc replay` uses it for a
+//! full trace.
 
-use crate::bank::{self, Bank, EKF, KF, MEKF, SMO};
+use crate::bank::{self, Bank, CONTROL, EKF, EstimatorSet, KF, MEKF, SLOTS, SMO};
 use crate::constants::{ARCSEC_PER_RAD, DEG_PER_RAD};
 use crate::ekf::{self, Filter7};
 use crate::estimator::{StepInputs, match_hemisphere};
@@ -18,20 +19,43 @@ pub const PER_ESTIMATOR: [&str; 3] = ["att_err_arcsec", "rate_err_deg_h", "nees"
 /// Extra MEKF metrics.
 pub const MEKF_EXTRA: [&str; 5] =
     ["bias_err_deg_h", "scale_err_ppm", "mis1_err_arcsec", "mis2_err_arcsec", "nees_att"];
+/// The controller's metric: the true pointing error, angle of q_des⁻¹ ⊗ q_BL, arcsec.
+pub const POINTING: &str = "pointing_err_arcsec";
 /// Number of metrics per logged time.
 pub const N_METRICS: usize = crate::constants::RUN_N_METRICS as usize;
-const _: () = assert!(N_METRICS == 4 * PER_ESTIMATOR.len() + MEKF_EXTRA.len(), "one name per metric column");
+const _: () =
+    assert!(N_METRICS == 4 * PER_ESTIMATOR.len() + MEKF_EXTRA.len() + 1, "one name per metric column");
+/// Column of the pointing error (the last).
+pub const POINTING_COLUMN: usize = N_METRICS - 1;
 
-/// (estimator, metric) of metric column i.
+/// (slot name, metric) of metric column i.
 pub fn metric_name(i: usize) -> (&'static str, &'static str) {
     let n = PER_ESTIMATOR.len();
-    if i < 4 * n { (bank::NAMES[i / n], PER_ESTIMATOR[i % n]) } else { ("mekf", MEKF_EXTRA[i - 4 * n]) }
+    if i < 4 * n {
+        (bank::NAMES[i / n], PER_ESTIMATOR[i % n])
+    } else if i == POINTING_COLUMN {
+        (bank::SLOT_NAMES[CONTROL], POINTING)
+    } else {
+        ("mekf", MEKF_EXTRA[i - 4 * n])
+    }
 }
 
-/// Estimator index of metric column i.
+/// Summary slot (estimator index, or [`CONTROL`]) of metric column i.
 pub fn metric_estimator(i: usize) -> usize {
     let n = PER_ESTIMATOR.len();
-    if i < 4 * n { i / n } else { MEKF }
+    if i < 4 * n {
+        i / n
+    } else if i == POINTING_COLUMN {
+        CONTROL
+    } else {
+        MEKF
+    }
+}
+
+/// The column whose value a slot's convergence, RMS and divergence are judged on: an
+/// estimator's attitude error, the controller's pointing error.
+pub fn error_column(slot: usize) -> usize {
+    if slot == CONTROL { POINTING_COLUMN } else { metric_index(slot, 0) }
 }
 
 /// Column of `metric` of estimator `est`.
@@ -52,9 +76,14 @@ pub struct RunSettings {
     pub convergence_rad: f64,
     /// Divergence threshold on the attitude error in the window, rad (SPEC §5: 10°).
     pub divergence_rad: f64,
+    /// The estimators run.
+    pub estimators: EstimatorSet,
+    /// The estimator whose attitude and rate the controller is fed (`None`: the truth).
+    pub feedback: Option<usize>,
 }
 
-/// Per-estimator summary of one run.
+/// Per-slot summary of one run: of an estimator (its attitude error), or of the controller
+/// (the pointing error; `thesis_mis_err_arcsec` and `chatter_arcsec` NaN).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EstimatorSummary {
     /// RMS attitude error over the steady window, arcsec.
@@ -81,9 +110,10 @@ pub struct RunOutput {
     pub metrics: Vec<[f64; N_METRICS]>,
     /// Times of the logged samples, s.
     pub times_s: Vec<f64>,
-    /// Per estimator.
-    pub summary: [EstimatorSummary; 4],
-    /// MEKF misalignment estimate minus truth at the end, per head and axis, arcsec.
+    /// Per slot (the four estimators, then the controller).
+    pub summary: [EstimatorSummary; SLOTS],
+    /// MEKF misalignment estimate minus truth at the end, per head and axis, arcsec (NaN when
+    /// the MEKF is not run).
     pub mekf_mis_err_arcsec: [[f64; 3]; CALIBRATED_HEADS],
 }
 
@@ -108,20 +138,30 @@ fn nees7(f: &Filter7, q_true: &Quat, w_true: &Vector3<f64>) -> f64 {
     }
 }
 
-/// Metric values at one logged time.
-pub fn metrics_at(p: &InstanceParams, s: &TruthState, b: &Bank) -> [f64; N_METRICS] {
+/// The true pointing error: the angle of q_des⁻¹ ⊗ q_BL, arcsec.
+pub fn pointing_error_arcsec(p: &InstanceParams, q_bl: &Quat) -> f64 {
+    p.control.q_des.angle_to(q_bl) * ARCSEC_PER_RAD
+}
+
+/// Metric values at one logged time (NaN for the estimators not in `set`).
+pub fn metrics_at(p: &InstanceParams, s: &TruthState, b: &Bank, set: EstimatorSet) -> [f64; N_METRICS] {
     let mut m = [f64::NAN; N_METRICS];
     let (q_bl, _) = truth::relative_to_lvlh(p, s);
     let to_deg_h = DEG_PER_RAD * 3600.0;
+    m[POINTING_COLUMN] = pointing_error_arcsec(p, &q_bl);
     for (i, f) in [(KF, &b.kf), (EKF, &b.ekf)] {
-        m[metric_index(i, 0)] = f.q().normalized().angle_to(&q_bl) * ARCSEC_PER_RAD;
-        m[metric_index(i, 1)] = (f.w() - s.w_bi).norm() * to_deg_h;
-        m[metric_index(i, 2)] = nees7(f, &q_bl, &s.w_bi);
+        if set.has(i) {
+            m[metric_index(i, 0)] = f.q().normalized().angle_to(&q_bl) * ARCSEC_PER_RAD;
+            m[metric_index(i, 1)] = (f.w() - s.w_bi).norm() * to_deg_h;
+            m[metric_index(i, 2)] = nees7(f, &q_bl, &s.w_bi);
+        }
     }
-    m[metric_index(SMO, 0)] = b.smo.q.angle_to(&q_bl) * ARCSEC_PER_RAD;
-    m[metric_index(SMO, 1)] = (b.smo.w - s.w_bi).norm() * to_deg_h;
+    if set.has(SMO) {
+        m[metric_index(SMO, 0)] = b.smo.q.angle_to(&q_bl) * ARCSEC_PER_RAD;
+        m[metric_index(SMO, 1)] = (b.smo.w - s.w_bi).norm() * to_deg_h;
+    }
     let k = &b.mekf;
-    if k.initialised {
+    if set.has(MEKF) && k.initialised {
         m[metric_index(MEKF, 0)] = k.q.angle_to(&s.q_bi) * ARCSEC_PER_RAD;
         m[metric_index(MEKF, 1)] = (k.w - s.w_bi).norm() * to_deg_h;
         let dth = s.q_bi.mul(&k.q.conj()).to_rotvec();
@@ -159,9 +199,31 @@ pub fn metrics_at(p: &InstanceParams, s: &TruthState, b: &Bank) -> [f64; N_METRI
     m
 }
 
-/// q̂_BI of estimator i (KF/EKF/SMO estimate q_BL).
-fn estimate_bi(p: &InstanceParams, b: &Bank, i: usize, t_s: f64) -> Option<Quat> {
+/// q̂_BI of estimator i (KF/EKF/SMO estimate q_BL); `None` when it is not run or has no
+/// estimate yet.
+fn estimate_bi(p: &InstanceParams, b: &Bank, i: usize, t_s: f64, set: EstimatorSet) -> Option<Quat> {
+    if !set.has(i) {
+        return None;
+    }
     estimates_bi(p, t_s, &b.kf.q(), &b.ekf.q(), &b.smo.q, b.mekf.initialised.then_some(b.mekf.q))[i]
+}
+
+/// What the controller is fed by estimator i at time t (docs/model.md, "Feedback"): its attitude
+/// relative to LVLH and ω̂_BL = ω̂_BI − A(q̂_BL) ω_LI. KF, EKF and SMO estimate q_BL directly
+/// (the filters' quaternion normalised), the MEKF q_BI (taken to LVLH with q_LI(t)); `None`
+/// while the MEKF has no estimate yet (the controller then commands no torque).
+pub fn feedback_state(p: &InstanceParams, b: &Bank, i: usize, t_s: f64) -> Option<(Quat, Vector3<f64>)> {
+    let w_li = lvlh::omega_li(&p.orbit);
+    let relative = |q_bl: Quat, w_bi: Vector3<f64>| (q_bl, w_bi - q_bl.rotate(&w_li));
+    match i {
+        KF => Some(relative(b.kf.q().normalized(), b.kf.w())),
+        EKF => Some(relative(b.ekf.q().normalized(), b.ekf.w())),
+        SMO => Some(relative(b.smo.q, b.smo.w)),
+        _ => b
+            .mekf
+            .initialised
+            .then(|| lvlh::body_relative_to_lvlh(&p.orbit, &lvlh::q_li(&p.orbit, t_s), &b.mekf.q, &b.mekf.w)),
+    }
 }
 
 /// q̂_BI of every estimator from its attitude estimate (KF/EKF x[0..4] and SMO q_BL, MEKF q_BI
@@ -188,23 +250,26 @@ pub fn window_start(set: &RunSettings) -> u32 {
     ((1.0 - set.steady_fraction) * f64::from(set.steps)).round() as u32
 }
 
-/// A run's summary accumulators. The CPU engine fills them from its own steps; the GPU fills
-/// their WGSL twin `RunAccGpu` (shaders/shared/run_acc.wgsl) on the device and the host
-/// widens it back to this type for [`RunAcc::summarise`].
+/// A run's summary accumulators, per slot (the four estimators' attitude errors, the
+/// controller's pointing error; the residual and chattering sums for the estimators only). The
+/// CPU engine fills them from its own steps; the GPU fills their WGSL twin `RunAccGpu`
+/// (shaders/shared/run_acc.wgsl) on the device and the host widens it back to this type for
+/// [`RunAcc::summarise`].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RunAcc {
-    /// Σ e² of the attitude error over the logged samples in the window, rad².
-    pub sum_sq: [f64; 4],
+    /// Σ e² of the slot's error over the logged samples in the window, rad².
+    pub sum_sq: [f64; SLOTS],
     /// Logged samples in the window.
-    pub n_win: [u32; 4],
-    /// Largest attitude error in the window, rad (NaN once a NaN was logged there).
-    pub max_err: [f64; 4],
+    pub n_win: [u32; SLOTS],
+    /// Largest error in the window, rad (NaN once a NaN was logged there).
+    pub max_err: [f64; SLOTS],
     /// Time of the last logged sample at or above the convergence threshold, s.
-    pub last_above: [f64; 4],
+    pub last_above: [f64; SLOTS],
     /// Whether the most recent logged sample was at or above it (or NaN).
-    pub above_now: [bool; 4],
-    /// Whether the estimator's state was ever seen non-finite.
-    pub non_finite: [bool; 4],
+    pub above_now: [bool; SLOTS],
+    /// Whether the estimator's state was ever seen non-finite (the controller's: the
+    /// estimator in its loop).
+    pub non_finite: [bool; SLOTS],
     /// Σ of the thesis misalignment residual per estimator and head, rad.
     pub mis_sum: [[Vector3<f64>; CALIBRATED_HEADS]; 4],
     /// Number of residuals per estimator and head.
@@ -218,10 +283,14 @@ pub struct RunAcc {
 }
 
 impl RunAcc {
-    /// Mark the estimators whose state is not finite now.
-    pub fn note_finite(&mut self, bank: &Bank) {
-        for i in 0..4 {
+    /// Mark the chosen estimators whose state is not finite now, and the controller when the
+    /// estimator in its loop is one of them.
+    pub fn note_finite(&mut self, bank: &Bank, set: &RunSettings) {
+        for i in set.estimators.indices() {
             self.non_finite[i] |= !bank.is_finite(i);
+        }
+        if let Some(f) = set.feedback {
+            self.non_finite[CONTROL] |= self.non_finite[f];
         }
     }
 
@@ -255,10 +324,11 @@ impl RunAcc {
         }
     }
 
-    /// Fold one logged sample's attitude errors in (metric row `m`, time `t`).
+    /// Fold one logged sample's errors in (metric row `m`, time `t`), of every slot (an
+    /// estimator not run logs NaN; its summary is never written).
     pub fn log_sample(&mut self, m: &[f64; N_METRICS], t: f64, in_window: bool, set: &RunSettings) {
-        for i in 0..4 {
-            let e = m[metric_index(i, 0)] / ARCSEC_PER_RAD;
+        for i in 0..SLOTS {
+            let e = m[error_column(i)] / ARCSEC_PER_RAD;
             self.above_now[i] = e.is_nan() || e >= set.convergence_rad;
             if self.above_now[i] {
                 self.last_above[i] = t;
@@ -271,12 +341,17 @@ impl RunAcc {
         }
     }
 
-    /// The per-estimator summary of the run (SPEC §5).
-    pub fn summarise(&self, p: &InstanceParams, set: &RunSettings) -> [EstimatorSummary; 4] {
+    /// The per-slot summary of the run (SPEC §5); an estimator not run gets
+    /// [`EstimatorSummary::NONE`].
+    pub fn summarise(&self, p: &InstanceParams, set: &RunSettings) -> [EstimatorSummary; SLOTS] {
         let n_heads = (p.star_tracker.n_heads as usize).min(CALIBRATED_HEADS);
-        std::array::from_fn(|i| {
+        let mut out: [EstimatorSummary; SLOTS] = std::array::from_fn(|i| {
+            if !set.estimators.has_slot(i) {
+                return EstimatorSummary::NONE;
+            }
             let mut thesis = [[f64::NAN; 3]; CALIBRATED_HEADS];
-            for (h, th) in thesis.iter_mut().enumerate().take(n_heads) {
+            let heads = if i == CONTROL { 0 } else { n_heads };
+            for (h, th) in thesis.iter_mut().enumerate().take(heads) {
                 let mean = self.mis_sum[i][h] / f64::from(self.mis_n[i][h].max(1));
                 let d = (mean - true_misalignment(p, h)) * ARCSEC_PER_RAD;
                 *th = [d.x, d.y, d.z];
@@ -288,13 +363,20 @@ impl RunAcc {
                 convergence_s: if self.above_now[i] { f64::NAN } else { self.last_above[i] },
                 diverged: self.non_finite[i] || mx.is_nan() || mx > set.divergence_rad,
                 thesis_mis_err_arcsec: thesis,
-                chatter_arcsec: if self.chat_n[i] == 0 {
+                chatter_arcsec: if i == CONTROL || self.chat_n[i] == 0 {
                     f64::NAN
                 } else {
                     (self.chat_sum_sq[i] / (2.0 * f64::from(self.chat_n[i]))).sqrt() * ARCSEC_PER_RAD
                 },
             }
-        })
+        });
+        // The controller's run is lost when the estimator in its loop diverged or the pointing
+        // error is not finite; a pointing error above the divergence threshold is a slew still
+        // under way (thesis case 1 starts 158° off), not a divergence.
+        let lost = set.feedback.is_some_and(|f| out[f].diverged);
+        let c = &mut out[CONTROL];
+        c.diverged = self.non_finite[CONTROL] || c.att_max_arcsec.is_nan() || lost;
+        out
     }
 }
 
@@ -312,7 +394,20 @@ pub fn mekf_mis_err(
     out
 }
 
-/// Run one instance: truth (controller fed the true state), sensors and all four estimators.
+impl EstimatorSummary {
+    /// The summary of a slot that was not run (never written): NaN, not diverged.
+    pub const NONE: Self = Self {
+        att_rms_arcsec: f64::NAN,
+        att_max_arcsec: f64::NAN,
+        convergence_s: f64::NAN,
+        diverged: false,
+        thesis_mis_err_arcsec: [[f64::NAN; 3]; CALIBRATED_HEADS],
+        chatter_arcsec: f64::NAN,
+    };
+}
+
+/// Run one instance: truth, sensors and the chosen estimators, the controller fed what
+/// `set.feedback` says.
 pub fn simulate(p: &InstanceParams, seed: u64, run: u32, set: &RunSettings) -> RunOutput {
     simulate_traced(p, seed, run, set, |_| {})
 }
@@ -328,7 +423,7 @@ pub struct StepView<'a> {
     pub control_nm: &'a Vector3<f64>,
     /// Sensor outputs of the step.
     pub meas: &'a truth::Measurements,
-    /// The four estimators.
+    /// The estimators (those not run keep their initial state).
     pub bank: &'a Bank,
 }
 
@@ -347,33 +442,33 @@ pub fn simulate_traced(
     let mut out = RunOutput {
         metrics: Vec::with_capacity(n_log),
         times_s: Vec::with_capacity(n_log),
-        summary: [EstimatorSummary {
-            att_rms_arcsec: f64::NAN,
-            att_max_arcsec: f64::NAN,
-            convergence_s: f64::NAN,
-            diverged: false,
-            thesis_mis_err_arcsec: [[f64::NAN; 3]; CALIBRATED_HEADS],
-            chatter_arcsec: f64::NAN,
-        }; 4],
+        summary: [EstimatorSummary::NONE; SLOTS],
         mekf_mis_err_arcsec: [[f64::NAN; 3]; CALIBRATED_HEADS],
     };
     let window_start = window_start(set);
     let mut acc = RunAcc::default();
 
+    let est = set.estimators;
     for _ in 0..set.steps {
-        let u = truth::control_torque(p, &s, None);
+        let u = match set.feedback {
+            None => truth::control_torque(p, &s, None),
+            Some(f) => match feedback_state(p, &bank, f, truth::time_of(p, s.step)) {
+                Some(fb) => truth::control_torque(p, &s, Some(fb)),
+                None => Vector3::zeros(),
+            },
+        };
         let meas = truth::step(p, &mut s, &u, &rng);
         let t = truth::time_of(p, s.step);
         let inputs = StepInputs { t_s: t, control_nm: u, gyro: meas.gyro, heads: meas.heads };
-        bank.step(p, &inputs);
-        acc.note_finite(&bank);
+        bank.step(p, &inputs, est);
+        acc.note_finite(&bank, set);
         if s.step >= window_start {
-            let q_hat = std::array::from_fn(|i| estimate_bi(p, &bank, i, t));
+            let q_hat = std::array::from_fn(|i| estimate_bi(p, &bank, i, t, est));
             acc.add_residuals(p, &q_hat, &meas.heads);
             acc.add_step_errors(&s.q_bi, &q_hat);
         }
         if s.step.is_multiple_of(set.log_period_steps) {
-            let m = metrics_at(p, &s, &bank);
+            let m = metrics_at(p, &s, &bank, est);
             acc.log_sample(&m, t, s.step >= window_start, set);
             out.metrics.push(m);
             out.times_s.push(t);
@@ -381,6 +476,8 @@ pub fn simulate_traced(
         trace(&StepView { t_s: t, truth: &s, control_nm: &u, meas: &meas, bank: &bank });
     }
     out.summary = acc.summarise(p, set);
-    out.mekf_mis_err_arcsec = mekf_mis_err(p, &bank.mekf.mis);
+    if est.has(MEKF) {
+        out.mekf_mis_err_arcsec = mekf_mis_err(p, &bank.mekf.mis);
+    }
     out
 }

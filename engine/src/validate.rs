@@ -69,7 +69,8 @@ pub fn compare(gpu: &EnsembleStats, reference: &EnsembleStats, precision: Precis
         .filter(|&k| reference.stats.iter().any(|r| r[k].moments.count > 0))
         .map(|k| {
             let (estimator, metric) = run::metric_name(k);
-            let att = metric == run::PER_ESTIMATOR[0];
+            // The controller's pointing error is an attitude error of the truth itself.
+            let att = metric == run::PER_ESTIMATOR[0] || metric == run::POINTING;
             let tolerance = match (precision, att) {
                 (Precision::F64, true) => ATT_REL_F64,
                 (Precision::F64, false) => OTHER_REL_F64,

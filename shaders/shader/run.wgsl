@@ -9,13 +9,23 @@
 // The MEKF state is read in place from its storage buffer and its 27-state NEES is solved in a
 // per-instance storage workspace: a function-scope copy of the 27×27 covariance makes llvmpipe's
 // JIT take minutes (docs/gpu.md). The small NEES forms and the filters' finiteness checks are
-// generated with literal indices (run_nees.wgsl).
+// generated with literal indices (run_nees.wgsl). Composed, like the `pipeline` stage, with
+// the campaign's estimators as defines: the metrics of an estimator not run stay NaN.
 #import run_acc
 #import run_nees
 #import truth_step
+#if kf
 #import kf
+#endif
+#if ekf
+#import ekf
+#endif
+#if smo
 #import smo
+#endif
+#if mekf
 #import mekf
+#endif
 
 /// Per-dispatch uniform of the `run` stage. Host twin: attmc::gpu::LogUniformGpu.
 struct LogUniformGpu {
@@ -34,19 +44,28 @@ struct LogUniformGpu {
 @group(0) @binding(0) var<uniform> lu: LogUniformGpu;
 @group(0) @binding(1) var<storage, read> params: array<TruthParamsGpu>;
 @group(0) @binding(2) var<storage, read> states: array<TruthStateGpu>;
+#if kf|ekf
 @group(0) @binding(3) var<storage, read> filters: array<Filter7Gpu>;
+#endif
+#if smo
 @group(0) @binding(4) var<storage, read> smos: array<SmoGpu>;
+#endif
+#if mekf
 @group(0) @binding(5) var<storage, read> mekfs: array<MekfGpu>;
+#endif
 @group(0) @binding(6) var<storage, read_write> accs: array<RunAccGpu>;
 @group(0) @binding(7) var<uniform> ru: RunUniformGpu;
 /// Metric m of instance i at logged sample s: [(s · RUN_N_METRICS + m) · count + i].
 @group(0) @binding(8) var<storage, read_write> metrics: array<real>;
+#if mekf
 /// RUN_WORK reals per instance.
 @group(0) @binding(9) var<storage, read_write> work: array<real>;
+#endif
 
 /// Invocations per workgroup, set when the pipeline is built (results never depend on it).
 override WORKGROUP_SIZE: u32 = 64u;
 
+#if smo
 /// smo.rs `Smo::is_finite`.
 fn smo_finite(o: SmoGpu) -> bool {
     var ok = true;
@@ -59,6 +78,8 @@ fn smo_finite(o: SmoGpu) -> bool {
     return ok;
 }
 
+#endif
+#if mekf
 /// mekf.rs `Mekf::is_finite` (q, bias, scale factors, P) of instance i, in place.
 fn mekf_finite(i: u32) -> bool {
     var ok = true;
@@ -135,6 +156,8 @@ fn run_quadratic_form(w: u32, n: u32, nan: real) -> real {
     return q;
 }
 
+#endif
+#if kf|ekf
 /// NEES of a 7-state filter on [δθ; δω] (run.rs `nees7`): δθ = 2 Ξ(q̂)ᵀ (q_true − q̂) with the
 /// hemisphere matched, covariance T P Tᵀ (ekf.rs `angle_rate_covariance`).
 fn run_nees7(f: ptr<function, Filter7Gpu>, q_true: vec4<real>, w_true: vec3<real>) -> real {
@@ -166,6 +189,14 @@ fn run_nees7(f: ptr<function, Filter7Gpu>, q_true: vec4<real>, w_true: vec3<real
     return run_form6(run_cov6(f, t), e);
 }
 
+/// The metrics of a 7-state filter in columns c, c + 1, c + 2 (run.rs `metrics_at`).
+fn run_filter7_metrics(m: ptr<function, array<real, RUN_N_METRICS>>, c: u32, f: ptr<function, Filter7Gpu>, q_bl: vec4<real>, w_bi: vec3<real>) {
+    (*m)[c] = quat_angle_between(quat_normalize(filter7_q(f)), q_bl) * ARCSEC_PER_RAD;
+    (*m)[c + 1u] = norm3(filter7_w(f) - w_bi) * real(DEG_PER_RAD * 3600.0);
+    (*m)[c + 2u] = run_nees7(f, q_bl, w_bi);
+}
+#endif
+#if mekf
 /// Head h's part of the MEKF error vector at work[e …] (run.rs `metrics_at`): the misalignment
 /// error against run.rs `true_misalignment`, rotvec(q_bias ⊗ q_mis) in sensor axes, and the
 /// low-frequency oscillator error against the true (a, b) = A (sin, cos)(ω0 t + φ) (`lf_arg` =
@@ -186,34 +217,34 @@ fn run_mekf_head_errors(i: u32, h: u32, head: HeadGpu, lf_arg: real, e: u32) -> 
     return norm3(dm) * ARCSEC_PER_RAD;
 }
 
+#endif
+
 /// The metric values of instance i at logged step `step` (run.rs `metrics_at`); NaN where not
-/// defined.
-fn run_metrics(
-    i: u32,
-    p: TruthParamsGpu,
-    c: TruthCarry,
-    step: u32,
-    kf: ptr<function, Filter7Gpu>,
-    ekf: ptr<function, Filter7Gpu>,
-    smo: SmoGpu,
-    nan: real,
-) -> array<real, 17> {
-    var m: array<real, 17>;
+/// defined, and for the estimators not run.
+fn run_metrics(i: u32, p: TruthParamsGpu, c: TruthCarry, step: u32, nan: real) -> array<real, RUN_N_METRICS> {
+    var m: array<real, RUN_N_METRICS>;
     for (var k = 0u; k < RUN_N_METRICS; k = k + 1u) {
         m[k] = nan;
     }
-    let w = i * RUN_WORK;
     let t = real(step) * p.dt;
     let q_bl = quat_mul(c.q, quat_conj(q_li(p, t)));
     let to_deg_h = real(DEG_PER_RAD * 3600.0);
-    m[0] = quat_angle_between(quat_normalize(filter7_q(kf)), q_bl) * ARCSEC_PER_RAD;
-    m[1] = norm3(filter7_w(kf) - c.w) * to_deg_h;
-    m[2] = run_nees7(kf, q_bl, c.w);
-    m[3] = quat_angle_between(quat_normalize(filter7_q(ekf)), q_bl) * ARCSEC_PER_RAD;
-    m[4] = norm3(filter7_w(ekf) - c.w) * to_deg_h;
-    m[5] = run_nees7(ekf, q_bl, c.w);
+    // run.rs `pointing_error_arcsec`: the angle of q_des⁻¹ ⊗ q_BL.
+    m[RUN_N_METRICS - 1u] = quat_angle_between(v4(p.q_des), q_bl) * ARCSEC_PER_RAD;
+#if kf
+    var kf = filters[2u * i];
+    run_filter7_metrics(&m, 0u, &kf, q_bl, c.w);
+#endif
+#if ekf
+    var ekf = filters[2u * i + 1u];
+    run_filter7_metrics(&m, 3u, &ekf, q_bl, c.w);
+#endif
+#if smo
+    let smo = smos[i];
     m[9] = quat_angle_between(v4(smo.q), q_bl) * ARCSEC_PER_RAD;
     m[10] = norm3(v3(smo.w) - c.w) * to_deg_h;
+#endif
+#if mekf
     if (mekfs[i].initialised != 0.0) {
         let kq = v4(mekfs[i].q);
         m[6] = quat_angle_between(kq, c.q) * ARCSEC_PER_RAD;
@@ -221,6 +252,7 @@ fn run_metrics(
         let dth = quat_to_rotvec(quat_mul(c.q, quat_conj(kq)));
         let db = c.bias - v3(mekfs[i].bias);
         let dk = v3(p.scale_factor) - v3(mekfs[i].scale);
+        let w = i * RUN_WORK;
         let e = w + RUN_WORK_E;
         for (var k = 0u; k < MEKF_N; k = k + 1u) {
             work[e + k] = 0.0;
@@ -251,6 +283,7 @@ fn run_metrics(
         // Attitude-only NEES on the leading 3×3 block of P.
         m[16] = run_form3_mekf(i, dth);
     }
+#endif
     return m;
 }
 
@@ -262,24 +295,43 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     let p = params[i];
     let c = truth_load(states[i]);
-    var kf = filters[2u * i];
-    var ekf = filters[2u * i + 1u];
-    let smo = smos[i];
     var acc = accs[i];
     // run.rs `RunAcc::note_finite`, then the metrics and `log_sample`.
+#if kf
+    var kf = filters[2u * i];
     if (!run_filter7_finite(&kf)) {
         acc.non_finite[0] = 1.0;
     }
+#endif
+#if ekf
+    var ekf = filters[2u * i + 1u];
     if (!run_filter7_finite(&ekf)) {
         acc.non_finite[1] = 1.0;
     }
+#endif
+#if mekf
     if (!mekf_finite(i)) {
         acc.non_finite[2] = 1.0;
     }
-    if (!smo_finite(smo)) {
+#endif
+#if smo
+    if (!smo_finite(smos[i])) {
         acc.non_finite[3] = 1.0;
     }
-    let m = run_metrics(i, p, c, lu.step, &kf, &ekf, smo, ru.nan);
+#endif
+#if feedback_kf
+    acc.non_finite[4] = acc.non_finite[0];
+#endif
+#if feedback_ekf
+    acc.non_finite[4] = acc.non_finite[1];
+#endif
+#if feedback_mekf
+    acc.non_finite[4] = acc.non_finite[2];
+#endif
+#if feedback_smo
+    acc.non_finite[4] = acc.non_finite[3];
+#endif
+    let m = run_metrics(i, p, c, lu.step, ru.nan);
     run_log_sample(&acc, m, real(lu.step) * p.dt, lu.in_window != 0u, ru);
     for (var k = 0u; k < RUN_N_METRICS; k = k + 1u) {
         metrics[(lu.slot * RUN_N_METRICS + k) * lu.count + i] = m[k];

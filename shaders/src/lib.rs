@@ -3,8 +3,12 @@
 //!
 //! A stage is *composed* before use: the shared constants (generated from
 //! `attmc_reference::constants`), the precision alias `real` (f32 or f64), then every module it
-//! `#import`s, once each in dependency order, then the stage itself. Every composed stage is
-//! parsed and validated by naga in this crate's tests, without a device.
+//! `#import`s, once each in dependency order, then the stage itself. Lines between `#if NAME`
+//! (or `#if A|B`, `#if !A`) and `#else`/`#endif` are kept only when the stage is composed with
+//! (without) that name among its *defines*: a campaign composes the pipeline from the modules of
+//! the estimators it runs (`kf`, `ekf`, `mekf`, `smo`) and the one in the loop (`feedback_X`),
+//! so an estimator left out is not in the kernel at all. Every composed stage is parsed and
+//! validated by naga in this crate's tests, without a device.
 
 use naga::valid::{Capabilities, ValidationFlags, Validator};
 use std::fmt;
@@ -118,6 +122,16 @@ pub enum ShaderError {
     /// An import cycle.
     #[error("import cycle through `{0}`")]
     Cycle(String),
+    /// A malformed `#if`/`#else`/`#endif`.
+    #[error("{file}.wgsl line {line}: {what}")]
+    Directive {
+        /// File holding it.
+        file: String,
+        /// Line, from 1.
+        line: usize,
+        /// What is wrong.
+        what: String,
+    },
     /// naga could not parse the composed source.
     #[error("{stage} ({precision}): WGSL parse error:\n{message}")]
     Parse {
@@ -140,6 +154,58 @@ pub enum ShaderError {
     },
 }
 
+/// The defines of the full pipeline: all four estimators, the controller fed the truth.
+pub const FULL: &[&str] = &["kf", "ekf", "mekf", "smo", "feedback_truth"];
+
+/// Whether `cond` (`NAME`, `A|B`, `!NAME`) holds for `defines`.
+fn condition(cond: &str, defines: &[&str]) -> bool {
+    let cond = cond.trim();
+    match cond.strip_prefix('!') {
+        Some(rest) => !condition(rest, defines),
+        None => cond.split('|').any(|n| defines.contains(&n.trim())),
+    }
+}
+
+/// `src` with its `#if`/`#else`/`#endif` blocks resolved for `defines` (nested blocks allowed);
+/// dropped lines stay as empty lines, so naga's line numbers are the file's.
+pub fn preprocess(file: &str, src: &str, defines: &[&str]) -> Result<String, ShaderError> {
+    // Per open block: (this branch kept, the block's enclosing context kept).
+    let mut stack: Vec<(bool, bool)> = Vec::new();
+    let mut out = String::with_capacity(src.len());
+    let bad =
+        |line: usize, what: &str| ShaderError::Directive { file: file.to_string(), line, what: what.into() };
+    for (i, l) in src.lines().enumerate() {
+        let t = l.trim();
+        let live = stack.last().is_none_or(|(keep, _)| *keep);
+        if let Some(cond) = t.strip_prefix("#if ") {
+            stack.push((live && condition(cond, defines), live));
+            out.push('\n');
+            continue;
+        }
+        if t == "#else" {
+            let Some((keep, outer)) = stack.pop() else { return Err(bad(i + 1, "#else without #if")) };
+            stack.push((outer && !keep, outer));
+            out.push('\n');
+            continue;
+        }
+        if t == "#endif" {
+            if stack.pop().is_none() {
+                return Err(bad(i + 1, "#endif without #if"));
+            }
+            out.push('\n');
+            continue;
+        }
+        if live {
+            out.push_str(l);
+        }
+        out.push('\n');
+    }
+    if !stack.is_empty() {
+        return Err(bad(src.lines().count(), "#if without #endif"));
+    }
+    Ok(out)
+}
+
 fn imports(src: &str) -> impl Iterator<Item = &str> {
     src.lines().filter_map(|l| l.trim().strip_prefix("#import ")).map(str::trim)
 }
@@ -151,11 +217,13 @@ fn strip_imports(src: &str) -> String {
 fn visit(
     file: &str,
     src: &str,
+    defines: &[&str],
     done: &mut Vec<&'static str>,
     stack: &mut Vec<String>,
     out: &mut String,
 ) -> Result<(), ShaderError> {
-    for name in imports(src) {
+    let src = preprocess(file, src, defines)?;
+    for name in imports(&src) {
         if done.contains(&name) {
             continue;
         }
@@ -168,18 +236,24 @@ fn visit(
             .copied()
             .ok_or_else(|| ShaderError::UnknownImport { file: file.to_string(), name: name.to_string() })?;
         stack.push(key.to_string());
-        visit(key, dep, done, stack, out)?;
+        visit(key, dep, defines, done, stack, out)?;
         stack.pop();
         out.push_str(&format!("// ---- shared/{key}.wgsl ----\n"));
-        out.push_str(&strip_imports(dep));
+        out.push_str(&strip_imports(&preprocess(key, dep, defines)?));
         out.push('\n');
         done.push(key);
     }
     Ok(())
 }
 
-/// Compose a stage's full source at a precision (constants, `alias real`, imports, stage).
+/// Compose a stage's full source at a precision (constants, `alias real`, imports, stage) with
+/// the [`FULL`] defines.
 pub fn compose(stage: &Stage, precision: Precision) -> Result<String, ShaderError> {
+    compose_with(stage, precision, FULL)
+}
+
+/// Compose a stage with the given defines (see the crate documentation).
+pub fn compose_with(stage: &Stage, precision: Precision, defines: &[&str]) -> Result<String, ShaderError> {
     let mut out = String::new();
     out.push_str(&attmc_reference::constants::wgsl_source());
     out.push_str(&format!("alias real = {};\n", precision.wgsl_type()));
@@ -190,9 +264,9 @@ pub fn compose(stage: &Stage, precision: Precision) -> Result<String, ShaderErro
     };
     out.push_str(&format!("const REAL_MAX: real = {real_max};\n"));
     let mut done = Vec::new();
-    visit(stage.name, stage.source, &mut done, &mut Vec::new(), &mut out)?;
+    visit(stage.name, stage.source, defines, &mut done, &mut Vec::new(), &mut out)?;
     out.push_str(&format!("// ---- {}.wgsl ----\n", stage.name));
-    out.push_str(&strip_imports(stage.source));
+    out.push_str(&strip_imports(&preprocess(stage.name, stage.source, defines)?));
     Ok(out)
 }
 
@@ -206,9 +280,18 @@ pub struct Validated {
     pub info: naga::valid::ModuleInfo,
 }
 
-/// Compose, parse and validate a stage with naga (no device needed).
+/// Compose, parse and validate a stage with naga (no device needed), with the [`FULL`] defines.
 pub fn validate(stage: &Stage, precision: Precision) -> Result<Validated, ShaderError> {
-    let source = compose(stage, precision)?;
+    validate_with(stage, precision, FULL)
+}
+
+/// The same with the given defines.
+pub fn validate_with(
+    stage: &Stage,
+    precision: Precision,
+    defines: &[&str],
+) -> Result<Validated, ShaderError> {
+    let source = compose_with(stage, precision, defines)?;
     let module = naga::front::wgsl::parse_str(&source).map_err(|e| ShaderError::Parse {
         stage: stage.name.to_string(),
         precision,
@@ -313,6 +396,65 @@ mod tests {
         }
         // P0 (729 + 27), Φ P Φᵀ, Q and three head updates: tens of thousands of accesses.
         assert!(literal > 10_000, "only {literal} literal accesses: is mekf_cov.wgsl in SHARED?");
+    }
+
+    /// Defines of the estimator variants the tests compose: each estimator alone, fed the truth
+    /// and in the loop, a pair, and the full pipeline with the MEKF in the loop (the full
+    /// pipeline fed the truth is every test's default).
+    pub fn variants() -> Vec<Vec<&'static str>> {
+        let mut v = Vec::new();
+        for (e, fb) in [
+            ("kf", "feedback_kf"),
+            ("ekf", "feedback_ekf"),
+            ("mekf", "feedback_mekf"),
+            ("smo", "feedback_smo"),
+        ] {
+            v.push(vec![e, "feedback_truth"]);
+            v.push(vec![e, fb]);
+        }
+        v.push(vec!["ekf", "smo", "feedback_truth"]);
+        v.push(vec!["kf", "ekf", "mekf", "smo", "feedback_mekf"]);
+        v
+    }
+
+    #[test]
+    fn every_estimator_variant_validates_in_both_precisions() {
+        for d in variants() {
+            for stage in [PIPELINE, RUN] {
+                for p in [Precision::F32, Precision::F64] {
+                    if let Err(e) = validate_with(&stage, p, &d) {
+                        panic!("{d:?}: {e}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// An estimator left out is not in the composed kernel at all: its module is not imported.
+    #[test]
+    fn a_variant_holds_only_its_estimators() {
+        let smo = compose_with(&PIPELINE, Precision::F32, &["smo", "feedback_truth"]).unwrap();
+        assert!(smo.contains("shared/smo.wgsl"));
+        for other in ["shared/kf.wgsl", "shared/ekf.wgsl", "shared/mekf.wgsl", "shared/mekf_cov.wgsl"] {
+            assert!(!smo.contains(other), "{other} in the SMO-only pipeline");
+        }
+        assert!(!smo.contains("mekfs") && !smo.contains("filters"));
+        let full = compose(&PIPELINE, Precision::F32).unwrap();
+        assert!(full.len() > 20 * smo.len(), "full {} bytes, SMO alone {}", full.len(), smo.len());
+    }
+
+    #[test]
+    fn conditional_blocks_nest_and_keep_line_numbers() {
+        let src = "a\n#if x\nb\n#if !y\nc\n#else\nd\n#endif\n#else\ne\n#endif\nf";
+        let out = preprocess("t", src, &["x"]).unwrap();
+        assert_eq!(out.lines().filter(|l| !l.is_empty()).collect::<Vec<_>>(), ["a", "b", "c", "f"]);
+        assert_eq!(out.lines().count(), src.lines().count());
+        let out = preprocess("t", src, &["y"]).unwrap();
+        assert_eq!(out.lines().filter(|l| !l.is_empty()).collect::<Vec<_>>(), ["a", "e", "f"]);
+        assert!(preprocess("t", src, &["x", "y"]).unwrap().contains('d'));
+        assert!(matches!(preprocess("t", "#if x\n", &[]), Err(ShaderError::Directive { line: 1, .. })));
+        assert!(matches!(preprocess("t", "a\n#endif\n", &[]), Err(ShaderError::Directive { line: 2, .. })));
+        assert!(matches!(preprocess("t", "#else\n", &[]), Err(ShaderError::Directive { .. })));
     }
 
     #[test]

@@ -220,7 +220,8 @@ fn run_directory_files_exist_and_parse_and_replay_matches() {
     let s = st.identity.scenario().unwrap();
     let (p, _) = s.instance(st.identity.seed, 1).unwrap();
     let again = attmc_reference::run::simulate(&p, st.identity.seed, 1, &attmc::campaign::settings(&s));
-    let rec = attmc::output::read_runs(&out.join("runs.csv"), &s.dispersed_paths()).unwrap();
+    let rec =
+        attmc::output::read_runs(&out.join("runs.csv"), &s.dispersed_paths(), s.estimator_set()).unwrap();
     let paths = s.dispersed_paths();
     let replayed = attmc::campaign::RunRecord {
         run: 1,
@@ -229,8 +230,16 @@ fn run_directory_files_exist_and_parse_and_replay_matches() {
         mekf_mis_err_arcsec: again.mekf_mis_err_arcsec,
     };
     assert_eq!(
-        rec[1].to_row(&paths).iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-        replayed.to_row(&paths).iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        rec[1]
+            .to_row(&paths, attmc_reference::bank::EstimatorSet::ALL)
+            .iter()
+            .map(|v| v.to_bits())
+            .collect::<Vec<_>>(),
+        replayed
+            .to_row(&paths, attmc_reference::bank::EstimatorSet::ALL)
+            .iter()
+            .map(|v| v.to_bits())
+            .collect::<Vec<_>>()
     );
     // Run 0 is traced in timeseries.csv (the default --trace-runs); on the reference its
     // recorded attitude errors are the replay's exactly, and run 1 is not in the file.

@@ -57,7 +57,10 @@ fn run_writes_stats_runs_and_timeseries() {
     assert_eq!(rr.records().count(), 3);
     let mut rd = csv::Reader::from_path(out.join("timeseries.csv")).unwrap();
     let header = rd.headers().unwrap().clone();
-    assert_eq!(header.iter().collect::<Vec<_>>(), attmc::output::trace::header(2));
+    assert_eq!(
+        header.iter().collect::<Vec<_>>(),
+        attmc::output::trace::header(2, attmc_reference::bank::EstimatorSet::ALL)
+    );
     let rows: Vec<csv::StringRecord> = rd.records().map(Result::unwrap).collect();
     assert_eq!(rows.len(), 3 * 200, "3 runs × every step of 20 s at 0.1 s");
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
@@ -165,7 +168,10 @@ fn gpu_run_and_validate() {
     // within GPU_TRACE_ATT_ERR_ARCSEC of the f64 reference's at every step, per estimator.
     let ts = out.join("timeseries.csv");
     let mut rd = csv::Reader::from_path(&ts).unwrap();
-    assert_eq!(rd.headers().unwrap().iter().collect::<Vec<_>>(), attmc::output::trace::header(2));
+    assert_eq!(
+        rd.headers().unwrap().iter().collect::<Vec<_>>(),
+        attmc::output::trace::header(2, attmc_reference::bank::EstimatorSet::ALL)
+    );
     assert_eq!(rd.records().count(), 200);
     let s = Scenario::load("thesis-case1").unwrap();
     let mut s20 = s.clone();

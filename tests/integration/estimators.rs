@@ -171,12 +171,12 @@ fn a_diverged_estimator_is_flagged_and_excluded() {
     let bad = run::simulate(&p, 1, 1, &set);
     assert!(bad.summary[KF].diverged, "non-finite KF must be flagged");
     assert!(!bad.summary[EKF].diverged && !bad.summary[MEKF].diverged && !bad.summary[SMO].diverged);
-    let mut st = EnsembleStats { times_s: vec![], stats: vec![], excluded: [0; 4], runs: 0 };
+    let mut st = EnsembleStats { times_s: vec![], stats: vec![], excluded: [0; 5], runs: 0 };
     st.times_s = (1..=300).map(f64::from).collect();
     st.stats = vec![vec![Default::default(); run::N_METRICS]; 300];
     st.add(&good);
     st.add(&bad);
-    assert_eq!(st.excluded, [1, 0, 0, 0]);
+    assert_eq!(st.excluded, [1, 0, 0, 0, 0]);
     let last = st.stats.last().unwrap();
     assert_eq!(last[metric_index(KF, 0)].moments.count, 1, "the diverged KF is not averaged in");
     assert_eq!(last[metric_index(EKF, 0)].moments.count, 2);

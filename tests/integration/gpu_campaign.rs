@@ -27,7 +27,7 @@ fn scenario(preset: &str, duration_s: f64) -> Scenario {
 /// Bit patterns of everything a run record holds (NaN-safe equality).
 fn record_bits(r: &RunRecord) -> Vec<u64> {
     let paths: Vec<String> = r.draws.iter().map(|(p, _)| p.clone()).collect();
-    r.to_row(&paths).into_iter().map(f64::to_bits).collect()
+    r.to_row(&paths, attmc_reference::bank::EstimatorSet::ALL).into_iter().map(f64::to_bits).collect()
 }
 
 /// Largest relative difference of count, mean, std, min and max over every statistic.

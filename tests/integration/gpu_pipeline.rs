@@ -28,7 +28,7 @@ fn reference_trace(params: &[InstanceParams], steps: u32) -> Vec<f64> {
             let m = truth::step(p, &mut s, &u, &rng);
             let inputs =
                 StepInputs { t_s: truth::time_of(p, s.step), control_nm: u, gyro: m.gyro, heads: m.heads };
-            b.step(p, &inputs);
+            b.step(p, &inputs, attmc_reference::bank::EstimatorSet::ALL);
             out[(i * steps as usize + j) * w..][..w]
                 .copy_from_slice(&attmc::output::trace::pipeline_record(&b, &s, &u, &m));
         }
@@ -82,9 +82,11 @@ fn check(preset: &str, tol: f64, f64_path: bool) {
     let steps = 600;
     let g = if f64_path {
         assert!(gpu.report.shader_f64, "{} lacks SHADER_F64", gpu.report.name);
-        run_pipeline::<f64>(gpu, &params, SEED, 0, Dispatch::new(steps, 250), true).unwrap()
+        run_pipeline::<f64>(gpu, &params, SEED, 0, Dispatch::new(steps, 250), true, attmc::gpu::Variant::FULL)
+            .unwrap()
     } else {
-        run_pipeline::<f32>(gpu, &params, SEED, 0, Dispatch::new(steps, 250), true).unwrap()
+        run_pipeline::<f32>(gpu, &params, SEED, 0, Dispatch::new(steps, 250), true, attmc::gpu::Variant::FULL)
+            .unwrap()
     };
     let r = reference_trace(&params, steps);
     let w = worst(&g.trace, &r);
@@ -120,10 +122,21 @@ fn a_poisoned_instance_leaves_the_others_bit_identical() {
     let Some(gpu) = gpu_or_skip("a_poisoned_instance_leaves_the_others_bit_identical") else { return };
     let params = instances("thesis-case1", 4);
     let steps = 80;
-    let clean = run_pipeline::<f32>(gpu, &params, SEED, 0, Dispatch::new(steps, 80), true).unwrap();
+    let clean =
+        run_pipeline::<f32>(gpu, &params, SEED, 0, Dispatch::new(steps, 80), true, attmc::gpu::Variant::FULL)
+            .unwrap();
     let mut poisoned = params.clone();
     poisoned[2].control.kp.x = f64::NAN;
-    let dirty = run_pipeline::<f32>(gpu, &poisoned, SEED, 0, Dispatch::new(steps, 80), true).unwrap();
+    let dirty = run_pipeline::<f32>(
+        gpu,
+        &poisoned,
+        SEED,
+        0,
+        Dispatch::new(steps, 80),
+        true,
+        attmc::gpu::Variant::FULL,
+    )
+    .unwrap();
     let per = steps as usize * PIPELINE_TRACE_WIDTH;
     for i in [0usize, 1, 3] {
         let a: Vec<u64> = clean.trace[i * per..(i + 1) * per].iter().map(|v| v.to_bits()).collect();
@@ -163,7 +176,7 @@ fn twice_the_llvmpipe_step_cap_in_one_dispatch_is_not_cut_short() {
             b.dispatch(gpu, &pipeline, SEED, 0, step, n, 64, false, NO_WINDOW).unwrap();
             step += n;
         }
-        format!("{:?}", b.read_banks(gpu).unwrap())
+        format!("{:?}", b.read_banks(gpu, &params).unwrap())
     };
     assert_eq!(run(k), run(1), "a {k}-step dispatch was cut short");
 }

@@ -120,7 +120,9 @@ fn a_gpu_trace_does_not_depend_on_the_runs_beside_it_the_chunk_or_the_workgroup_
     cut.gpu_options = GpuOptions { chunk: 7, workgroup_size: 16, ..GpuOptions::default() };
     assert_eq!(bits(&cut.trace(Some(gpu), RUN).unwrap()), bits(&alone), "chunk 7, workgroup 16");
     let params: Vec<_> = (0..8).map(|r| c.scenario.instance(SEED, r).unwrap().0).collect();
-    let batch = run_pipeline::<f64>(gpu, &params, SEED, 0, Dispatch::new(600, 250), true).unwrap();
+    let batch =
+        run_pipeline::<f64>(gpu, &params, SEED, 0, Dispatch::new(600, 250), true, attmc::gpu::Variant::FULL)
+            .unwrap();
     let per = 600 * PIPELINE_TRACE_WIDTH;
     let inside = RunTrace {
         run: RUN,

@@ -18,3 +18,5 @@ mod gpu_truth;
 mod physics;
 /// Tier 1 (SPEC §9): Philox blocks and normals, GPU vs reference.
 mod rng_gpu;
+/// The studies engineers run: chosen estimators, the loop closed on one.
+mod studies;

@@ -4,7 +4,7 @@
 use super::{Backend, Engine, Outcome};
 use crate::campaign::{CampaignError, Instance, settings};
 use crate::gpu::{
-    Dispatch, GpuContext, GpuOptions, PIPELINE_TRACE_WIDTH, Real, run_gpu_instances, run_pipeline,
+    Dispatch, GpuContext, GpuOptions, PIPELINE_TRACE_WIDTH, Real, Variant, run_gpu_instances, run_pipeline,
 };
 use crate::output::trace::{RunTrace, TraceStep};
 use crate::scenario::Scenario;
@@ -56,7 +56,7 @@ impl<R: Real> Engine for GpuEngine<'_, R> {
         let set = settings(scenario);
         let o = &self.options;
         let d = Dispatch { steps: set.steps, chunk: o.chunk, workgroup_size: o.workgroup_size };
-        let t = run_pipeline::<R>(self.gpu, std::slice::from_ref(&p), seed, run, d, true)?;
+        let t = run_pipeline::<R>(self.gpu, std::slice::from_ref(&p), seed, run, d, true, Variant::of(&set))?;
         let steps = t
             .trace
             .chunks(PIPELINE_TRACE_WIDTH)

@@ -2,10 +2,11 @@
 //! ranking): steady-state RMS attitude error, convergence, chattering, misalignment.
 
 use super::RunRecord;
-use attmc_reference::bank::NAMES;
+use attmc_reference::bank::{EstimatorSet, SLOT_NAMES};
 
-/// Headline figures per estimator over a campaign's runs (non-diverged ones); `manifest.json`
-/// stores them as they are (serde_json writes NaN as null).
+/// Headline figures per estimator run, and of the controller (`control`: the "attitude error"
+/// figures are its true pointing error), over a campaign's runs (non-diverged ones);
+/// `manifest.json` stores them as they are (serde_json writes NaN as null).
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Headline {
     /// Estimator name.
@@ -40,9 +41,9 @@ fn percentile(v: &mut [f64], p: f64) -> f64 {
     v[i]
 }
 
-/// Headline figures of a campaign.
-pub fn headline(records: &[RunRecord]) -> Vec<Headline> {
-    (0..4)
+/// Headline figures of a campaign that ran the estimators of `set`.
+pub fn headline(records: &[RunRecord], set: EstimatorSet) -> Vec<Headline> {
+    set.slots()
         .map(|e| {
             let ok: Vec<&RunRecord> = records.iter().filter(|r| !r.summary[e].diverged).collect();
             let mut rms: Vec<f64> = ok.iter().map(|r| r.summary[e].att_rms_arcsec).collect();
@@ -75,7 +76,7 @@ pub fn headline(records: &[RunRecord]) -> Vec<Headline> {
             let chatter =
                 if chat.is_empty() { f64::NAN } else { chat.iter().sum::<f64>() / chat.len() as f64 };
             Headline {
-                estimator: NAMES[e],
+                estimator: SLOT_NAMES[e],
                 runs: records.len(),
                 diverged: records.len() - ok.len(),
                 att_rms_mean_arcsec: mean,

@@ -152,7 +152,9 @@ impl Job {
                 }
                 std::fs::create_dir_all(&partial).map_err(io(&partial))?;
                 let mut header = csv::Writer::from_writer(Vec::new());
-                header.write_record(output::runs_header(&draw_paths)).expect("in memory");
+                header
+                    .write_record(output::runs_header(&draw_paths, self.campaign.scenario.estimator_set()))
+                    .expect("in memory");
                 let header = header.into_inner().expect("in memory");
                 std::fs::write(&runs_path, &header).map_err(io(&runs_path))?;
                 let set = crate::campaign::settings(&self.campaign.scenario);
@@ -192,7 +194,7 @@ impl Job {
             {
                 let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(&mut f);
                 for r in &out.records {
-                    w.write_record(output::runs_row(r, &draw_paths))
+                    w.write_record(output::runs_row(r, &draw_paths, self.campaign.scenario.estimator_set()))
                         .map_err(|e| JobError::Io(e.to_string()))?;
                 }
                 w.flush().map_err(io(&runs_path))?;
@@ -209,7 +211,8 @@ impl Job {
                 return Err(interrupted(st.blocks_done));
             }
         }
-        let records = output::read_runs(&runs_path, &draw_paths).map_err(JobError::Io)?;
+        let records = output::read_runs(&runs_path, &draw_paths, self.campaign.scenario.estimator_set())
+            .map_err(JobError::Io)?;
         if records.len() != self.campaign.runs.len() {
             return Err(JobError::Io(format!(
                 "{}: {} rows for {} runs",
@@ -309,7 +312,8 @@ pub fn merge(dirs: &[PathBuf]) -> Result<(State, EnsembleStats, Vec<RunRecord>),
             Some(all) => all.merge(&s),
             None => stats = Some(s),
         }
-        let rs = output::read_runs(&d.join("runs.csv"), &draw_paths).map_err(JobError::Input)?;
+        let rs = output::read_runs(&d.join("runs.csv"), &draw_paths, scenario.estimator_set())
+            .map_err(JobError::Input)?;
         if rs.iter().map(|r| r.run).ne(st.identity.shard_range(st.shard)) {
             return Err(JobError::Input(format!(
                 "merge: {}/runs.csv does not hold exactly its shard's runs",

@@ -95,7 +95,7 @@ struct Cell(u64, u64, u64, u64, u64, u64, usize, Vec<u32>);
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StoredStats {
     times_s: Vec<u64>,
-    excluded: [u64; 4],
+    excluded: [u64; attmc_reference::bank::SLOTS],
     runs: u64,
     /// Per logged time, per metric.
     cells: Vec<Vec<Cell>>,

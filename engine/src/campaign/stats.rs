@@ -4,6 +4,7 @@
 //! path imports only this file of `campaign/`, so backend/ → gpu/ → here has no circle.
 
 use crate::scenario::{Draws, Scenario, ScenarioError};
+use attmc_reference::bank::SLOTS;
 use attmc_reference::mekf::CALIBRATED_HEADS;
 use attmc_reference::metrics::MetricStats;
 use attmc_reference::run::{self, EstimatorSummary, N_METRICS, RunOutput, RunSettings};
@@ -15,8 +16,9 @@ pub struct RunRecord {
     pub run: u32,
     /// What it drew for each dispersed parameter.
     pub draws: Draws,
-    /// Per estimator.
-    pub summary: [EstimatorSummary; 4],
+    /// Per slot (the four estimators, then the controller; the estimators not run hold
+    /// `EstimatorSummary::NONE`).
+    pub summary: [EstimatorSummary; SLOTS],
     /// MEKF misalignment error at the end per head and axis, arcsec.
     pub mekf_mis_err_arcsec: [[f64; 3]; CALIBRATED_HEADS],
 }
@@ -28,8 +30,8 @@ pub struct EnsembleStats {
     pub times_s: Vec<f64>,
     /// Per logged time, per metric column.
     pub stats: Vec<Vec<MetricStats>>,
-    /// Runs excluded per estimator because they diverged.
-    pub excluded: [u64; 4],
+    /// Runs excluded per slot (estimator, controller) because they diverged.
+    pub excluded: [u64; SLOTS],
     /// Runs accumulated.
     pub runs: u64,
 }
@@ -38,13 +40,18 @@ impl EnsembleStats {
     /// Empty statistics over `times_s`.
     pub fn new(times_s: Vec<f64>) -> Self {
         let n = times_s.len();
-        Self { times_s, stats: vec![vec![MetricStats::default(); N_METRICS]; n], excluded: [0; 4], runs: 0 }
+        Self {
+            times_s,
+            stats: vec![vec![MetricStats::default(); N_METRICS]; n],
+            excluded: [0; SLOTS],
+            runs: 0,
+        }
     }
 
     /// Add one run; a diverged estimator's values are counted as excluded, never averaged in.
     pub fn add(&mut self, out: &RunOutput) {
         self.runs += 1;
-        for e in 0..4 {
+        for e in 0..SLOTS {
             if out.summary[e].diverged {
                 self.excluded[e] += 1;
             }
@@ -65,7 +72,7 @@ impl EnsembleStats {
                 x.merge(y);
             }
         }
-        for e in 0..4 {
+        for e in 0..SLOTS {
             self.excluded[e] += o.excluded[e];
         }
         self.runs += o.runs;
@@ -81,6 +88,8 @@ pub fn settings(s: &Scenario) -> RunSettings {
         steady_fraction: 0.2,
         convergence_rad: 0.01f64.to_radians(),
         divergence_rad: 10f64.to_radians(),
+        estimators: s.estimator_set(),
+        feedback: s.control.feedback.estimator().map(|e| e.index()),
     }
 }
 

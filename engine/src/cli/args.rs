@@ -32,6 +32,10 @@ pub(super) struct ValidateArgs {
     /// Override the scenario's duration, s.
     #[arg(long, default_value_t = 60.0, allow_negative_numbers = true)]
     pub(super) duration: f64,
+    /// The estimators to run, a comma list of kf, ekf, mekf, smo (overrides the scenario's
+    /// estimators.run; only these are computed and written) [default: the scenario's].
+    #[arg(long, value_name = "LIST")]
+    pub(super) estimators: Option<String>,
     /// Override one scenario field, PATH=VALUE (repeatable, applied in order): PATH as in
     /// `sweep --param` (a unique suffix is enough; `[i]` for one element), VALUE a TOML value
     /// (`5`, `false`, `[1, 2, 3]`, `"mekf"`; a bare word is a string). Checked like the file;
@@ -57,6 +61,10 @@ pub(super) struct RunArgs {
     /// Override the scenario's duration, s.
     #[arg(long, allow_negative_numbers = true)]
     pub(super) duration: Option<f64>,
+    /// The estimators to run, a comma list of kf, ekf, mekf, smo (overrides the scenario's
+    /// estimators.run; only these are computed and written) [default: the scenario's; on --resume, the checkpoint's].
+    #[arg(long, value_name = "LIST")]
+    pub(super) estimators: Option<String>,
     /// Override one scenario field, PATH=VALUE (repeatable, applied in order): PATH as in
     /// `sweep --param` (a unique suffix is enough; `[i]` for one element), VALUE a TOML value
     /// (`5`, `false`, `[1, 2, 3]`, `"mekf"`; a bare word is a string). Checked like the file;
@@ -121,6 +129,10 @@ pub(super) struct SweepArgs {
     /// Override the scenario's duration, s.
     #[arg(long, allow_negative_numbers = true)]
     pub(super) duration: Option<f64>,
+    /// The estimators to run, a comma list of kf, ekf, mekf, smo (overrides the scenario's
+    /// estimators.run; only these are computed and written) [default: smo alone when every --param is an estimators.smo field, else the scenario's].
+    #[arg(long, value_name = "LIST")]
+    pub(super) estimators: Option<String>,
     /// Override one scenario field, PATH=VALUE (repeatable, applied in order): PATH as in
     /// `sweep --param` (a unique suffix is enough; `[i]` for one element), VALUE a TOML value
     /// (`5`, `false`, `[1, 2, 3]`, `"mekf"`; a bare word is a string). Checked like the file;
@@ -186,6 +198,10 @@ pub(super) struct ReplayArgs {
     /// Where to write the per-step trace [default: DIR/replay/run-I.csv].
     #[arg(long)]
     pub(super) out: Option<PathBuf>,
+    /// Replay only these estimators, a comma list of kf, ekf, mekf, smo (among those the
+    /// campaign ran, and the one in its loop) [default: the campaign's].
+    #[arg(long, value_name = "LIST")]
+    pub(super) estimators: Option<String>,
 }
 
 #[derive(clap::Args, Debug)]

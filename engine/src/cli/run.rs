@@ -23,9 +23,9 @@ pub(super) fn parse_trace_runs(text: &str, runs: u32) -> Result<Vec<u32>, CliErr
     Ok(v)
 }
 
-fn print_headline(records: &[crate::campaign::RunRecord]) {
+fn print_headline(records: &[crate::campaign::RunRecord], set: attmc_reference::bank::EstimatorSet) {
     eprintln!(
-        "  {:<5} {:>8} {:>14} {:>14} {:>12} {:>12} {:>14} {:>14}",
+        "  {:<7} {:>8} {:>14} {:>14} {:>12} {:>12} {:>14} {:>14}",
         "",
         "diverged",
         "att rms mean\"",
@@ -35,9 +35,9 @@ fn print_headline(records: &[crate::campaign::RunRecord]) {
         "thesis mis\"",
         "mekf mis\""
     );
-    for h in crate::campaign::headline(records) {
+    for h in crate::campaign::headline(records, set) {
         eprintln!(
-            "  {:<5} {:>8} {:>14.3} {:>14.3} {:>12.1} {:>12.3} {:>14.3} {:>14.3}",
+            "  {:<7} {:>8} {:>14.3} {:>14.3} {:>12.1} {:>12.3} {:>14.3} {:>14.3}",
             h.estimator,
             h.diverged,
             h.att_rms_mean_arcsec,
@@ -72,7 +72,7 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         let (mut job, st) = crate::campaign::Job::resume(rdir, Default::default()).map_err(input_err)?;
         let id = &st.identity;
         if let Some(name) = &a.scenario {
-            let given = load_scenario(name, a.duration, &a.set)?;
+            let given = load_scenario(name, a.duration, &a.set, a.estimators.as_deref())?;
             if given.to_toml() != id.scenario_toml {
                 return Err(CliError::Input(format!(
                     "--resume {}: the checkpoint is a campaign of scenario `{}`; --scenario {name}{} is another scenario",
@@ -89,11 +89,16 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
             for x in &a.set {
                 s = s.with_setting(x)?;
             }
+            if let Some(list) = &a.estimators {
+                s = s.with_estimators(list)?;
+            }
             if s.to_toml() != id.scenario_toml {
+                let mut what: Vec<String> = a.set.iter().map(|x| format!("--set {x}")).collect();
+                what.extend(a.estimators.iter().map(|l| format!("--estimators {l}")));
                 return Err(CliError::Input(format!(
-                    "--resume {}: --set {} changes the checkpoint's scenario (leave it out to resume)",
+                    "--resume {}: {} changes the checkpoint's scenario (leave it out to resume)",
                     rdir.display(),
-                    a.set.join(" --set ")
+                    what.join(" ")
                 )));
             }
         }
@@ -129,7 +134,12 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         if a.block_runs == Some(0) {
             return Err(CliError::Input("--block-runs must be at least 1".into()));
         }
-        let scenario = load_scenario(a.scenario.as_deref().unwrap_or("thesis-case1"), a.duration, &a.set)?;
+        let scenario = load_scenario(
+            a.scenario.as_deref().unwrap_or("thesis-case1"),
+            a.duration,
+            &a.set,
+            a.estimators.as_deref(),
+        )?;
         let seed = a.seed.unwrap_or(1);
         let trace_runs = parse_trace_runs(a.trace_runs.as_deref().unwrap_or("0"), runs)?;
         // Every run's parameters must be drawable before any work starts.
@@ -152,7 +162,7 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
             crate::campaign::default_block_runs(resolved.backend, campaign.scenario.timing().steps)
         });
         let mut job = crate::campaign::Job::new(campaign, runs, shard, block, dir.clone());
-        job.overrides = a.set.clone();
+        job.overrides = super::overrides(&a.set, a.estimators.as_deref());
         job.trace_runs = Some(trace_runs);
         (job, None, resolved)
     };
@@ -231,10 +241,12 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
     })?;
     if !a.quiet {
         eprintln!(
-            "  {:.2} s of computation, {:.3e} instance-steps/s (truth, sensors and four estimators)",
-            manifest.compute_s, manifest.instance_steps_per_s
+            "  {:.2} s of computation, {:.3e} instance-steps/s (truth, sensors and {})",
+            manifest.compute_s,
+            manifest.instance_steps_per_s,
+            scenario.estimator_set().names().join(", ")
         );
-        print_headline(&fin.records);
+        print_headline(&fin.records, scenario.estimator_set());
         eprintln!("attmc: wrote {} in {}", manifest.files.join(", "), dir.display());
     }
     Ok(())
@@ -257,7 +269,7 @@ pub(super) fn merge(a: MergeArgs) -> Result<(), CliError> {
     })?;
     if !a.quiet {
         eprintln!("attmc merge: {} shard(s), {} runs of {}", a.dirs.len(), records.len(), scenario.name);
-        print_headline(&records);
+        print_headline(&records, scenario.estimator_set());
         eprintln!("attmc: wrote {} in {}", manifest.files.join(", "), a.out.display());
     }
     Ok(())

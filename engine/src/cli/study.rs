@@ -10,7 +10,7 @@ pub(super) fn validate(a: ValidateArgs) -> Result<(), CliError> {
     if a.runs == 0 {
         return Err(CliError::Input("--runs must be at least 1".into()));
     }
-    let scenario = load_scenario(&a.scenario, Some(a.duration), &a.set)?;
+    let scenario = load_scenario(&a.scenario, Some(a.duration), &a.set, a.estimators.as_deref())?;
     for r in 0..a.runs {
         scenario.instance(a.seed, r)?;
     }
@@ -31,12 +31,12 @@ pub(super) fn validate(a: ValidateArgs) -> Result<(), CliError> {
     let v = crate::validate::validate(&c, gpu.as_ref())?;
     let (g, r, rows) = (&v.gpu, &v.reference, &v.rows);
     println!(
-        "{:<5} {:<16} {:>12} {:>12} {:>10} {:>7}  result",
+        "{:<7} {:<19} {:>12} {:>12} {:>10} {:>7}  result",
         "est", "metric", "mean rel", "std rel", "tolerance", "counts"
     );
     for row in rows {
         println!(
-            "{:<5} {:<16} {:>12.3e} {:>12.3e} {:>10.1e} {:>7}  {}",
+            "{:<7} {:<19} {:>12.3e} {:>12.3e} {:>10.1e} {:>7}  {}",
             row.estimator,
             row.metric,
             row.mean_rel,
@@ -46,9 +46,14 @@ pub(super) fn validate(a: ValidateArgs) -> Result<(), CliError> {
             if row.ok() { "ok" } else { "FAIL" }
         );
     }
+    let slots: Vec<usize> = c.scenario.estimator_set().slots().collect();
+    let names: Vec<&str> = slots.iter().map(|&e| attmc_reference::bank::SLOT_NAMES[e]).collect();
+    let pick = |x: &[u64]| slots.iter().map(|&e| x[e]).collect::<Vec<_>>();
     println!(
-        "diverged runs per estimator (kf, ekf, mekf, smo): GPU {:?}, reference {:?}",
-        g.stats.excluded, r.stats.excluded
+        "diverged runs per estimator ({}): GPU {:?}, reference {:?}",
+        names.join(", "),
+        pick(&g.stats.excluded),
+        pick(&r.stats.excluded)
     );
     if v.ok() {
         println!("attmc validate: PASS");
@@ -70,7 +75,22 @@ pub(super) fn replay(a: ReplayArgs) -> Result<(), CliError> {
         )));
     }
     let st = crate::campaign::read_state(&path).map_err(input_err)?;
-    let scenario = st.identity.scenario()?;
+    let campaign_scenario = st.identity.scenario()?;
+    let scenario = match &a.estimators {
+        Some(list) => {
+            let s = campaign_scenario.with_estimators(list)?;
+            let (ran, asked) = (campaign_scenario.estimator_set(), s.estimator_set());
+            if let Some(e) = asked.indices().find(|&e| !ran.has(e)) {
+                return Err(CliError::Input(format!(
+                    "replay: --estimators {list}: the campaign did not run {} (it ran {})",
+                    attmc_reference::bank::NAMES[e],
+                    ran.names().join(",")
+                )));
+            }
+            s
+        }
+        None => campaign_scenario.clone(),
+    };
     let range = st.identity.shard_range(st.shard);
     if !range.contains(&a.run) {
         return Err(CliError::Input(format!(
@@ -78,8 +98,12 @@ pub(super) fn replay(a: ReplayArgs) -> Result<(), CliError> {
             a.run, range.start, range.end
         )));
     }
-    let records =
-        output::read_runs(&a.dir.join("runs.csv"), &scenario.dispersed_paths()).map_err(CliError::Input)?;
+    let records = output::read_runs(
+        &a.dir.join("runs.csv"),
+        &scenario.dispersed_paths(),
+        campaign_scenario.estimator_set(),
+    )
+    .map_err(CliError::Input)?;
     let recorded = records
         .iter()
         .find(|r| r.run == a.run)
@@ -96,13 +120,15 @@ pub(super) fn replay(a: ReplayArgs) -> Result<(), CliError> {
     let mut att_errs: Vec<[Option<f64>; 4]> = Vec::with_capacity(set.steps as usize);
     let replayed = {
         let mut w = csv::Writer::from_writer(f.writer());
-        w.write_record(crate::output::trace::header(n_heads)).map_err(anyhow::Error::from)?;
+        w.write_record(crate::output::trace::header(n_heads, set.estimators)).map_err(anyhow::Error::from)?;
         let mut err = None;
         let o = attmc_reference::run::simulate_traced(&p, st.identity.seed, a.run, &set, |v| {
             let step = crate::output::trace::TraceStep::from_view(&p, v);
             att_errs.push(std::array::from_fn(|e| step.att_err_arcsec(e)));
             if err.is_none() {
-                err = w.write_record(crate::output::trace::row(a.run, &step, n_heads, f64_trace)).err();
+                err = w
+                    .write_record(crate::output::trace::row(a.run, &step, n_heads, f64_trace, set.estimators))
+                    .err();
             }
         });
         if let Some(e) = err {
@@ -116,8 +142,9 @@ pub(super) fn replay(a: ReplayArgs) -> Result<(), CliError> {
         "attmc replay: run {} of {} (seed {}), recorded on {} ({}), replayed on the f64 reference",
         a.run, scenario.name, st.identity.seed, st.device, st.identity.precision
     );
-    println!("{:<5} {:<22} {:>16} {:>16} {:>12}", "est", "summary", "recorded", "replayed", "rel diff");
-    for (e, name) in attmc_reference::bank::NAMES.iter().enumerate() {
+    println!("{:<7} {:<22} {:>16} {:>16} {:>12}", "est", "summary", "recorded", "replayed", "rel diff");
+    for e in set.estimators.slots() {
+        let name = attmc_reference::bank::SLOT_NAMES[e];
         let (g, r) = (&recorded.summary[e], &replayed.summary[e]);
         for (what, x, y) in [
             ("att_rms_arcsec", g.att_rms_arcsec, r.att_rms_arcsec),
@@ -126,8 +153,9 @@ pub(super) fn replay(a: ReplayArgs) -> Result<(), CliError> {
             ("chatter_arcsec", g.chatter_arcsec, r.chatter_arcsec),
             ("diverged", f64::from(u8::from(g.diverged)), f64::from(u8::from(r.diverged))),
         ] {
-            let rel = if x == y { 0.0 } else { (x - y).abs() / x.abs().max(y.abs()) };
-            println!("{name:<5} {what:<22} {x:>16.6e} {y:>16.6e} {rel:>12.2e}");
+            let rel =
+                if x == y || (x.is_nan() && y.is_nan()) { 0.0 } else { (x - y).abs() / x.abs().max(y.abs()) };
+            println!("{name:<7} {what:<22} {x:>16.6e} {y:>16.6e} {rel:>12.2e}");
         }
     }
     println!("trace: {} ({} steps)", out.display(), set.steps);
@@ -137,10 +165,10 @@ pub(super) fn replay(a: ReplayArgs) -> Result<(), CliError> {
     if recorded.exists() {
         match crate::output::trace::att_err_gap(&recorded, a.run, &att_errs) {
             Ok(Some(gap)) => {
-                let per: Vec<String> = attmc_reference::bank::NAMES
-                    .iter()
-                    .zip(gap)
-                    .map(|(n, g)| format!("{n} {g:.2e}"))
+                let per: Vec<String> = set
+                    .estimators
+                    .indices()
+                    .map(|e| format!("{} {:.2e}", attmc_reference::bank::NAMES[e], gap[e]))
                     .collect();
                 println!(
                     "recorded trace (timeseries.csv, {} on {}) vs replayed: largest |Δ att err| per step, arcsec: {}",
@@ -161,7 +189,7 @@ pub(super) fn sweep(a: SweepArgs) -> Result<(), CliError> {
     if a.runs == 0 {
         return Err(CliError::Input("--runs must be at least 1".into()));
     }
-    let scenario = load_scenario(&a.scenario, a.duration, &a.set)?;
+    let mut scenario = load_scenario(&a.scenario, a.duration, &a.set, a.estimators.as_deref())?;
     let params: Vec<sw::SweptParam> = a
         .params
         .iter()
@@ -172,6 +200,25 @@ pub(super) fn sweep(a: SweepArgs) -> Result<(), CliError> {
         if params[..i].iter().any(|q| q.path == p.path) {
             return Err(CliError::Input(format!("--param `{}`: swept twice", p.name)));
         }
+    }
+    // A study of the SMO's gains runs the SMO alone (and the estimator in the loop, if another).
+    let mut estimators = a.estimators.clone();
+    if estimators.is_none() && params.iter().all(|p| p.path.field.starts_with("estimators.smo.")) {
+        let mut list = vec!["smo"];
+        if let Some(f) = scenario.control.feedback.estimator() {
+            list.push(attmc_reference::bank::NAMES[f.index()]);
+        }
+        let list = list.join(",");
+        scenario = scenario.with_estimators(&list)?;
+        estimators = Some(list);
+    }
+    let e = a.estimator.index();
+    if !scenario.estimator_set().has(e) {
+        return Err(CliError::Input(format!(
+            "--estimator {}: not among the estimators run ({}); add it to --estimators",
+            attmc_reference::bank::NAMES[e],
+            scenario.estimator_set().names().join(",")
+        )));
     }
     let pts = sw::points(&params, a.lhs, a.seed).map_err(CliError::Input)?;
     // Every point's scenario and every run's draws must be valid before any work starts.
@@ -198,9 +245,8 @@ pub(super) fn sweep(a: SweepArgs) -> Result<(), CliError> {
     let total = plan.points.len() as u64 * u64::from(a.runs);
     let mut progress = Progress::new(total, 0, plan.base.timing().steps, a.quiet);
     let mut out = plan.run(engine.as_ref(), |d| progress.set(u64::from(d)))?;
-    out.overrides = a.set.clone();
+    out.overrides = super::overrides(&a.set, estimators.as_deref());
     progress.finish();
-    let e = a.estimator.index();
     let rank = out.write(&a.out, e).map_err(CliError::Other)?;
     if !a.quiet {
         eprintln!("  best {} point by criterion:", attmc_reference::bank::NAMES[e]);

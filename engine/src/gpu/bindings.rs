@@ -1,9 +1,11 @@
 //! Every stage's bind group 0 by WGSL variable name: the host binds each buffer through these
 //! constants, never through a literal index, and a test checks each table against naga's
-//! reflection of the composed stage in both precisions (`attmc_shaders::Validated::bindings`).
+//! reflection of the composed stage in both precisions (`attmc_shaders::Validated::bindings`),
+//! for every estimator variant: a binding tagged with estimators (`filters [kf ekf]`) exists
+//! only in the variants composed with one of them.
 
 macro_rules! stage_bindings {
-    ($(#[doc = $doc:literal])* $m:ident ($stage:path) { $($name:ident = $idx:literal),* $(,)? }) => {
+    ($(#[doc = $doc:literal])* $m:ident ($stage:path) { $($name:ident = $idx:literal $([$($need:ident)*])?),* $(,)? }) => {
         $(#[doc = $doc])*
         pub mod $m {
             /// The stage these bindings belong to.
@@ -13,10 +15,21 @@ macro_rules! stage_bindings {
                 #[allow(non_upper_case_globals)]
                 pub const $name: u32 = $idx;
             )*
-            /// (WGSL name, binding) of every resource, in binding order.
-            pub const TABLE: &[(&str, u32)] = &[$((stringify!($name), $idx)),*];
+            /// (WGSL name, binding, the defines of which one must be present — none: always) of
+            /// every resource, in binding order.
+            pub const TABLE: super::Table = &[$((stringify!($name), $idx, &[$($(stringify!($need)),*)?])),*];
         }
     };
+}
+
+/// A stage's table: (WGSL name, binding, the defines of which one must be present — none:
+/// always), in binding order.
+pub type Table = &'static [(&'static str, u32, &'static [&'static str])];
+
+/// Whether a binding that needs one of `need` (empty: none) is in a stage composed with
+/// `defines`.
+pub fn present(need: &[&str], defines: &[&str]) -> bool {
+    need.is_empty() || need.iter().any(|n| defines.contains(n))
 }
 
 stage_bindings! {
@@ -32,14 +45,16 @@ stage_bindings! {
 stage_bindings! {
     /// `pipeline.wgsl`.
     pipeline(attmc_shaders::PIPELINE) {
-        u = 0, params = 1, est_params = 2, states = 3, filters = 4, smos = 5, mekfs = 6, accs = 7, trace = 8,
+        u = 0, params = 1, est_params = 2, states = 3, filters = 4 [kf ekf], smos = 5 [smo], mekfs = 6 [mekf],
+        accs = 7, trace = 8,
     }
 }
 
 stage_bindings! {
     /// `run.wgsl`.
     run(attmc_shaders::RUN) {
-        lu = 0, params = 1, states = 2, filters = 3, smos = 4, mekfs = 5, accs = 6, ru = 7, metrics = 8, work = 9,
+        lu = 0, params = 1, states = 2, filters = 3 [kf ekf], smos = 4 [smo], mekfs = 5 [mekf], accs = 6, ru = 7,
+        metrics = 8, work = 9 [mekf],
     }
 }
 
@@ -49,7 +64,7 @@ stage_bindings! {
 }
 
 /// Every stage's table.
-pub const ALL: &[(attmc_shaders::Stage, &[(&str, u32)])] = &[
+pub const ALL: &[(attmc_shaders::Stage, Table)] = &[
     (rng_fill::STAGE, rng_fill::TABLE),
     (truth::STAGE, truth::TABLE),
     (pipeline::STAGE, pipeline::TABLE),
@@ -63,19 +78,27 @@ mod tests {
     use attmc_shaders::{Precision, STAGES};
 
     /// The host's table of every stage is naga's reflection of the composed module: the same
-    /// names at the same bindings, all in group 0, nothing left out, in both precisions.
+    /// names at the same bindings, all in group 0, nothing left out, in both precisions, for
+    /// the full pipeline and each estimator alone.
     #[test]
     fn host_binding_tables_equal_naga_reflection() {
+        let mut variants: Vec<Vec<&str>> = vec![attmc_shaders::FULL.to_vec()];
+        variants.extend(["kf", "ekf", "mekf", "smo"].map(|e| vec![e, "feedback_truth"]));
         for stage in STAGES {
             let (_, table) = ALL
                 .iter()
                 .find(|(s, _)| s.name == stage.name)
                 .unwrap_or_else(|| panic!("stage {} has no host binding table", stage.name));
-            for p in [Precision::F32, Precision::F64] {
-                let v = attmc_shaders::validate(stage, p).unwrap();
-                let want: Vec<(String, u32, u32)> =
-                    table.iter().map(|(n, b)| (n.to_string(), 0, *b)).collect();
-                assert_eq!(v.bindings(), want, "{} ({p})", stage.name);
+            for d in &variants {
+                for p in [Precision::F32, Precision::F64] {
+                    let v = attmc_shaders::validate_with(stage, p, d).unwrap();
+                    let want: Vec<(String, u32, u32)> = table
+                        .iter()
+                        .filter(|(_, _, need)| present(need, d))
+                        .map(|(n, b, _)| (n.to_string(), 0, *b))
+                        .collect();
+                    assert_eq!(v.bindings(), want, "{} ({p}, {d:?})", stage.name);
+                }
             }
         }
     }

@@ -1,6 +1,6 @@
 //! Campaigns on the GPU. A batch of consecutive runs goes through the `pipeline` stage (truth,
-//! sensors and the four estimators, the steady-window steps folded into each run's
-//! accumulators) in dispatches that end at logged times; there the `run` stage takes the SPEC
+//! sensors and the estimators the campaign runs, composed for them with the controller fed as
+//! the scenario says, the steady-window steps folded into each run's accumulators) in dispatches that end at logged times; there the `run` stage takes the SPEC
 //! §5 metrics against the GPU's own truth, folds them into the accumulators and keeps them in
 //! the batch's metrics buffer. At the end of the batch the host reads the accumulators (a few
 //! hundred bytes per run) and makes each run's summary with the reference's own
@@ -16,7 +16,7 @@
 
 use super::bindings;
 use super::metrics::{REDUCE_BLOCK, reduce};
-use super::pipeline::{MekfGpu, PIPELINE_TRACE_WIDTH, PipelineBatch};
+use super::pipeline::{MekfGpu, PIPELINE_TRACE_WIDTH, PipelineBatch, Variant};
 use super::run_acc::{LogUniformGpu, RUN_WORK_REALS, RunUniformGpu};
 use super::{GpuContext, KernelQueue, Real};
 use crate::campaign::stats::{CampaignError, EnsembleStats, Instance, RunRecord, log_times, settings};
@@ -115,9 +115,11 @@ pub fn run_gpu_instances<R: Real>(
     mut progress: impl FnMut(u32),
 ) -> Result<(Vec<EnsembleStats>, Vec<RunRecord>), CampaignError> {
     let set = settings(scenario);
+    let variant = Variant::of(&set);
+    let defines = variant.defines();
     let stages = Stages {
-        pipeline: gpu.pipeline_wg(&PIPELINE, R::PRECISION, o.workgroup_size)?,
-        run: gpu.pipeline_wg(&RUN, R::PRECISION, o.workgroup_size)?,
+        pipeline: gpu.pipeline_variant(&PIPELINE, R::PRECISION, o.workgroup_size, &defines)?,
+        run: gpu.pipeline_variant(&RUN, R::PRECISION, o.workgroup_size, &defines)?,
         metrics: gpu.pipeline_wg(&METRICS, R::PRECISION, o.workgroup_size)?,
     };
     let batch = batch_size::<R>(gpu, &set, o)? as usize;
@@ -171,10 +173,14 @@ fn run_batch<R: Real>(
     let window_start = run::window_start(set);
     let period = set.log_period_steps.max(1);
     let n_log = (set.steps / period) as usize;
-    let gb = PipelineBatch::<R>::new(gpu, &params, 1);
+    let variant = Variant::of(set);
+    let gb = PipelineBatch::<R>::for_variant(gpu, &params, 1, variant);
     let metrics = gpu.storage("run.metrics", (n_log * N_METRICS * n * std::mem::size_of::<R>()) as u64);
     let ru = gpu.uniform("run.settings", bytemuck::bytes_of(&RunUniformGpu::<R>::new(set)));
-    let work = gpu.storage("run.work", (n * RUN_WORK_REALS * std::mem::size_of::<R>()) as u64);
+    // The MEKF's NEES workspace, only where the MEKF is run.
+    let has_mekf = variant.estimators.has(attmc_reference::bank::MEKF);
+    let work =
+        has_mekf.then(|| gpu.storage("run.work", (n * RUN_WORK_REALS * std::mem::size_of::<R>()) as u64));
     // The pipeline chunks and run stages recorded into one encoder, submitted every
     // QUEUE_DISPATCHES dispatches (bounded memory for their uniforms and bind groups).
     let mut q = KernelQueue::new(gpu);
@@ -197,7 +203,8 @@ fn run_batch<R: Real>(
             use bindings::run as b;
             let mut entries = vec![(b::lu, &lu)];
             entries.extend(gb.run_stage_buffers());
-            entries.extend([(b::ru, &ru), (b::metrics, &metrics), (b::work, &work)]);
+            entries.extend([(b::ru, &ru), (b::metrics, &metrics)]);
+            entries.extend(work.iter().map(|w| (b::work, w)));
             let bind = gpu.bind(&st.run, &entries);
             q.dispatch(&st.run, &bind, n as u32, o.workgroup_size);
         }
@@ -208,11 +215,11 @@ fn run_batch<R: Real>(
     q.submit();
     // Summaries: the reference's own code on the accumulators, with the final states' finiteness.
     let accs = gb.read_accs(gpu)?;
-    let banks = gb.read_banks(gpu)?;
+    let banks = gb.read_banks(gpu, &params)?;
     let mut excluded = Vec::with_capacity(n);
     for ((inst, acc), bank) in block.into_iter().zip(&accs).zip(&banks) {
         let mut a = acc.to_run_acc();
-        a.note_finite(bank);
+        a.note_finite(bank, set);
         let summary = a.summarise(&inst.params, set);
         stats.runs += 1;
         for (e, s) in summary.iter().enumerate() {
@@ -228,7 +235,11 @@ fn run_batch<R: Real>(
             run: inst.run,
             draws: inst.draws,
             summary,
-            mekf_mis_err_arcsec: run::mekf_mis_err(&inst.params, &bank.mekf.mis),
+            mekf_mis_err_arcsec: if has_mekf {
+                run::mekf_mis_err(&inst.params, &bank.mekf.mis)
+            } else {
+                [[f64::NAN; 3]; attmc_reference::mekf::CALIBRATED_HEADS]
+            },
         });
     }
     if n_log > 0 {

@@ -154,10 +154,11 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     /// What it is.
     pub report: AdapterReport,
-    pipelines: std::sync::Mutex<
-        std::collections::HashMap<(&'static str, attmc_shaders::Precision, u32), wgpu::ComputePipeline>,
-    >,
+    pipelines: std::sync::Mutex<std::collections::HashMap<PipelineKey, wgpu::ComputePipeline>>,
 }
+
+/// A compiled pipeline's cache key: stage, precision, workgroup size, defines (comma-joined).
+type PipelineKey = (&'static str, attmc_shaders::Precision, u32, String);
 
 impl GpuContext {
     /// Open the best adapter (or the one `ATTMC_ADAPTER` names), with SHADER_F64 when offered
@@ -222,11 +223,23 @@ impl GpuContext {
         precision: attmc_shaders::Precision,
         workgroup_size: u32,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
-        let key = (stage.name, precision, workgroup_size);
+        self.pipeline_variant(stage, precision, workgroup_size, attmc_shaders::FULL)
+    }
+
+    /// The same composed with `defines` (the estimator variant, shaders/src/lib.rs), cached
+    /// per variant.
+    pub fn pipeline_variant(
+        &self,
+        stage: &attmc_shaders::Stage,
+        precision: attmc_shaders::Precision,
+        workgroup_size: u32,
+        defines: &[&str],
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
+        let key = (stage.name, precision, workgroup_size, defines.join(","));
         if let Some(p) = self.pipelines.lock().expect("pipeline cache").get(&key) {
             return Ok(p.clone());
         }
-        let p = self.build_pipeline(stage, precision, workgroup_size)?;
+        let p = self.build_pipeline(stage, precision, workgroup_size, defines)?;
         self.pipelines.lock().expect("pipeline cache").insert(key, p.clone());
         Ok(p)
     }
@@ -236,11 +249,12 @@ impl GpuContext {
         stage: &attmc_shaders::Stage,
         precision: attmc_shaders::Precision,
         workgroup_size: u32,
+        defines: &[&str],
     ) -> Result<wgpu::ComputePipeline, GpuError> {
         if precision == attmc_shaders::Precision::F64 && !self.report.shader_f64 {
             return Err(GpuError::NoF64(self.report.name.clone()));
         }
-        let source = attmc_shaders::validate(stage, precision)?.source;
+        let source = attmc_shaders::validate_with(stage, precision, defines)?.source;
         let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(stage.name),
             source: wgpu::ShaderSource::Wgsl(source.into()),

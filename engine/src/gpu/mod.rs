@@ -27,7 +27,7 @@ pub use dispatch::{Dispatch, NO_WINDOW, TruthStepUniform};
 pub use metrics::{MomentsGpu, REDUCE_BLOCK, ReduceUniformGpu};
 pub use pipeline::{
     EstimatorParamsGpu, Filter7Gpu, MekfGpu, PIPELINE_TRACE_WIDTH, PipelineBatch, PipelineRun, SmoGpu,
-    run_pipeline,
+    Variant, run_pipeline,
 };
 pub use real::Real;
 pub use rng_fill::{RngFillOutput, RngFillParams, rng_fill};

@@ -1,5 +1,6 @@
-//! Host side of the `pipeline` stage (truth, sensors and the four estimators): `#[repr(C)]`
-//! twins of the WGSL estimator structs, their construction from the reference, and a runner.
+//! Host side of the `pipeline` stage (truth, sensors and the estimators a campaign runs):
+//! `#[repr(C)]` twins of the WGSL estimator structs, their construction from the reference, the
+//! estimator variant a stage is composed for, and a runner.
 
 use super::bindings;
 use super::dispatch::{Chunk, Dispatch, NO_WINDOW, dispatch_chunk};
@@ -7,7 +8,7 @@ use super::real::real_pod;
 use super::run_acc::RunAccGpu;
 use super::truth::{TruthParamsGpu, TruthStateGpu};
 use super::{GpuContext, GpuError, KernelQueue, Real};
-use attmc_reference::bank::Bank;
+use attmc_reference::bank::{self as bank_ix, Bank, EstimatorSet};
 use attmc_reference::constants::MEKF_P_LEN;
 use attmc_reference::mekf::{CALIBRATED_HEADS, LF0, Mekf, N};
 use attmc_reference::params::{FilterTuning, InstanceParams};
@@ -153,6 +154,40 @@ const _: () = assert!(
     "mekf.wgsl's state offsets and per-head arrays (mis, lf_a, lf_b: 3 x MEKF_CAL_HEADS) are written for this layout"
 );
 
+/// Which estimators a `pipeline` or `run` stage is composed with and which one feeds the
+/// controller (run.rs `RunSettings::estimators` and `feedback`): its defines select the WGSL
+/// blocks (shaders/src/lib.rs), and a batch allocates only the chosen estimators' buffers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Variant {
+    /// The estimators run.
+    pub estimators: EstimatorSet,
+    /// The estimator in the loop (`None`: the truth).
+    pub feedback: Option<usize>,
+}
+
+impl Variant {
+    /// All four estimators, the controller fed the truth.
+    pub const FULL: Self = Self { estimators: EstimatorSet::ALL, feedback: None };
+
+    /// The variant of a campaign's run settings.
+    pub fn of(set: &attmc_reference::run::RunSettings) -> Self {
+        Self { estimators: set.estimators, feedback: set.feedback }
+    }
+
+    /// The composition defines: the estimators' names and `feedback_truth` or `feedback_X`.
+    pub fn defines(&self) -> Vec<&'static str> {
+        let mut d = self.estimators.names();
+        d.push(match self.feedback {
+            None => "feedback_truth",
+            Some(bank_ix::KF) => "feedback_kf",
+            Some(bank_ix::EKF) => "feedback_ekf",
+            Some(bank_ix::MEKF) => "feedback_mekf",
+            Some(_) => "feedback_smo",
+        });
+        d
+    }
+}
+
 /// The pipeline's outputs.
 pub struct PipelineRun {
     /// Per instance, per step, PIPELINE_TRACE_WIDTH reals (f64); empty unless traced.
@@ -164,12 +199,14 @@ pub struct PipelineRun {
 /// that the steady-window steps and the `run` stage fill.
 pub struct PipelineBatch<R> {
     n: usize,
+    variant: Variant,
     params: wgpu::Buffer,
     est_params: wgpu::Buffer,
     states: wgpu::Buffer,
-    filters: wgpu::Buffer,
-    smos: wgpu::Buffer,
-    mekfs: wgpu::Buffer,
+    /// KF at 2i, EKF at 2i + 1 (when either is run).
+    filters: Option<wgpu::Buffer>,
+    smos: Option<wgpu::Buffer>,
+    mekfs: Option<wgpu::Buffer>,
     accs: wgpu::Buffer,
     trace: wgpu::Buffer,
     trace_steps: u32,
@@ -177,33 +214,53 @@ pub struct PipelineBatch<R> {
 }
 
 impl<R: Real> PipelineBatch<R> {
-    /// Upload the initial states of `params`; traces of up to `trace_steps` steps per dispatch.
+    /// Upload the initial states of `params` for the full pipeline; traces of up to
+    /// `trace_steps` steps per dispatch.
     pub fn new(gpu: &GpuContext, params: &[InstanceParams], trace_steps: u32) -> Self {
+        Self::for_variant(gpu, params, trace_steps, Variant::FULL)
+    }
+
+    /// The same for the pipeline composed as `variant`: only its estimators' states are
+    /// uploaded.
+    pub fn for_variant(
+        gpu: &GpuContext,
+        params: &[InstanceParams],
+        trace_steps: u32,
+        variant: Variant,
+    ) -> Self {
+        let est = variant.estimators;
         let tp: Vec<TruthParamsGpu<R>> = params.iter().map(TruthParamsGpu::new).collect();
         let ep: Vec<EstimatorParamsGpu<R>> = params.iter().map(EstimatorParamsGpu::new).collect();
         let ts: Vec<TruthStateGpu<R>> =
             params.iter().map(|p| TruthStateGpu::new(&truth::initial_state(p))).collect();
         let banks: Vec<Bank> = params.iter().map(Bank::new).collect();
-        let filters: Vec<Filter7Gpu<R>> =
-            banks.iter().flat_map(|b| [filter7(&b.kf), filter7(&b.ekf)]).collect();
+        let filters: Vec<Filter7Gpu<R>> = if est.has(bank_ix::KF) || est.has(bank_ix::EKF) {
+            banks.iter().flat_map(|b| [filter7(&b.kf), filter7(&b.ekf)]).collect()
+        } else {
+            Vec::new()
+        };
         let smos: Vec<SmoGpu<R>> = banks
             .iter()
+            .filter(|_| est.has(bank_ix::SMO))
             .map(|b| SmoGpu {
                 w: [b.smo.w.x, b.smo.w.y, b.smo.w.z].map(R::from_f64),
                 q: b.smo.q.0.map(R::from_f64),
             })
             .collect();
-        let mekfs: Vec<MekfGpu<R>> = banks.iter().map(|b| mekf(&b.mekf)).collect();
+        let mekfs: Vec<MekfGpu<R>> =
+            banks.iter().filter(|_| est.has(bank_ix::MEKF)).map(|b| mekf(&b.mekf)).collect();
+        let some = |label: &str, bytes: &[u8]| (!bytes.is_empty()).then(|| gpu.storage_init(label, bytes));
         let n = params.len();
         let trace_len = n * trace_steps.max(1) as usize * PIPELINE_TRACE_WIDTH * std::mem::size_of::<R>();
         Self {
             n,
+            variant,
             params: gpu.storage_init("pipeline.params", bytemuck::cast_slice(&tp)),
             est_params: gpu.storage_init("pipeline.est_params", bytemuck::cast_slice(&ep)),
             states: gpu.storage_init("pipeline.states", bytemuck::cast_slice(&ts)),
-            filters: gpu.storage_init("pipeline.filters", bytemuck::cast_slice(&filters)),
-            smos: gpu.storage_init("pipeline.smos", bytemuck::cast_slice(&smos)),
-            mekfs: gpu.storage_init("pipeline.mekfs", bytemuck::cast_slice(&mekfs)),
+            filters: some("pipeline.filters", bytemuck::cast_slice(&filters)),
+            smos: some("pipeline.smos", bytemuck::cast_slice(&smos)),
+            mekfs: some("pipeline.mekfs", bytemuck::cast_slice(&mekfs)),
             // Zero bits are RunAcc::default() (no estimate seen, nothing summed).
             accs: gpu.storage("pipeline.accs", (n * std::mem::size_of::<RunAccGpu<R>>()) as u64),
             trace: gpu.storage("pipeline.trace", trace_len as u64),
@@ -256,38 +313,40 @@ impl<R: Real> PipelineBatch<R> {
         trace: bool,
         window_start: u32,
     ) {
-        let mut entries = self.buffers().to_vec();
+        let mut entries = self.buffers();
         entries.push((bindings::pipeline::trace, &self.trace));
         let at = Chunk { seed, run_base, step0, n_steps, workgroup_size, trace, window_start };
         dispatch_chunk(q, pipeline, &entries, self.n, &at);
     }
 
-    /// Every per-instance buffer at its `pipeline` stage binding (all but the uniform and the
-    /// trace), also for kernels that share them (the benchmarks' split kernels).
-    pub fn buffers(&self) -> [(u32, &wgpu::Buffer); 7] {
+    /// The variant the batch holds the states of.
+    pub fn variant(&self) -> Variant {
+        self.variant
+    }
+
+    /// Every per-instance buffer of the batch's variant at its `pipeline` stage binding (all
+    /// but the uniform and the trace), also for kernels that share them (the benchmarks' split
+    /// kernels).
+    pub fn buffers(&self) -> Vec<(u32, &wgpu::Buffer)> {
         use bindings::pipeline as b;
-        [
-            (b::params, &self.params),
-            (b::est_params, &self.est_params),
-            (b::states, &self.states),
-            (b::filters, &self.filters),
-            (b::smos, &self.smos),
-            (b::mekfs, &self.mekfs),
-            (b::accs, &self.accs),
-        ]
+        let mut v =
+            vec![(b::params, &self.params), (b::est_params, &self.est_params), (b::states, &self.states)];
+        v.extend(self.filters.iter().map(|f| (b::filters, f)));
+        v.extend(self.smos.iter().map(|f| (b::smos, f)));
+        v.extend(self.mekfs.iter().map(|f| (b::mekfs, f)));
+        v.push((b::accs, &self.accs));
+        v
     }
 
     /// The buffers the `run` stage reads and writes, at its bindings.
-    pub fn run_stage_buffers(&self) -> [(u32, &wgpu::Buffer); 6] {
+    pub fn run_stage_buffers(&self) -> Vec<(u32, &wgpu::Buffer)> {
         use bindings::run as b;
-        [
-            (b::params, &self.params),
-            (b::states, &self.states),
-            (b::filters, &self.filters),
-            (b::smos, &self.smos),
-            (b::mekfs, &self.mekfs),
-            (b::accs, &self.accs),
-        ]
+        let mut v = vec![(b::params, &self.params), (b::states, &self.states)];
+        v.extend(self.filters.iter().map(|f| (b::filters, f)));
+        v.extend(self.smos.iter().map(|f| (b::smos, f)));
+        v.extend(self.mekfs.iter().map(|f| (b::mekfs, f)));
+        v.push((b::accs, &self.accs));
+        v
     }
 
     /// The run accumulators of every instance.
@@ -296,23 +355,35 @@ impl<R: Real> PipelineBatch<R> {
         Ok(bytemuck::pod_collect_to_vec(&gpu.read(&self.accs, size as u64)?))
     }
 
-    /// The estimator bank of every instance as the reference types (widened to f64).
-    pub fn read_banks(&self, gpu: &GpuContext) -> Result<Vec<Bank>, GpuError> {
-        let filters: Vec<Filter7Gpu<R>> = bytemuck::pod_collect_to_vec(
-            &gpu.read(&self.filters, (2 * self.n * std::mem::size_of::<Filter7Gpu<R>>()) as u64)?,
-        );
-        let smos: Vec<SmoGpu<R>> = bytemuck::pod_collect_to_vec(
-            &gpu.read(&self.smos, (self.n * std::mem::size_of::<SmoGpu<R>>()) as u64)?,
-        );
-        let mekfs: Vec<MekfGpu<R>> = bytemuck::pod_collect_to_vec(
-            &gpu.read(&self.mekfs, (self.n * std::mem::size_of::<MekfGpu<R>>()) as u64)?,
-        );
+    /// The estimator bank of every instance as the reference types (widened to f64); the
+    /// estimators the variant does not run hold their initial state (`Bank::new` of `params`,
+    /// the parameters the batch was made from).
+    pub fn read_banks(&self, gpu: &GpuContext, params: &[InstanceParams]) -> Result<Vec<Bank>, GpuError> {
+        assert_eq!(params.len(), self.n, "the batch's parameters");
+        let read = |b: &Option<wgpu::Buffer>, size: usize| -> Result<Option<Vec<u8>>, GpuError> {
+            b.as_ref().map(|b| gpu.read(b, size as u64)).transpose()
+        };
+        let filters: Option<Vec<Filter7Gpu<R>>> =
+            read(&self.filters, 2 * self.n * std::mem::size_of::<Filter7Gpu<R>>())?
+                .map(|b| bytemuck::pod_collect_to_vec(&b));
+        let smos: Option<Vec<SmoGpu<R>>> = read(&self.smos, self.n * std::mem::size_of::<SmoGpu<R>>())?
+            .map(|b| bytemuck::pod_collect_to_vec(&b));
+        let mekfs: Option<Vec<MekfGpu<R>>> = read(&self.mekfs, self.n * std::mem::size_of::<MekfGpu<R>>())?
+            .map(|b| bytemuck::pod_collect_to_vec(&b));
         Ok((0..self.n)
-            .map(|i| Bank {
-                kf: filters[2 * i].to_reference(),
-                ekf: filters[2 * i + 1].to_reference(),
-                mekf: mekfs[i].to_reference(),
-                smo: smos[i].to_reference(),
+            .map(|i| {
+                let mut b = Bank::new(&params[i]);
+                if let Some(f) = &filters {
+                    b.kf = f[2 * i].to_reference();
+                    b.ekf = f[2 * i + 1].to_reference();
+                }
+                if let Some(m) = &mekfs {
+                    b.mekf = m[i].to_reference();
+                }
+                if let Some(s) = &smos {
+                    b.smo = s[i].to_reference();
+                }
+                b
             })
             .collect())
     }
@@ -356,7 +427,8 @@ impl<R: Real> MekfGpu<R> {
     }
 }
 
-/// Run truth and all four estimators as `d` says on the GPU at precision `R`.
+/// Run truth and the estimators of `variant` as `d` says on the GPU at precision `R`.
+#[allow(clippy::too_many_arguments)]
 pub fn run_pipeline<R: Real>(
     gpu: &GpuContext,
     params: &[InstanceParams],
@@ -364,11 +436,12 @@ pub fn run_pipeline<R: Real>(
     run_base: u32,
     d: Dispatch,
     trace: bool,
+    variant: Variant,
 ) -> Result<PipelineRun, GpuError> {
-    let pipeline = gpu.pipeline_wg(&PIPELINE, R::PRECISION, d.workgroup_size)?;
+    let pipeline = gpu.pipeline_variant(&PIPELINE, R::PRECISION, d.workgroup_size, &variant.defines())?;
     let chunk = gpu.pipeline_chunk(d.chunk).min(d.steps.max(1));
     let n = params.len();
-    let batch = PipelineBatch::<R>::new(gpu, params, if trace { chunk } else { 1 });
+    let batch = PipelineBatch::<R>::for_variant(gpu, params, if trace { chunk } else { 1 }, variant);
     let w = PIPELINE_TRACE_WIDTH;
     let mut out = if trace { vec![0.0; n * d.steps as usize * w] } else { Vec::new() };
     let mut step0 = 0;

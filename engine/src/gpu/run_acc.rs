@@ -4,6 +4,7 @@
 
 use super::Real;
 use super::real::real_pod;
+use attmc_reference::bank::SLOTS;
 use attmc_reference::mekf::CALIBRATED_HEADS;
 use attmc_reference::nalgebra::Vector3;
 use attmc_reference::run::{N_METRICS, RunAcc, RunSettings};
@@ -23,22 +24,22 @@ pub struct RunUniformGpu<R> {
 }
 
 /// Twin of WGSL `RunAccGpu` (shaders/shared/run_acc.wgsl): run.rs `RunAcc`, flags and counts
-/// as reals.
+/// as reals; the first six per slot (four estimators, the controller), the rest per estimator.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RunAccGpu<R> {
-    /// Σ e² of the logged window errors, rad².
-    pub sum_sq: [R; 4],
+    /// Σ e² of the logged window errors, rad.
+    pub sum_sq: [R; SLOTS],
     /// Logged samples in the window.
-    pub n_win: [R; 4],
+    pub n_win: [R; SLOTS],
     /// Window maximum, rad.
-    pub max_err: [R; 4],
+    pub max_err: [R; SLOTS],
     /// Last logged time at or above the convergence threshold, s.
-    pub last_above: [R; 4],
+    pub last_above: [R; SLOTS],
     /// 1 when the latest sample was at or above it.
-    pub above_now: [R; 4],
+    pub above_now: [R; SLOTS],
     /// 1 once non-finite.
-    pub non_finite: [R; 4],
+    pub non_finite: [R; SLOTS],
     /// Σ thesis residual, (e·2 + h)·3 + axis, rad.
     pub mis_sum: [R; 24],
     /// Residual counts, e·2 + h.
@@ -81,13 +82,15 @@ impl<R: Real> RunAccGpu<R> {
     pub fn to_run_acc(&self) -> RunAcc {
         let f = |v: R| v.to_f64();
         let mut a = RunAcc::default();
-        for e in 0..4 {
+        for e in 0..SLOTS {
             a.sum_sq[e] = f(self.sum_sq[e]);
             a.n_win[e] = f(self.n_win[e]) as u32;
             a.max_err[e] = f(self.max_err[e]);
             a.last_above[e] = f(self.last_above[e]);
             a.above_now[e] = f(self.above_now[e]) != 0.0;
             a.non_finite[e] = f(self.non_finite[e]) != 0.0;
+        }
+        for e in 0..4 {
             for h in 0..CALIBRATED_HEADS {
                 let b = (e * 2 + h) * 3;
                 a.mis_sum[e][h] =
@@ -109,7 +112,7 @@ impl<R: Real> RunAccGpu<R> {
 }
 
 const _: () = assert!(
-    CALIBRATED_HEADS == 2 && N_METRICS == 17,
+    CALIBRATED_HEADS == 2 && N_METRICS == 18 && SLOTS == 5,
     "run_acc.wgsl's per-head arrays and run.wgsl's metric columns are written for this layout"
 );
 

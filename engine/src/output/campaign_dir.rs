@@ -45,15 +45,15 @@ pub fn write_campaign_dir(o: &CampaignDir) -> anyhow::Result<Manifest> {
         write_file(&dir.join("timeseries.csv"), |f| {
             let n_heads = o.scenario.star_tracker.heads.len();
             let mut w = csv::Writer::from_writer(f);
-            w.write_record(trace::header(n_heads))?;
+            w.write_record(trace::header(n_heads, o.scenario.estimator_set()))?;
             for &r in o.traced {
-                trace::write_rows(&mut w, &(o.trace)(r)?, n_heads)?;
+                trace::write_rows(&mut w, &(o.trace)(r)?, n_heads, o.scenario.estimator_set())?;
             }
             Ok(w.flush()?)
         })?;
         files.push("timeseries.csv".into());
     }
-    write_file(&dir.join("stats.csv"), |w| Ok(tables::write_stats(w, o.stats)?))?;
+    write_file(&dir.join("stats.csv"), |w| Ok(tables::write_stats(w, o.stats, o.scenario.estimator_set())?))?;
     let runs_path = dir.join("runs.csv");
     match o.runs_file {
         Some(src) => write_file(&runs_path, |w| {
@@ -61,12 +61,12 @@ pub fn write_campaign_dir(o: &CampaignDir) -> anyhow::Result<Manifest> {
             std::io::copy(&mut f, w)?;
             Ok(())
         })?,
-        None => {
-            write_file(&runs_path, |w| Ok(tables::write_runs(w, o.records, &o.scenario.dispersed_paths())?))?
-        }
+        None => write_file(&runs_path, |w| {
+            Ok(tables::write_runs(w, o.records, &o.scenario.dispersed_paths(), o.scenario.estimator_set())?)
+        })?,
     }
     let id = &o.state.identity;
-    let plots = campaign_plots(dir, o.stats)?;
+    let plots = campaign_plots(dir, o.stats, o.scenario.estimator_set())?;
     files.extend(plots.iter().cloned());
     write_json(&dir.join(CAMPAIGN_FILE), o.state)?;
     files.extend([CAMPAIGN_FILE.into(), "report.html".into(), "manifest.json".into()]);
@@ -77,7 +77,7 @@ pub fn write_campaign_dir(o: &CampaignDir) -> anyhow::Result<Manifest> {
         adapter: o.state.device.clone(),
         precision: id.precision.clone(),
         start_time: o.state.started.clone(),
-        headline: headline(o.records),
+        headline: headline(o.records, o.scenario.estimator_set()),
         overrides: o.state.overrides.clone(),
         files,
         ..Manifest::new(o.kind, o.scenario, o.records.len(), o.state.compute_s)

@@ -3,8 +3,8 @@
 
 use super::write_file;
 use crate::campaign::EnsembleStats;
-use attmc_reference::bank::NAMES;
-use attmc_reference::run::{MEKF_EXTRA, PER_ESTIMATOR, metric_index};
+use attmc_reference::bank::{EstimatorSet, NAMES};
+use attmc_reference::run::{self, MEKF_EXTRA, PER_ESTIMATOR, metric_index};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::io::Write;
@@ -271,12 +271,28 @@ fn column(st: &EnsembleStats, k: usize) -> Envelope {
     (mean, band, p95)
 }
 
-/// The campaign plots: attitude-error envelopes (mean, mean ± 3σ band clipped at the smallest
-/// value) per estimator, rate error, MEKF misalignment-estimate convergence. Returns the files.
-pub fn campaign_plots(dir: &Path, st: &EnsembleStats) -> anyhow::Result<Vec<String>> {
+/// The campaign plots of the estimators of `set`: attitude-error envelopes (mean, mean ± 3σ
+/// band clipped at the smallest value) per estimator beside the controller's true pointing
+/// error, rate error, MEKF misalignment-estimate convergence (when the MEKF is run). Returns
+/// the files.
+pub fn campaign_plots(dir: &Path, st: &EnsembleStats, set: EstimatorSet) -> anyhow::Result<Vec<String>> {
     let mut files = Vec::new();
+    let panel = |k: usize, title: String, unit: &str| -> Panel {
+        let (mean, band, p95) = column(st, k);
+        Panel {
+            title,
+            x_label: "t (s)".into(),
+            y_label: unit.into(),
+            log_x: false,
+            log_y: true,
+            series: vec![
+                Series { label: "mean, ±3σ band".into(), points: mean, band, thin: false },
+                Series { label: "p95".into(), points: p95, band: vec![], thin: true },
+            ],
+        }
+    };
     let env = |metric: usize, unit: &str, what: &str| -> Vec<Panel> {
-        (0..4)
+        set.indices()
             .map(|e| {
                 let (mean, band, p95) = column(st, metric_index(e, metric));
                 Panel {
@@ -293,8 +309,14 @@ pub fn campaign_plots(dir: &Path, st: &EnsembleStats) -> anyhow::Result<Vec<Stri
             })
             .collect()
     };
-    files.extend(write_plot(dir, "attitude_error", &env(0, "attitude error (arcsec)", "attitude error"), 2)?);
-    files.extend(write_plot(dir, "rate_error", &env(1, "rate error (deg/h)", "rate error"), 2)?);
+    let mut att = env(0, "attitude error (arcsec)", "attitude error");
+    att.push(panel(run::POINTING_COLUMN, "CONTROL true pointing error".into(), "pointing error (arcsec)"));
+    files.extend(write_plot(dir, "attitude_error", &att, 2)?);
+    let rate = env(1, "rate error (deg/h)", "rate error");
+    files.extend(write_plot(dir, "rate_error", &rate, rate.len().min(2))?);
+    if !set.has(attmc_reference::bank::MEKF) {
+        return Ok(files);
+    }
     let base = 4 * PER_ESTIMATOR.len();
     let mis: Vec<Panel> = [2usize, 3]
         .iter()

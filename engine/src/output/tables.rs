@@ -1,8 +1,9 @@
 //! `stats.csv` (per logged time × estimator × metric) and `runs.csv` (per run: its draws and
-//! per-estimator summary, written exactly so it reads back bit for bit).
+//! per-estimator summary, written exactly so it reads back bit for bit). Both hold only the
+//! estimators the campaign ran, and the controller's pointing error.
 
 use crate::campaign::{EnsembleStats, RunRecord};
-use attmc_reference::bank::NAMES;
+use attmc_reference::bank::{CONTROL, EstimatorSet, MEKF, SLOTS};
 use attmc_reference::mekf::CALIBRATED_HEADS;
 use attmc_reference::run;
 use std::io::Write;
@@ -25,12 +26,20 @@ pub const STATS_HEADER: [&str; 13] = [
     "p99",
 ];
 
-/// The `stats.csv` rows of one set of statistics.
-pub fn stats_rows(st: &EnsembleStats) -> Vec<Vec<String>> {
+/// Whether metric column k belongs to a slot of `set`.
+pub fn column_written(k: usize, set: EstimatorSet) -> bool {
+    set.has_slot(run::metric_estimator(k))
+}
+
+/// The `stats.csv` rows of one set of statistics (the columns of `set`'s slots).
+pub fn stats_rows(st: &EnsembleStats, set: EstimatorSet) -> Vec<Vec<String>> {
     let f = |v: f64| format!("{v:e}");
     let mut rows = Vec::new();
     for (t, row) in st.times_s.iter().zip(&st.stats) {
         for (k, ms) in row.iter().enumerate() {
+            if !column_written(k, set) {
+                continue;
+            }
             let (est, metric) = run::metric_name(k);
             let m = &ms.moments;
             let (min, max) = if m.count == 0 { (f64::NAN, f64::NAN) } else { (m.min, m.max) };
@@ -55,10 +64,10 @@ pub fn stats_rows(st: &EnsembleStats) -> Vec<Vec<String>> {
 }
 
 /// Write `stats.csv`: one row per logged time × estimator × metric.
-pub fn write_stats<W: Write>(w: W, st: &EnsembleStats) -> csv::Result<()> {
+pub fn write_stats<W: Write>(w: W, st: &EnsembleStats, set: EstimatorSet) -> csv::Result<()> {
     let mut w = csv::Writer::from_writer(w);
     w.write_record(STATS_HEADER)?;
-    for r in stats_rows(st) {
+    for r in stats_rows(st, set) {
         w.write_record(r)?;
     }
     w.flush()?;
@@ -66,11 +75,11 @@ pub fn write_stats<W: Write>(w: W, st: &EnsembleStats) -> csv::Result<()> {
 }
 
 /// Write a sweep's `stats.csv`: a leading `point` column, then the rows of each point.
-pub fn write_stats_points<W: Write>(w: W, points: &[EnsembleStats]) -> csv::Result<()> {
+pub fn write_stats_points<W: Write>(w: W, points: &[EnsembleStats], set: EstimatorSet) -> csv::Result<()> {
     let mut w = csv::Writer::from_writer(w);
     w.write_record(std::iter::once("point").chain(STATS_HEADER))?;
     for (i, st) in points.iter().enumerate() {
-        for r in stats_rows(st) {
+        for r in stats_rows(st, set) {
             w.write_record(std::iter::once(i.to_string()).chain(r))?;
         }
     }
@@ -81,12 +90,18 @@ pub fn write_stats_points<W: Write>(w: W, points: &[EnsembleStats]) -> csv::Resu
 /// Per-estimator columns of `runs.csv` (after the estimator's name and `_`).
 const RUN_SUMMARY_COLUMNS: [&str; 5] =
     ["att_rms_arcsec", "att_max_arcsec", "convergence_s", "diverged", "chatter_arcsec"];
+/// The controller's columns (after `control_`): the steady-window RMS and maximum of the true
+/// pointing error, the time after which it stayed below the convergence threshold, and whether
+/// the run was lost (the estimator in the loop diverged, or the pointing is not finite).
+const CONTROL_COLUMNS: [&str; 4] =
+    ["pointing_rms_arcsec", "pointing_max_arcsec", "pointing_convergence_s", "diverged"];
 
-/// Header of `runs.csv` for a scenario whose dispersed parameters are `draw_paths`.
-pub fn runs_header(draw_paths: &[String]) -> Vec<String> {
+/// Header of `runs.csv` for a scenario whose dispersed parameters are `draw_paths` and which
+/// runs the estimators of `set`.
+pub fn runs_header(draw_paths: &[String], set: EstimatorSet) -> Vec<String> {
     let mut h: Vec<String> = vec!["run".into()];
     h.extend(draw_paths.iter().cloned());
-    for e in NAMES {
+    for e in set.names() {
         for c in RUN_SUMMARY_COLUMNS {
             h.push(format!("{e}_{c}"));
         }
@@ -96,9 +111,12 @@ pub fn runs_header(draw_paths: &[String]) -> Vec<String> {
             }
         }
     }
-    for hd in 0..CALIBRATED_HEADS {
-        for a in ["x", "y", "z"] {
-            h.push(format!("mekf_mis{}_{a}_err_arcsec", hd + 1));
+    h.extend(CONTROL_COLUMNS.iter().map(|c| format!("control_{c}")));
+    if set.has(MEKF) {
+        for hd in 0..CALIBRATED_HEADS {
+            for a in ["x", "y", "z"] {
+                h.push(format!("mekf_mis{}_{a}_err_arcsec", hd + 1));
+            }
         }
     }
     h
@@ -107,12 +125,12 @@ pub fn runs_header(draw_paths: &[String]) -> Vec<String> {
 impl RunRecord {
     /// The record as the numbers of its `runs.csv` row (`diverged` as 0 or 1), in header order;
     /// draws of paths the record lacks are NaN.
-    pub fn to_row(&self, draw_paths: &[String]) -> Vec<f64> {
+    pub fn to_row(&self, draw_paths: &[String], set: EstimatorSet) -> Vec<f64> {
         let mut row = vec![f64::from(self.run)];
         for p in draw_paths {
             row.push(self.draws.iter().find(|(k, _)| k == p).map_or(f64::NAN, |(_, v)| *v));
         }
-        for s in &self.summary {
+        for s in set.indices().map(|e| &self.summary[e]) {
             row.extend([
                 s.att_rms_arcsec,
                 s.att_max_arcsec,
@@ -122,13 +140,17 @@ impl RunRecord {
             ]);
             row.extend(s.thesis_mis_err_arcsec.iter().flatten());
         }
-        row.extend(self.mekf_mis_err_arcsec.iter().flatten());
+        let c = &self.summary[CONTROL];
+        row.extend([c.att_rms_arcsec, c.att_max_arcsec, c.convergence_s, f64::from(u8::from(c.diverged))]);
+        if set.has(MEKF) {
+            row.extend(self.mekf_mis_err_arcsec.iter().flatten());
+        }
         row
     }
 
     /// The record back from a `runs.csv` row (the inverse of [`RunRecord::to_row`]; exact,
     /// since rows are written in the shortest form that reads back to the same f64).
-    pub fn from_row(row: &[f64], draw_paths: &[String]) -> Option<RunRecord> {
+    pub fn from_row(row: &[f64], draw_paths: &[String], set: EstimatorSet) -> Option<RunRecord> {
         let mut it = row.iter().copied();
         let run = it.next()?;
         if run.fract() != 0.0 || !(0.0..=f64::from(u32::MAX)).contains(&run) {
@@ -137,35 +159,40 @@ impl RunRecord {
         let draws =
             draw_paths.iter().map(|p| it.next().map(|v| (p.clone(), v))).collect::<Option<Vec<_>>>()?;
         let mut next = || it.next();
-        let mut summary = Vec::with_capacity(4);
-        for _ in 0..4 {
+        let mut summary = [run::EstimatorSummary::NONE; SLOTS];
+        for e in set.indices() {
             let (rms, max, conv, div, chat) = (next()?, next()?, next()?, next()?, next()?);
             let mut th = [[0.0; 3]; CALIBRATED_HEADS];
             for v in th.iter_mut().flatten() {
                 *v = next()?;
             }
-            summary.push(run::EstimatorSummary {
+            summary[e] = run::EstimatorSummary {
                 att_rms_arcsec: rms,
                 att_max_arcsec: max,
                 convergence_s: conv,
                 diverged: div != 0.0,
                 chatter_arcsec: chat,
                 thesis_mis_err_arcsec: th,
-            });
+            };
         }
-        let mut mis = [[0.0; 3]; CALIBRATED_HEADS];
-        for v in mis.iter_mut().flatten() {
-            *v = next()?;
+        let (rms, max, conv, div) = (next()?, next()?, next()?, next()?);
+        summary[CONTROL] = run::EstimatorSummary {
+            att_rms_arcsec: rms,
+            att_max_arcsec: max,
+            convergence_s: conv,
+            diverged: div != 0.0,
+            ..run::EstimatorSummary::NONE
+        };
+        let mut mis = [[f64::NAN; 3]; CALIBRATED_HEADS];
+        if set.has(MEKF) {
+            for v in mis.iter_mut().flatten() {
+                *v = next()?;
+            }
         }
         if next().is_some() {
             return None;
         }
-        Some(RunRecord {
-            run: run as u32,
-            draws,
-            summary: summary.try_into().ok()?,
-            mekf_mis_err_arcsec: mis,
-        })
+        Some(RunRecord { run: run as u32, draws, summary, mekf_mis_err_arcsec: mis })
     }
 }
 
@@ -176,27 +203,32 @@ fn exact(v: f64) -> String {
 }
 
 /// One `runs.csv` row as text.
-pub fn runs_row(r: &RunRecord, draw_paths: &[String]) -> Vec<String> {
-    r.to_row(draw_paths).into_iter().map(exact).collect()
+pub fn runs_row(r: &RunRecord, draw_paths: &[String], set: EstimatorSet) -> Vec<String> {
+    r.to_row(draw_paths, set).into_iter().map(exact).collect()
 }
 
 /// Write `runs.csv`: one row per run, its drawn values and per-estimator summary.
-pub fn write_runs<W: Write>(w: W, records: &[RunRecord], draw_paths: &[String]) -> csv::Result<()> {
+pub fn write_runs<W: Write>(
+    w: W,
+    records: &[RunRecord],
+    draw_paths: &[String],
+    set: EstimatorSet,
+) -> csv::Result<()> {
     let mut w = csv::Writer::from_writer(w);
-    w.write_record(runs_header(draw_paths))?;
+    w.write_record(runs_header(draw_paths, set))?;
     for r in records {
-        w.write_record(runs_row(r, draw_paths))?;
+        w.write_record(runs_row(r, draw_paths, set))?;
     }
     w.flush()?;
     Ok(())
 }
 
 /// Read `runs.csv` back (exactly); the header must be the one this scenario writes.
-pub fn read_runs(path: &Path, draw_paths: &[String]) -> Result<Vec<RunRecord>, String> {
+pub fn read_runs(path: &Path, draw_paths: &[String], set: EstimatorSet) -> Result<Vec<RunRecord>, String> {
     let mut rd = csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let header: Vec<String> =
         rd.headers().map_err(|e| format!("{}: {e}", path.display()))?.iter().map(String::from).collect();
-    if header != runs_header(draw_paths) {
+    if header != runs_header(draw_paths, set) {
         return Err(format!("{}: the columns are not those of this campaign's scenario", path.display()));
     }
     let mut out = Vec::new();
@@ -204,7 +236,7 @@ pub fn read_runs(path: &Path, draw_paths: &[String]) -> Result<Vec<RunRecord>, S
         let rec = rec.map_err(|e| format!("{}: {e}", path.display()))?;
         let row: Option<Vec<f64>> = rec.iter().map(|f| f.parse::<f64>().ok()).collect();
         let r = row
-            .and_then(|row| RunRecord::from_row(&row, draw_paths))
+            .and_then(|row| RunRecord::from_row(&row, draw_paths, set))
             .ok_or_else(|| format!("{}: row {} is malformed", path.display(), i + 2))?;
         out.push(r);
     }

@@ -4,7 +4,7 @@
 //! here) or the f64 reference (run.rs `simulate_traced`).
 
 use attmc_reference::bank::Bank;
-use attmc_reference::bank::NAMES;
+use attmc_reference::bank::{EstimatorSet, NAMES};
 use attmc_reference::constants::{
     ARCSEC_PER_RAD, DEG_PER_RAD, EST_EKF_X, EST_KF_X, EST_MEKF_ON, EST_MEKF_Q, EST_MEKF_W, EST_SMO_Q,
     EST_SMO_W, ESTIMATES_TRACE_WIDTH, MAX_HEADS, TR_CONTROL, TR_GYRO, TR_GYRO_BIAS, TR_GYRO_VALID,
@@ -190,8 +190,9 @@ pub fn pipeline_record(b: &Bank, s: &TruthState, control_nm: &Vector3<f64>, meas
     r
 }
 
-/// Column names of a trace CSV (`timeseries.csv`, `attmc replay`) for `n_heads` heads.
-pub fn header(n_heads: usize) -> Vec<String> {
+/// Column names of a trace CSV (`timeseries.csv`, `attmc replay`) for `n_heads` heads and the
+/// estimators of `set`.
+pub fn header(n_heads: usize, set: EstimatorSet) -> Vec<String> {
     let xyz = ["x", "y", "z"];
     let mut h: Vec<String> = ["run", "step", "t_s"].map(String::from).to_vec();
     h.extend((0..4).map(|i| format!("q_bi_{i}")));
@@ -205,7 +206,7 @@ pub fn header(n_heads: usize) -> Vec<String> {
     for k in 0..n_heads {
         h.extend((0..4).map(|i| format!("str{}_q_si_{i}", k + 1)));
     }
-    for e in NAMES {
+    for e in set.names() {
         h.push(format!("{e}_att_err_arcsec"));
         h.push(format!("{e}_rate_err_deg_h"));
         h.extend((0..4).map(|i| format!("{e}_q_bi_{i}")));
@@ -216,7 +217,7 @@ pub fn header(n_heads: usize) -> Vec<String> {
 
 /// One step's row: quaternions in canonical sign, empty fields where a sensor produced nothing
 /// or an estimator has no estimate yet; values of an f32 trace with f32's shortest digits.
-pub fn row(run: u32, s: &TraceStep, n_heads: usize, precision: Precision) -> Vec<String> {
+pub fn row(run: u32, s: &TraceStep, n_heads: usize, precision: Precision, set: EstimatorSet) -> Vec<String> {
     let f = |v: f64| match precision {
         Precision::F32 => format!("{:e}", v as f32),
         Precision::F64 => format!("{v:e}"),
@@ -240,7 +241,7 @@ pub fn row(run: u32, s: &TraceStep, n_heads: usize, precision: Precision) -> Vec
             None => blank(&mut r, 4),
         }
     }
-    for e in 0..NAMES.len() {
+    for e in set.indices() {
         match s.estimates[e] {
             Some((q, w)) => {
                 r.push(f(s.att_err_arcsec(e).unwrap()));
@@ -259,9 +260,10 @@ pub fn write_rows<W: std::io::Write>(
     w: &mut csv::Writer<W>,
     t: &RunTrace,
     n_heads: usize,
+    set: EstimatorSet,
 ) -> csv::Result<()> {
     for s in &t.steps {
-        w.write_record(row(t.run, s, n_heads, t.precision))?;
+        w.write_record(row(t.run, s, n_heads, t.precision, set))?;
     }
     Ok(())
 }
@@ -269,7 +271,8 @@ pub fn write_rows<W: std::io::Write>(
 /// Largest |recorded − replayed| attitude error per estimator (arcsec) over the steps of run
 /// `run` in a trace CSV (`timeseries.csv`), against `replayed[k − 1]` = the errors at step k;
 /// `Ok(None)` when the file holds no row of that run. Steps where either side has no estimate
-/// are skipped; an estimate on one side only is reported as infinite.
+/// are skipped; an estimate on one side only is reported as infinite; an estimator the file
+/// has no column of gets NaN.
 pub fn att_err_gap(
     path: &std::path::Path,
     run: u32,
@@ -281,9 +284,8 @@ pub fn att_err_gap(
     let col =
         |name: &str| h.iter().position(|c| c == name).ok_or_else(|| named(&format!("no column {name}")));
     let (run_col, step_col) = (col("run")?, col("step")?);
-    let att: Vec<usize> =
-        NAMES.iter().map(|e| col(&format!("{e}_att_err_arcsec"))).collect::<Result<_, _>>()?;
-    let mut gap = [0.0f64; 4];
+    let att: Vec<Option<usize>> = NAMES.iter().map(|e| col(&format!("{e}_att_err_arcsec")).ok()).collect();
+    let mut gap = att.iter().map(|c| if c.is_some() { 0.0 } else { f64::NAN }).collect::<Vec<_>>();
     let mut seen = false;
     for r in rd.records() {
         let r = r.map_err(|e| named(&e))?;
@@ -297,7 +299,8 @@ pub fn att_err_gap(
             return Err(named(&format!("run {run} has step {k}, the replay has {}", replayed.len())));
         };
         for e in 0..4 {
-            let rec = if r[att[e]].is_empty() { None } else { Some(num(att[e])?) };
+            let Some(c) = att[e] else { continue };
+            let rec = if r[c].is_empty() { None } else { Some(num(c)?) };
             let d = match (rec, rep[e]) {
                 (Some(x), Some(y)) => (x - y).abs(),
                 (None, None) => 0.0,
@@ -306,7 +309,7 @@ pub fn att_err_gap(
             gap[e] = gap[e].max(d);
         }
     }
-    Ok(seen.then_some(gap))
+    Ok(seen.then(|| [gap[0], gap[1], gap[2], gap[3]]))
 }
 
 #[cfg(test)]
@@ -344,10 +347,10 @@ mod tests {
         let mut rows = Vec::new();
         simulate_traced(&p, 3, 0, &crate::campaign::settings(&s), |v| {
             if v.truth.step <= 20 {
-                rows.push(row(0, &TraceStep::from_view(&p, v), n_heads, Precision::F64));
+                rows.push(row(0, &TraceStep::from_view(&p, v), n_heads, Precision::F64, EstimatorSet::ALL));
             }
         });
-        let h = header(n_heads);
+        let h = header(n_heads, EstimatorSet::ALL);
         assert!(rows.iter().all(|r| r.len() == h.len()));
         let col = |name: &str| h.iter().position(|c| c == name).unwrap();
         // The MEKF has no estimate before its first star-tracker sample (step 10); the KF
@@ -364,6 +367,6 @@ mod tests {
             1,
             &vec![0.1; (ESTIMATES_TRACE_WIDTH + TRACE_WIDTH) as usize],
         );
-        assert_eq!(row(0, &st, n_heads, Precision::F32)[col("control_x_n_m")], "1e-1");
+        assert_eq!(row(0, &st, n_heads, Precision::F32, EstimatorSet::ALL)[col("control_x_n_m")], "1e-1");
     }
 }

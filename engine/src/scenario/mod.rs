@@ -122,6 +122,40 @@ impl Scenario {
         toml::to_string(self).expect("a validated scenario always serialises")
     }
 
+    /// The estimators the scenario runs (`estimators.run`).
+    pub fn estimator_set(&self) -> attmc_reference::bank::EstimatorSet {
+        let names: Vec<&str> =
+            self.estimators.run.iter().map(|e| attmc_reference::bank::NAMES[e.index()]).collect();
+        attmc_reference::bank::EstimatorSet::from_names(&names).unwrap_or_default()
+    }
+
+    /// The scenario running the estimators of the comma list `list` instead (`--estimators`),
+    /// validated again (a feedback estimator left out is an error naming `control.feedback`).
+    pub fn with_estimators(&self, list: &str) -> Result<Scenario, ScenarioError> {
+        let mut run = Vec::new();
+        for name in list.split(',').map(str::trim) {
+            let e = match name {
+                "kf" => EstimatorName::Kf,
+                "ekf" => EstimatorName::Ekf,
+                "mekf" => EstimatorName::Mekf,
+                "smo" => EstimatorName::Smo,
+                "" => continue,
+                other => {
+                    return Err(ScenarioError::one(
+                        &self.name,
+                        "--estimators",
+                        format!("`{other}` is not an estimator (choose from kf, ekf, mekf, smo)"),
+                    ));
+                }
+            };
+            run.push(e);
+        }
+        let mut s = self.clone();
+        s.estimators.run = run;
+        s.validate(&format!("{} with --estimators {list}", self.name))?;
+        Ok(s)
+    }
+
     /// Step counts; valid only after validation.
     pub fn timing(&self) -> Timing {
         let steps_of = |interval_s: f64| (interval_s / self.dt_s).round() as u32;

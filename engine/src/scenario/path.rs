@@ -179,6 +179,11 @@ impl Scenario {
         }
         match (node, path.index) {
             (toml::Value::Array(a), Some(i)) => a[i] = fit(&a[i], &value),
+            // A list of names (estimators.run) from a comma list: `--set estimators.run=kf,smo`.
+            (toml::Value::Array(a), None) if a.first().is_some_and(toml::Value::is_str) && value.is_str() => {
+                let list = value.as_str().unwrap_or_default();
+                *a = list.split(',').map(|n| toml::Value::String(n.trim().to_string())).collect();
+            }
             (toml::Value::Array(a), None) if !value.is_array() => {
                 a.iter_mut().for_each(|x| *x = fit(x, &value))
             }

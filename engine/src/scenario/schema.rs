@@ -33,7 +33,7 @@ pub struct Scenario {
     pub gyro: Gyro,
     /// Star trackers.
     pub star_tracker: StarTracker,
-    /// The four estimators.
+    /// The estimators.
     pub estimators: Estimators,
 }
 
@@ -42,6 +42,10 @@ pub struct Scenario {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Estimators {
+    /// The estimators a campaign runs (any of `kf`, `ekf`, `mekf`, `smo`, each once); only
+    /// these are stepped and written.
+    #[serde(default = "all_estimators")]
+    pub run: Vec<EstimatorName>,
     /// Initial q_BL of KF, EKF and SMO (the thesis's [0, 0, 0, 0] is no attitude: SPEC §4).
     pub initial_q_body_lvlh: [f64; 4],
     /// Initial rate of KF, EKF and SMO, rad/s.
@@ -56,6 +60,39 @@ pub struct Estimators {
     pub smo: SmoSettings,
     /// MEKF.
     pub mekf: MekfSettings,
+}
+
+/// One of the four estimators (SPEC §4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EstimatorName {
+    /// Linear 7-state Kalman filter.
+    Kf,
+    /// Extended 7-state Kalman filter.
+    Ekf,
+    /// 27-state multiplicative EKF with sensor calibration.
+    Mekf,
+    /// Sliding-mode observer.
+    Smo,
+}
+
+impl EstimatorName {
+    /// Index in `attmc_reference::bank` (KF, EKF, MEKF, SMO).
+    pub fn index(self) -> usize {
+        self as usize
+    }
+}
+
+const _: () = assert!(
+    EstimatorName::Kf as usize == attmc_reference::bank::KF
+        && EstimatorName::Ekf as usize == attmc_reference::bank::EKF
+        && EstimatorName::Mekf as usize == attmc_reference::bank::MEKF
+        && EstimatorName::Smo as usize == attmc_reference::bank::SMO,
+    "the schema's estimator order is the bank's"
+);
+
+fn all_estimators() -> Vec<EstimatorName> {
+    vec![EstimatorName::Kf, EstimatorName::Ekf, EstimatorName::Mekf, EstimatorName::Smo]
 }
 
 /// SMO gains (eq 3.55, 4.3), state order [ω (3); q (4)].
@@ -199,6 +236,27 @@ pub struct Magnetic {
 pub enum Feedback {
     /// The true state (thesis §4.1).
     Truth,
+    /// The linear KF's estimate.
+    Kf,
+    /// The EKF's estimate.
+    Ekf,
+    /// The MEKF's estimate (no torque before its first star-tracker measurement).
+    Mekf,
+    /// The SMO's estimate.
+    Smo,
+}
+
+impl Feedback {
+    /// The estimator in the loop (`None`: the truth).
+    pub fn estimator(self) -> Option<EstimatorName> {
+        match self {
+            Feedback::Truth => None,
+            Feedback::Kf => Some(EstimatorName::Kf),
+            Feedback::Ekf => Some(EstimatorName::Ekf),
+            Feedback::Mekf => Some(EstimatorName::Mekf),
+            Feedback::Smo => Some(EstimatorName::Smo),
+        }
+    }
 }
 
 /// PD controller, eq 2.47.

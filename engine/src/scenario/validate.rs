@@ -106,6 +106,25 @@ impl Scenario {
             }
         }
 
+        let run = &self.estimators.run;
+        if run.is_empty() {
+            c.err("estimators.run", "names no estimator (choose from kf, ekf, mekf, smo)");
+        }
+        for (i, e) in run.iter().enumerate() {
+            if run[..i].contains(e) {
+                c.err("estimators.run", format!("names `{}` twice", attmc_reference::bank::NAMES[e.index()]));
+            }
+        }
+        if let Some(f) = self.control.feedback.estimator()
+            && !run.contains(&f)
+        {
+            let name = attmc_reference::bank::NAMES[f.index()];
+            c.err(
+                "control.feedback",
+                format!("`{name}` is not among the estimators run (estimators.run; --estimators)"),
+            );
+        }
+
         let o = &self.orbit;
         c.positive("orbit.altitude_km", o.altitude_km);
         c.positive("orbit.earth_mu_m3_s2", o.earth_mu_m3_s2);

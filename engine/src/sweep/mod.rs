@@ -10,6 +10,7 @@ mod write;
 use crate::backend::Engine;
 use crate::campaign::{EnsembleStats, Headline, Instance, RunRecord, headline};
 use crate::scenario::{ParamPath, Scenario, ScenarioError};
+use attmc_reference::bank::EstimatorSet;
 
 /// How one swept parameter takes its values.
 #[derive(Clone, Debug, PartialEq)]
@@ -185,7 +186,7 @@ impl Plan {
         let started = jiff::Timestamp::now().to_string();
         let t0 = std::time::Instant::now();
         let (stats, records) = engine.run(&base, seed, instances, points.len(), &mut progress)?;
-        let results = results(&points, &records, runs);
+        let results = results(&points, &records, runs, base.estimator_set());
         Ok(SweepOutput {
             plan: Plan { base, params, points, runs, seed, instances: Vec::new() },
             stats,
@@ -223,7 +224,10 @@ impl PointResult {
     /// The criteria of estimator `e` (NaN as +∞: a point that never converged or whose runs
     /// all diverged ranks last).
     pub fn criteria(&self, e: usize) -> [f64; 5] {
-        let h = &self.headline[e];
+        let name = attmc_reference::bank::SLOT_NAMES[e];
+        let Some(h) = self.headline.iter().find(|h| h.estimator == name) else {
+            return [f64::INFINITY; 5];
+        };
         let inf = |v: f64| if v.is_nan() { f64::INFINITY } else { v };
         [
             inf(h.att_rms_mean_arcsec),
@@ -236,10 +240,10 @@ impl PointResult {
 }
 
 /// Per-point figures from the sweep's records (in instance order, `runs` per point).
-pub fn results(pts: &[Vec<f64>], records: &[RunRecord], runs: u32) -> Vec<PointResult> {
+pub fn results(pts: &[Vec<f64>], records: &[RunRecord], runs: u32, set: EstimatorSet) -> Vec<PointResult> {
     pts.iter()
         .zip(records.chunks(runs as usize))
-        .map(|(v, recs)| PointResult { values: v.clone(), headline: headline(recs) })
+        .map(|(v, recs)| PointResult { values: v.clone(), headline: headline(recs, set) })
         .collect()
 }
 

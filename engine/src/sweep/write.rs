@@ -29,6 +29,7 @@ impl SweepOutput {
         use crate::output::{self, write_file};
         let names = self.names();
         let est = NAMES[e];
+        let set = self.plan.base.estimator_set();
         let pareto = pareto(&self.results, e);
         let best: Vec<usize> = (0..CRITERIA.len()).map(|c| best(&self.results, e, c)).collect();
         let mut files = vec!["points.csv".to_string(), "stats.csv".into(), "runs.csv".into()];
@@ -36,7 +37,7 @@ impl SweepOutput {
             let mut w = csv::Writer::from_writer(f);
             let mut h: Vec<String> = vec!["point".into()];
             h.extend(names.iter().cloned());
-            for n in NAMES {
+            for n in set.names() {
                 h.extend(CRITERIA.iter().map(|c| format!("{n}_{c}")));
             }
             h.push(format!("pareto_{est}"));
@@ -44,7 +45,7 @@ impl SweepOutput {
             for (i, r) in self.results.iter().enumerate() {
                 let mut row = vec![i.to_string()];
                 row.extend(r.values.iter().map(|v| format!("{v:e}")));
-                for k in 0..4 {
+                for k in set.indices() {
                     row.extend(r.criteria(k).iter().map(|v| format!("{v:e}")));
                 }
                 row.push(u8::from(pareto.contains(&i)).to_string());
@@ -52,19 +53,19 @@ impl SweepOutput {
             }
             Ok(w.flush()?)
         })?;
-        write_file(&dir.join("stats.csv"), |w| Ok(output::write_stats_points(w, &self.stats)?))?;
+        write_file(&dir.join("stats.csv"), |w| Ok(output::write_stats_points(w, &self.stats, set)?))?;
         write_file(&dir.join("runs.csv"), |f| {
             let draw_paths = self.plan.base.dispersed_paths();
             let mut w = csv::Writer::from_writer(f);
             let mut h = vec!["point".to_string()];
             h.extend(names.iter().cloned());
-            h.extend(output::runs_header(&draw_paths));
+            h.extend(output::runs_header(&draw_paths, set));
             w.write_record(&h)?;
             for (k, r) in self.records.iter().enumerate() {
                 let p = k / self.plan.runs as usize;
                 let mut row = vec![p.to_string()];
                 row.extend(self.results[p].values.iter().map(|v| format!("{v:e}")));
-                row.extend(output::runs_row(r, &draw_paths));
+                row.extend(output::runs_row(r, &draw_paths, set));
                 w.write_record(&row)?;
             }
             Ok(w.flush()?)

@@ -4,7 +4,8 @@
 #import estimator
 
 /// Metrics per logged time (run.rs N_METRICS): per estimator (KF, EKF, MEKF, SMO) attitude
-/// error ″, rate error °/h, NEES; then MEKF bias °/h, scale ppm, mis1 ″, mis2 ″, attitude NEES.
+/// error ″, rate error °/h, NEES; then MEKF bias °/h, scale ppm, mis1 ″, mis2 ″, attitude NEES;
+/// then the controller's true pointing error ″.
 
 /// Settings of the metrics (run.rs RunSettings) for one campaign. Host twin:
 /// attmc::gpu::RunUniformGpu.
@@ -14,17 +15,19 @@ struct RunUniformGpu {
     nan: real,
 }
 
-/// Per-instance accumulators of run.rs `RunAcc`, estimator-major (KF, EKF, MEKF, SMO); flags
-/// and counts as reals (exact up to 2^24 in f32). Host twin: attmc::gpu::RunAccGpu.
+/// Per-instance accumulators of run.rs `RunAcc`, slot-major (KF, EKF, MEKF, SMO, the
+/// controller; the residual and chattering sums for the four estimators only); flags and counts
+/// as reals (exact up to 2^24 in f32). Host twin: attmc::gpu::RunAccGpu.
 struct RunAccGpu {
-    sum_sq: array<real, 4>,
-    n_win: array<real, 4>,
-    max_err: array<real, 4>,
-    last_above: array<real, 4>,
+    sum_sq: array<real, 5>,
+    n_win: array<real, 5>,
+    max_err: array<real, 5>,
+    last_above: array<real, 5>,
     /// 1 when the latest logged error was at or above the convergence threshold (or NaN).
-    above_now: array<real, 4>,
-    /// 1 once the estimator's state was seen non-finite.
-    non_finite: array<real, 4>,
+    above_now: array<real, 5>,
+    /// 1 once the estimator's state was seen non-finite (the controller's: the estimator in
+    /// its loop).
+    non_finite: array<real, 5>,
     /// Σ of the thesis misalignment residual per estimator, head and axis ((e·2 + h)·3 + axis).
     mis_sum: array<real, 24>,
     /// Number of residuals per estimator and head (e·2 + h).
@@ -106,33 +109,12 @@ fn run_window_estimator(
     (*acc).has_prev[e] = 1.0;
 }
 
-/// A window step of all four estimators (run.rs `estimates_bi`, then `add_residuals` and
-/// `add_step_errors`): q̂_BI = normalise(q̂_BL) ⊗ q_LI(t) for KF and EKF, q̂_BL ⊗ q_LI(t) for the
-/// SMO, the MEKF's own q̂_BI once initialised. Called with literal estimator indices so that
-/// the accumulator indices fold to constants.
-fn run_window_step(
-    acc: ptr<function, RunAccGpu>,
-    p: TruthParamsGpu,
-    inp: StepInputs,
-    q_true: vec4<real>,
-    q_kf: vec4<real>,
-    q_ekf: vec4<real>,
-    q_smo: vec4<real>,
-    q_mekf: vec4<real>,
-    mekf_ready: bool,
-) {
-    let qli = q_li(p, inp.t);
-    run_window_estimator(acc, p, inp, q_true, 0u, quat_mul(quat_normalize(q_kf), qli), true);
-    run_window_estimator(acc, p, inp, q_true, 1u, quat_mul(quat_normalize(q_ekf), qli), true);
-    run_window_estimator(acc, p, inp, q_true, 2u, q_mekf, mekf_ready);
-    run_window_estimator(acc, p, inp, q_true, 3u, quat_mul(q_smo, qli), true);
-}
-
-/// Fold one logged sample's attitude errors (metric row `m`, time `t`) in (run.rs
-/// `RunAcc::log_sample`).
-fn run_log_sample(acc: ptr<function, RunAccGpu>, m: array<real, 17>, t: real, in_window: bool, ru: RunUniformGpu) {
-    for (var i = 0u; i < 4u; i = i + 1u) {
-        let err = m[i * 3u] / ARCSEC_PER_RAD;
+/// Fold one logged sample's errors (metric row `m`, time `t`) in, of every slot: an
+/// estimator's attitude error, the controller's pointing error (run.rs `RunAcc::log_sample`,
+/// `error_column`).
+fn run_log_sample(acc: ptr<function, RunAccGpu>, m: array<real, RUN_N_METRICS>, t: real, in_window: bool, ru: RunUniformGpu) {
+    for (var i = 0u; i < 5u; i = i + 1u) {
+        let err = m[select(i * 3u, RUN_N_METRICS - 1u, i == 4u)] / ARCSEC_PER_RAD;
         let above = is_nan_real(err) || err >= ru.convergence_rad;
         (*acc).above_now[i] = select(real(0.0), real(1.0), above);
         if (above) {

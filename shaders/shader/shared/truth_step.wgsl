@@ -1,5 +1,5 @@
 // One truth step k → k+1 with its sensor samples, shared by the `truth` and `pipeline` stages.
-// Twin of cpu-reference/src/truth.rs `step` (with the controller fed the true state).
+// Twin of cpu-reference/src/truth.rs `step` and `control_torque`.
 #import dynamics
 #import control
 #import gyro
@@ -39,15 +39,31 @@ fn truth_store(c: TruthCarry) -> TruthStateGpu {
     return TruthStateGpu(a4(c.q), a3(c.w), a3(c.bias), a4(c.q_gyro));
 }
 
-/// Advance from step k: PD control from the true state held over the step, RK4, then the gyro
-/// and star-tracker samples due at k + 1 (random draws addressed by step k + 1). Returns what
-/// the estimators are fed.
+/// The PD torque from the true state at step k (truth.rs `control_torque` fed the truth).
+fn truth_control(p: TruthParamsGpu, c: TruthCarry, k: u32) -> vec3<real> {
+    let qli = q_li(p, real(k) * p.dt);
+    let q_bl = quat_mul(c.q, quat_conj(qli));
+    let w_bl = c.w - quat_rotate(q_bl, omega_li(p));
+    return pd_torque(p, q_bl, w_bl);
+}
+
+/// Advance from step k with the controller fed the true state (the `truth` stage).
 fn truth_advance(p: TruthParamsGpu, c: ptr<function, TruthCarry>, k: u32, key: vec2<u32>, run: u32) -> StepInputs {
+    return truth_advance_with(p, c, k, key, run, truth_control(p, *c, k));
+}
+
+/// Advance from step k: the control torque held over the step, RK4, then the gyro and
+/// star-tracker samples due at k + 1 (random draws addressed by step k + 1). Returns what the
+/// estimators are fed.
+fn truth_advance_with(
+    p: TruthParamsGpu,
+    c: ptr<function, TruthCarry>,
+    k: u32,
+    key: vec2<u32>,
+    run: u32,
+    torque: vec3<real>,
+) -> StepInputs {
     let t = real(k) * p.dt;
-    let qli = q_li(p, t);
-    let q_bl = quat_mul((*c).q, quat_conj(qli));
-    let w_bl = (*c).w - quat_rotate(q_bl, omega_li(p));
-    let torque = pd_torque(p, q_bl, w_bl);
     let next = rk4_step(p, t, p.dt, (*c).q, (*c).w, torque);
     (*c).q = next.q;
     (*c).w = next.w;
