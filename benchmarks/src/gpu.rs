@@ -171,6 +171,8 @@ pub fn split<R: Real>(
             count: count as u32,
             trace: 1,
             window_start: NO_WINDOW,
+            feedback: 0,
+            pad: 0,
         };
         let ub = gpu.uniform("split.u", bytemuck::bytes_of(&u));
         let b = batch.buffers();

@@ -476,6 +476,44 @@ fn main() -> anyhow::Result<()> {
     if on("studies") {
         let exe = std::env::current_exe()?.with_file_name("attmc");
         let steps = (a.studies_duration_s / sc.dt_s).round() as u64;
+        if let Some(g) = gpu.as_ref() {
+            use attmc::gpu::{NO_WINDOW, PipelineBatch, Variant};
+            use attmc_reference::bank::{EKF, EstimatorSet, MEKF, SMO};
+            let p1 = vec![sc.instance(1, 0)?.0];
+            for (name, v) in [
+                ("smo", Variant { estimators: EstimatorSet::only(SMO), feedback: None }),
+                ("ekf", Variant { estimators: EstimatorSet::only(EKF), feedback: None }),
+                ("mekf", Variant { estimators: EstimatorSet::only(MEKF), feedback: None }),
+                ("kf+ekf+mekf+smo", Variant::FULL),
+            ] {
+                let d = v.defines();
+                let bytes = attmc_shaders::compose_with(&attmc_shaders::PIPELINE, Precision::F32, &d)?.len();
+                // A device of its own, so that nothing compiled earlier in this process is
+                // reused; llvmpipe compiles at the first dispatch, so one is timed too.
+                let fresh = attmc::gpu::GpuContext::new()?;
+                let wg = attmc::gpu::DEFAULT_WORKGROUP_SIZE;
+                let t0 = Instant::now();
+                let pipe = fresh.pipeline_variant(&attmc_shaders::PIPELINE, Precision::F32, wg, &d)?;
+                let built = t0.elapsed().as_secs_f64();
+                let b = PipelineBatch::<f32>::for_variant(&fresh, &p1, 1, v);
+                b.dispatch(&fresh, &pipe, 1, 0, 0, 1, wg, false, NO_WINDOW)?;
+                fresh.wait()?;
+                let secs = t0.elapsed().as_secs_f64();
+                o.add(
+                    "studies",
+                    &format!("pipeline compile {name}"),
+                    &format!("gpu:{}", g.report.name.replace(',', " ")),
+                    "f32",
+                    0,
+                    (0, 0),
+                    (1, 0, secs),
+                    0,
+                    format!(
+                        "composed WGSL {bytes} bytes; pipeline built {built:.1} s, then its first dispatch, on a fresh device"
+                    ),
+                );
+            }
+        }
         let mut backends = vec![("cpu", "f64")];
         if gpu.is_some() {
             backends.push(("gpu", "f32"));
@@ -517,39 +555,6 @@ fn main() -> anyhow::Result<()> {
                         exe.display()
                     ),
                 }
-            }
-        }
-        if let Some(g) = gpu.as_ref() {
-            use attmc::gpu::Variant;
-            use attmc_reference::bank::{EKF, EstimatorSet, SMO};
-            for (name, v) in [
-                ("smo", Variant { estimators: EstimatorSet::only(SMO), feedback: None }),
-                ("ekf", Variant { estimators: EstimatorSet::only(EKF), feedback: None }),
-                ("kf+ekf+mekf+smo", Variant::FULL),
-            ] {
-                let d = v.defines();
-                let bytes = attmc_shaders::compose_with(&attmc_shaders::PIPELINE, Precision::F32, &d)?.len();
-                // A device of its own, so that nothing compiled earlier in this process is reused.
-                let fresh = attmc::gpu::GpuContext::new()?;
-                let t0 = Instant::now();
-                fresh.pipeline_variant(
-                    &attmc_shaders::PIPELINE,
-                    Precision::F32,
-                    attmc::gpu::DEFAULT_WORKGROUP_SIZE,
-                    &d,
-                )?;
-                let secs = t0.elapsed().as_secs_f64();
-                o.add(
-                    "studies",
-                    &format!("pipeline compile {name}"),
-                    &format!("gpu:{}", g.report.name.replace(',', " ")),
-                    "f32",
-                    0,
-                    (0, 0),
-                    (1, 0, secs),
-                    0,
-                    format!("composed WGSL {bytes} bytes; first pipeline build on a fresh device"),
-                );
             }
         }
     }

@@ -449,6 +449,7 @@ pub fn simulate_traced(
     let mut acc = RunAcc::default();
 
     let est = set.estimators;
+    assert!(set.feedback.is_none_or(|f| est.has(f)), "the estimator in the loop is not run");
     for _ in 0..set.steps {
         let u = match set.feedback {
             None => truth::control_torque(p, &s, None),

@@ -63,18 +63,32 @@ fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs().max(a.abs()).max(f64::MIN_POSITIVE)
 }
 
-/// Compare `gpu` against `reference` column by column, with the tolerances of `precision`.
-pub fn compare(gpu: &EnsembleStats, reference: &EnsembleStats, precision: Precision) -> Vec<Agreement> {
+/// Compare `gpu` against `reference` column by column, with the tolerances of `precision`; the
+/// controller's pointing error gets the attitude tolerance of what it is fed (`feedback`, the
+/// estimator in the loop, or `None` for the truth): the truth then follows that estimator.
+pub fn compare(
+    gpu: &EnsembleStats,
+    reference: &EnsembleStats,
+    precision: Precision,
+    feedback: Option<usize>,
+) -> Vec<Agreement> {
     (0..N_METRICS)
         .filter(|&k| reference.stats.iter().any(|r| r[k].moments.count > 0))
         .map(|k| {
             let (estimator, metric) = run::metric_name(k);
-            // The controller's pointing error is an attitude error of the truth itself.
-            let att = metric == run::PER_ESTIMATOR[0] || metric == run::POINTING;
+            // The controller's pointing error is an attitude error of the truth itself, which
+            // follows the estimator in the loop.
+            let pointing = metric == run::POINTING;
+            let att = metric == run::PER_ESTIMATOR[0] || pointing;
+            let judged_as = match (pointing, feedback) {
+                (true, Some(f)) => attmc_reference::bank::NAMES[f],
+                (true, None) => "truth",
+                (false, _) => estimator,
+            };
             let tolerance = match (precision, att) {
                 (Precision::F64, true) => ATT_REL_F64,
                 (Precision::F64, false) => OTHER_REL_F64,
-                (Precision::F32, true) if estimator != "mekf" => ATT_REL_F32,
+                (Precision::F32, true) if judged_as != "mekf" => ATT_REL_F32,
                 (Precision::F32, _) => OTHER_REL_F32,
             };
             let mut a =
@@ -117,6 +131,7 @@ impl Validation {
 pub fn validate(campaign: &Campaign, gpu: &dyn Engine) -> Result<Validation, CampaignError> {
     let g = campaign.run_on(gpu, |_| {})?;
     let r = campaign.run_on(&CpuEngine, |_| {})?;
-    let rows = compare(&g.stats, &r.stats, gpu.precision());
+    let feedback = crate::campaign::settings(&campaign.scenario).feedback;
+    let rows = compare(&g.stats, &r.stats, gpu.precision(), feedback);
     Ok(Validation { gpu: g, reference: r, rows })
 }

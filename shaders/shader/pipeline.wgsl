@@ -2,7 +2,7 @@
 // side, n_steps steps per dispatch with every state in registers inside the loop (SPEC §2–§4).
 // Composed with the defines of the campaign (shaders/src/lib.rs): `kf`, `ekf`, `mekf`, `smo`
 // for the estimators run (an estimator left out is not in the kernel, nor its buffer in the
-// bind group) and one `feedback_X` for what the controller is fed. In the steady window it folds
+// bind group); what the controller is fed is the uniform's `feedback`. In the steady window it folds
 // each step into the run's accumulators (run_acc.wgsl); the logged-time metrics are the `run`
 // stage's. Twin of cpu-reference/src/bank.rs and the step loop of run.rs `simulate`.
 #import truth_step
@@ -80,25 +80,32 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     for (var j = 0u; j < u.n_steps; j = j + 1u) {
         let k = u.step0 + j;
-        // The controller's torque over the step, from what it is fed at step k (run.rs `simulate`).
-#if feedback_truth
-        let torque = truth_control(p, c, k);
-#endif
-#if feedback_kf
-        let torque = pipeline_pd_from(p, quat_normalize(filter7_q(&kf)), filter7_w(&kf));
-#endif
-#if feedback_ekf
-        let torque = pipeline_pd_from(p, quat_normalize(filter7_q(&ekf)), filter7_w(&ekf));
-#endif
-#if feedback_smo
-        let torque = pipeline_pd_from(p, v4(smo.q), v3(smo.w));
-#endif
-#if feedback_mekf
-        // No estimate before the MEKF's first star-tracker measurement: no torque.
+        // The controller's torque over the step, from what it is fed at step k (run.rs
+        // `simulate`): u.feedback 0 the truth, 1 + the estimator's index.
         var torque = vec3<real>(0.0, 0.0, 0.0);
-        if (mk.initialised != 0.0) {
+        if (u.feedback == 0u) {
+            torque = truth_control(p, c, k);
+        }
+#if kf
+        if (u.feedback == 1u) {
+            torque = pipeline_pd_from(p, quat_normalize(filter7_q(&kf)), filter7_w(&kf));
+        }
+#endif
+#if ekf
+        if (u.feedback == 2u) {
+            torque = pipeline_pd_from(p, quat_normalize(filter7_q(&ekf)), filter7_w(&ekf));
+        }
+#endif
+#if mekf
+        // No estimate before the MEKF's first star-tracker measurement: no torque.
+        if (u.feedback == 3u && mk.initialised != 0.0) {
             let q_bl = quat_mul(v4(mk.q), quat_conj(q_li(p, real(k) * p.dt)));
             torque = pipeline_pd_from(p, q_bl, v3(mk.w));
+        }
+#endif
+#if smo
+        if (u.feedback == 4u) {
+            torque = pipeline_pd_from(p, v4(smo.q), v3(smo.w));
         }
 #endif
         let inp = truth_advance_with(p, &c, k, u.key, u.run_base + i, torque);

@@ -319,18 +319,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         acc.non_finite[3] = 1.0;
     }
 #endif
-#if feedback_kf
-    acc.non_finite[4] = acc.non_finite[0];
-#endif
-#if feedback_ekf
-    acc.non_finite[4] = acc.non_finite[1];
-#endif
-#if feedback_mekf
-    acc.non_finite[4] = acc.non_finite[2];
-#endif
-#if feedback_smo
-    acc.non_finite[4] = acc.non_finite[3];
-#endif
+    // The controller's flag (the estimator in its loop) is set by the host: run.rs
+    // `RunAcc::note_finite` on the accumulators read back.
     let m = run_metrics(i, p, c, lu.step, ru.nan);
     run_log_sample(&acc, m, real(lu.step) * p.dt, lu.in_window != 0u, ru);
     for (var k = 0u; k < RUN_N_METRICS; k = k + 1u) {

@@ -6,8 +6,8 @@
 //! `#import`s, once each in dependency order, then the stage itself. Lines between `#if NAME`
 //! (or `#if A|B`, `#if !A`) and `#else`/`#endif` are kept only when the stage is composed with
 //! (without) that name among its *defines*: a campaign composes the pipeline from the modules of
-//! the estimators it runs (`kf`, `ekf`, `mekf`, `smo`) and the one in the loop (`feedback_X`),
-//! so an estimator left out is not in the kernel at all. Every composed stage is parsed and
+//! the estimators it runs (`kf`, `ekf`, `mekf`, `smo`), so an estimator left out is not in the
+//! kernel at all. Every composed stage is parsed and
 //! validated by naga in this crate's tests, without a device.
 
 use naga::valid::{Capabilities, ValidationFlags, Validator};
@@ -93,7 +93,7 @@ pub const RNG_FILL: Stage =
 /// The truth-and-sensors stage (twin of `attmc_reference::truth`).
 pub const TRUTH: Stage = Stage { name: "truth", source: include_str!("../shader/truth.wgsl"), entry: "main" };
 
-/// Truth, sensors and the four estimators (twin of `attmc_reference::bank` and `run`).
+/// Truth, sensors and the estimators of its defines (twin of `attmc_reference::bank` and `run`).
 pub const PIPELINE: Stage =
     Stage { name: "pipeline", source: include_str!("../shader/pipeline.wgsl"), entry: "main" };
 
@@ -154,8 +154,8 @@ pub enum ShaderError {
     },
 }
 
-/// The defines of the full pipeline: all four estimators, the controller fed the truth.
-pub const FULL: &[&str] = &["kf", "ekf", "mekf", "smo", "feedback_truth"];
+/// The defines of the full pipeline: all four estimators.
+pub const FULL: &[&str] = &["kf", "ekf", "mekf", "smo"];
 
 /// Whether `cond` (`NAME`, `A|B`, `!NAME`) holds for `defines`.
 fn condition(cond: &str, defines: &[&str]) -> bool {
@@ -398,23 +398,10 @@ mod tests {
         assert!(literal > 10_000, "only {literal} literal accesses: is mekf_cov.wgsl in SHARED?");
     }
 
-    /// Defines of the estimator variants the tests compose: each estimator alone, fed the truth
-    /// and in the loop, a pair, and the full pipeline with the MEKF in the loop (the full
-    /// pipeline fed the truth is every test's default).
+    /// Defines of the estimator variants the tests compose beside the full pipeline: each
+    /// estimator alone, and a pair.
     pub fn variants() -> Vec<Vec<&'static str>> {
-        let mut v = Vec::new();
-        for (e, fb) in [
-            ("kf", "feedback_kf"),
-            ("ekf", "feedback_ekf"),
-            ("mekf", "feedback_mekf"),
-            ("smo", "feedback_smo"),
-        ] {
-            v.push(vec![e, "feedback_truth"]);
-            v.push(vec![e, fb]);
-        }
-        v.push(vec!["ekf", "smo", "feedback_truth"]);
-        v.push(vec!["kf", "ekf", "mekf", "smo", "feedback_mekf"]);
-        v
+        vec![vec!["kf"], vec!["ekf"], vec!["mekf"], vec!["smo"], vec!["ekf", "smo"]]
     }
 
     #[test]
@@ -433,7 +420,7 @@ mod tests {
     /// An estimator left out is not in the composed kernel at all: its module is not imported.
     #[test]
     fn a_variant_holds_only_its_estimators() {
-        let smo = compose_with(&PIPELINE, Precision::F32, &["smo", "feedback_truth"]).unwrap();
+        let smo = compose_with(&PIPELINE, Precision::F32, &["smo"]).unwrap();
         assert!(smo.contains("shared/smo.wgsl"));
         for other in ["shared/kf.wgsl", "shared/ekf.wgsl", "shared/mekf.wgsl", "shared/mekf_cov.wgsl"] {
             assert!(!smo.contains(other), "{other} in the SMO-only pipeline");

@@ -158,8 +158,13 @@ fn check_report(dir: &Path) {
     ] {
         assert!(m.get(k).is_some(), "manifest field {k}");
     }
-    Scenario::from_toml_str(m["scenario_toml"].as_str().unwrap(), "manifest").unwrap();
-    assert_eq!(m["headline"].as_array().unwrap().len(), 4);
+    let s = Scenario::from_toml_str(m["scenario_toml"].as_str().unwrap(), "manifest").unwrap();
+    // One headline per estimator run, then the controller's.
+    let names: Vec<&str> =
+        m["headline"].as_array().unwrap().iter().map(|h| h["estimator"].as_str().unwrap()).collect();
+    let mut want = s.estimator_set().names();
+    want.push("control");
+    assert_eq!(names, want);
     for f in m["files"].as_array().unwrap() {
         let f = f.as_str().unwrap();
         let p = dir.join(f);

@@ -72,7 +72,7 @@ fn thesis_cases_gpu_vs_reference() {
             if gs.excluded != cs.excluded {
                 failures.push(format!("{case} {precision}: diverged {:?} vs {:?}", gs.excluded, cs.excluded));
             }
-            for a in compare(&gs, &cs, precision) {
+            for a in compare(&gs, &cs, precision, None) {
                 eprintln!(
                     "{case} {precision} {:>4} {:<16} mean rel {:.2e} std rel {:.2e} (tol {:.0e})",
                     a.estimator, a.metric, a.mean_rel, a.std_rel, a.tolerance

@@ -225,9 +225,13 @@ fn the_loop_closed_on_an_estimator_degrades_pointing_as_the_estimator_does() {
     assert!(kf.iter().all(|r| r.summary[CONTROL].diverged == r.summary[KF].diverged));
 }
 
-/// Twins: each estimator alone and a pair, fed the truth, on the GPU (f64 and f32) against the
-/// reference with the `attmc validate` tolerances; and the MEKF alone in the loop, case 2,
-/// 32 runs × 600 s, on the GPU in f64 (f32's MEKF is a screening tier: `OTHER_REL_F32`).
+/// Twins: the KF, the EKF and the SMO alone and a pair, fed the truth, on the GPU (f64 and f32)
+/// against the reference with the `attmc validate` tolerances; and the loop closed on the MEKF
+/// (all four run), case 2, 32 runs × 600 s, on the GPU in f64 (f32's MEKF is a screening tier:
+/// `OTHER_REL_F32`), which reuses the full kernel the other GPU tests compile (the feedback is a
+/// uniform). The MEKF alone is left out here: it is one more kernel whose cold first dispatch on
+/// llvmpipe takes minutes (195 s f32, docs/gpu.md), and the CPU test above shows the MEKF's
+/// records do not depend on the estimators beside it.
 #[test]
 fn chosen_estimators_and_the_closed_loop_on_the_gpu_match_the_reference() {
     let Some(gpu) = gpu_or_skip("chosen_estimators_and_the_closed_loop_on_the_gpu_match_the_reference")
@@ -246,7 +250,7 @@ fn chosen_estimators_and_the_closed_loop_on_the_gpu_match_the_reference() {
             if gs.excluded != cs.excluded {
                 failures.push(format!("{what} {p}: diverged {:?} vs {:?}", gs.excluded, cs.excluded));
             }
-            let rows = compare(&gs, &cs, p);
+            let rows = compare(&gs, &cs, p, attmc::campaign::settings(s).feedback);
             let set = s.estimator_set();
             for k in 0..run::N_METRICS {
                 let written = set.has_slot(run::metric_estimator(k));
@@ -277,6 +281,7 @@ fn chosen_estimators_and_the_closed_loop_on_the_gpu_match_the_reference() {
     for e in ["kf", "ekf", "smo", "ekf,smo"] {
         check(e, &scenario("thesis-case1", 300.0, e, "truth"), 32, &both);
     }
-    check("mekf in the loop", &scenario("thesis-case2", 600.0, "mekf", "mekf"), 32, &[Precision::F64]);
+    let mekf_loop = scenario("thesis-case2", 600.0, "kf,ekf,mekf,smo", "mekf");
+    check("mekf in the loop", &mekf_loop, 32, &[Precision::F64]);
     assert!(failures.is_empty(), "{failures:#?}");
 }

@@ -9,8 +9,10 @@ use attmc_reference::metrics::{HIST_BINS, LogHistogram, MetricStats, Moments};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// Version of the `state.json` / `campaign.json` format.
-pub const STATE_FORMAT: u32 = 1;
+/// Version of the `state.json` / `campaign.json` format (2: per-slot exclusion counts with the
+/// controller's, 18 metric columns, runs.csv with the chosen estimators' and `control_*`
+/// columns).
+pub const STATE_FORMAT: u32 = 2;
 /// Checkpoint directory inside an output directory, present while a campaign is unfinished.
 pub const PARTIAL_DIR: &str = ".attmc-partial";
 /// The exact statistics of a finished campaign (or shard).
@@ -231,6 +233,16 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), JobError> 
 pub fn read_state(path: &Path) -> Result<State, JobError> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| JobError::Input(format!("{}: cannot read: {e}", path.display())))?;
+    // The format first: a state of another format may not parse as this one.
+    let format = serde_json::from_str::<serde_json::Value>(&text)
+        .ok()
+        .and_then(|v| v.get("identity")?.get("format")?.as_u64());
+    if let Some(f) = format.filter(|&f| f != u64::from(STATE_FORMAT)) {
+        return Err(JobError::Input(format!(
+            "{}: format {f} (this attmc reads format {STATE_FORMAT}; finish it with the attmc that wrote it)",
+            path.display()
+        )));
+    }
     let st: State = serde_json::from_str(&text)
         .map_err(|e| JobError::Input(format!("{}: not an attmc campaign state: {e}", path.display())))?;
     if st.identity.format != STATE_FORMAT {

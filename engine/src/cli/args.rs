@@ -130,7 +130,7 @@ pub(super) struct SweepArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub(super) duration: Option<f64>,
     /// The estimators to run, a comma list of kf, ekf, mekf, smo (overrides the scenario's
-    /// estimators.run; only these are computed and written) [default: smo alone when every --param is an estimators.smo field, else the scenario's].
+    /// estimators.run; only these are computed and written) [default: smo alone (and the estimator in the loop) when every --param is an estimators.smo field and the scenario runs all four, else the scenario's].
     #[arg(long, value_name = "LIST")]
     pub(super) estimators: Option<String>,
     /// Override one scenario field, PATH=VALUE (repeatable, applied in order): PATH as in

@@ -203,7 +203,10 @@ pub(super) fn sweep(a: SweepArgs) -> Result<(), CliError> {
     }
     // A study of the SMO's gains runs the SMO alone (and the estimator in the loop, if another).
     let mut estimators = a.estimators.clone();
-    if estimators.is_none() && params.iter().all(|p| p.path.field.starts_with("estimators.smo.")) {
+    if estimators.is_none()
+        && scenario.estimator_set() == attmc_reference::bank::EstimatorSet::ALL
+        && params.iter().all(|p| p.path.field.starts_with("estimators.smo."))
+    {
         let mut list = vec!["smo"];
         if let Some(f) = scenario.control.feedback.estimator() {
             list.push(attmc_reference::bank::NAMES[f.index()]);

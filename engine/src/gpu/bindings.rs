@@ -83,7 +83,7 @@ mod tests {
     #[test]
     fn host_binding_tables_equal_naga_reflection() {
         let mut variants: Vec<Vec<&str>> = vec![attmc_shaders::FULL.to_vec()];
-        variants.extend(["kf", "ekf", "mekf", "smo"].map(|e| vec![e, "feedback_truth"]));
+        variants.extend(["kf", "ekf", "mekf", "smo"].map(|e| vec![e]));
         for stage in STAGES {
             let (_, table) = ALL
                 .iter()

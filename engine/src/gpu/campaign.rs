@@ -81,11 +81,25 @@ fn fit(gpu: &GpuContext, per: u64, o: &GpuOptions, what: &str) -> Result<u32, Ca
     Ok(n.min(u64::from(o.max_batch.max(1))) as u32)
 }
 
-/// Bytes of a campaign's largest per-instance buffer: the MEKF states, the `run` stage's
-/// workspace or the logged metrics.
+/// Bytes of a campaign's largest per-instance buffer: of the estimators run, their states (the
+/// MEKF's, with the `run` stage's workspace for its NEES, or the 7-state filters' pair), the
+/// truth's parameters and accumulators, or the logged metrics.
 pub fn largest_per_instance<R: Real>(set: &RunSettings) -> u64 {
-    let work = (RUN_WORK_REALS * std::mem::size_of::<R>()) as u64;
-    (std::mem::size_of::<MekfGpu<R>>() as u64).max(metrics_bytes_per_run::<R>(set)).max(work)
+    use attmc_reference::bank::{EKF, KF, MEKF};
+    let size = |b: usize| b as u64;
+    let e = set.estimators;
+    let mut per = metrics_bytes_per_run::<R>(set)
+        .max(size(std::mem::size_of::<super::TruthParamsGpu<R>>()))
+        .max(size(std::mem::size_of::<super::RunAccGpu<R>>()));
+    if e.has(MEKF) {
+        per = per
+            .max(size(std::mem::size_of::<MekfGpu<R>>()))
+            .max(size(RUN_WORK_REALS * std::mem::size_of::<R>()));
+    }
+    if e.has(KF) || e.has(EKF) {
+        per = per.max(size(2 * std::mem::size_of::<super::Filter7Gpu<R>>()));
+    }
+    per
 }
 
 /// Instances per batch of a campaign: `max_batch`, limited so that

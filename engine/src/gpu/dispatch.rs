@@ -25,6 +25,16 @@ pub struct TruthStepUniform {
     /// First step of the steady-state window, whose steps the pipeline stage folds into the
     /// run accumulators ([`NO_WINDOW`]: none; the truth stage ignores it).
     pub window_start: u32,
+    /// What the pipeline stage's controller is fed: 0 the truth, 1 + the estimator's index in
+    /// `attmc_reference::bank` ([`feedback_code`]; the truth stage ignores it).
+    pub feedback: u32,
+    /// Padding to the WGSL struct's size (a multiple of its 8-byte alignment).
+    pub pad: u32,
+}
+
+/// `TruthStepUniform::feedback` for the estimator in the loop (`None`: the truth).
+pub fn feedback_code(feedback: Option<usize>) -> u32 {
+    feedback.map_or(0, |f| 1 + f as u32)
 }
 
 /// `TruthStepUniform::window_start` for dispatches that accumulate nothing.
@@ -61,6 +71,8 @@ pub(crate) struct Chunk {
     pub trace: bool,
     /// First step of the steady window ([`NO_WINDOW`]: none).
     pub window_start: u32,
+    /// The estimator in the controller's loop (`None`: the truth).
+    pub feedback: Option<usize>,
 }
 
 /// Both stepping stages take their [`TruthStepUniform`] at the same binding.
@@ -84,6 +96,8 @@ pub(crate) fn dispatch_chunk(
         count: n as u32,
         trace: u32::from(c.trace),
         window_start: c.window_start,
+        feedback: feedback_code(c.feedback),
+        pad: 0,
     };
     let gpu = q.gpu();
     let ubuf = gpu.uniform("step.uniform", bytemuck::bytes_of(&u));
@@ -126,6 +140,7 @@ pub(crate) fn dispatch_steps<R: Real>(
             workgroup_size: d.workgroup_size,
             trace,
             window_start: NO_WINDOW,
+            feedback: None,
         };
         let mut entries = buffers.to_vec();
         entries.push((trace_binding, &trace_buf));

@@ -155,8 +155,10 @@ const _: () = assert!(
 );
 
 /// Which estimators a `pipeline` or `run` stage is composed with and which one feeds the
-/// controller (run.rs `RunSettings::estimators` and `feedback`): its defines select the WGSL
-/// blocks (shaders/src/lib.rs), and a batch allocates only the chosen estimators' buffers.
+/// controller (run.rs `RunSettings::estimators` and `feedback`): the estimators' names are the
+/// defines selecting the WGSL blocks (shaders/src/lib.rs), a batch allocates only their
+/// buffers, and the feedback is a uniform (`TruthStepUniform::feedback`), so that closing the
+/// loop on another estimator compiles nothing new.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Variant {
     /// The estimators run.
@@ -174,17 +176,10 @@ impl Variant {
         Self { estimators: set.estimators, feedback: set.feedback }
     }
 
-    /// The composition defines: the estimators' names and `feedback_truth` or `feedback_X`.
+    /// The composition defines: the estimators' names.
     pub fn defines(&self) -> Vec<&'static str> {
-        let mut d = self.estimators.names();
-        d.push(match self.feedback {
-            None => "feedback_truth",
-            Some(bank_ix::KF) => "feedback_kf",
-            Some(bank_ix::EKF) => "feedback_ekf",
-            Some(bank_ix::MEKF) => "feedback_mekf",
-            Some(_) => "feedback_smo",
-        });
-        d
+        assert!(self.feedback.is_none_or(|f| self.estimators.has(f)), "the estimator in the loop is not run");
+        self.estimators.names()
     }
 }
 
@@ -315,7 +310,8 @@ impl<R: Real> PipelineBatch<R> {
     ) {
         let mut entries = self.buffers();
         entries.push((bindings::pipeline::trace, &self.trace));
-        let at = Chunk { seed, run_base, step0, n_steps, workgroup_size, trace, window_start };
+        let feedback = self.variant.feedback;
+        let at = Chunk { seed, run_base, step0, n_steps, workgroup_size, trace, window_start, feedback };
         dispatch_chunk(q, pipeline, &entries, self.n, &at);
     }
 

@@ -28,7 +28,7 @@ pub struct RunUniformGpu<R> {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RunAccGpu<R> {
-    /// Σ e² of the logged window errors, rad.
+    /// Σ e² of the logged window errors, rad².
     pub sum_sq: [R; SLOTS],
     /// Logged samples in the window.
     pub n_win: [R; SLOTS],

@@ -331,7 +331,7 @@ mod tests {
                 TruthStepUniform,
                 "TruthStepUniform",
                 p,
-                [key, run_base, step0, n_steps, count, trace, window_start]
+                [key, run_base, step0, n_steps, count, trace, window_start, feedback, pad]
             );
         }
     }

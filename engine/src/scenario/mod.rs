@@ -88,12 +88,13 @@ impl Scenario {
         let de = toml::Deserializer::parse(text).map_err(|e| {
             ScenarioError::one(source_name, "", format!("TOML syntax: {}", e.to_string().trim()))
         })?;
-        let s: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
+        let mut s: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
             let field = e.path().to_string();
             let field = if field == "." { String::new() } else { field };
             let inner = e.into_inner();
             ScenarioError::one(source_name, field, inner.message().trim().to_string())
         })?;
+        s.estimators.run.sort_by_key(|e| e.index());
         s.validate(source_name)?;
         Ok(s)
     }
@@ -122,7 +123,8 @@ impl Scenario {
         toml::to_string(self).expect("a validated scenario always serialises")
     }
 
-    /// The estimators the scenario runs (`estimators.run`).
+    /// The estimators the scenario runs (`estimators.run`, kept in the bank's order KF, EKF,
+    /// MEKF, SMO however it was written, so that equal sets are equal scenarios).
     pub fn estimator_set(&self) -> attmc_reference::bank::EstimatorSet {
         let names: Vec<&str> =
             self.estimators.run.iter().map(|e| attmc_reference::bank::NAMES[e.index()]).collect();
@@ -151,6 +153,7 @@ impl Scenario {
             run.push(e);
         }
         let mut s = self.clone();
+        run.sort_by_key(|e| e.index());
         s.estimators.run = run;
         s.validate(&format!("{} with --estimators {list}", self.name))?;
         Ok(s)

@@ -21,6 +21,10 @@ struct TruthStepUniform {
     trace: u32,
     /// First step of the steady-state window (pipeline stage; u32 max: none).
     window_start: u32,
+    /// What the pipeline stage's controller is fed: 0 the truth, 1 + the estimator's index
+    /// (KF 1, EKF 2, MEKF 3, SMO 4).
+    feedback: u32,
+    pad: u32,
 }
 
 /// The truth state carried in registers through a dispatch.
