@@ -7,14 +7,15 @@
 //!
 //! ```
 //! use attmc::{Backend, Campaign, Scenario};
-//! let mut scenario = Scenario::load("thesis-case1").unwrap();
+//! let mut scenario = Scenario::load("thesis-case1").unwrap().with_estimators("ekf,smo").unwrap();
 //! scenario.duration_s = 3.0;
+//! let set = scenario.estimator_set();
 //! let mut campaign = Campaign::new(scenario, 4);
 //! campaign.backend = Backend::Cpu;
 //! let result = campaign.run(None, |_| {}).unwrap();
-//! // One headline row per estimator: KF, EKF, MEKF, SMO.
-//! let headline = attmc::headline(&result.records);
-//! assert_eq!(headline.len(), 4);
+//! // One headline row per estimator run, then the controller's (its true pointing error).
+//! let names: Vec<&str> = attmc::headline(&result.records, set).iter().map(|h| h.estimator).collect();
+//! assert_eq!(names, ["ekf", "smo", "control"]);
 //! assert_eq!(result.stats.times_s.len(), 3); // logged once a second
 //! ```
 
