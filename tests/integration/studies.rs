@@ -201,9 +201,9 @@ fn pointing(records: &[RunRecord]) -> (f64, usize) {
     (mean, records.len() - ok.len())
 }
 
-/// Thesis case 2, 32 runs × 600 s on the reference. Measured: the truth fed, 10.3″ steady
-/// pointing error; the MEKF in the loop 10.5″; the EKF 33.7″, the SMO 34.0″; the KF in the
-/// loop diverges in every run (its 3800″ error against a 10° threshold, the controller chasing
+/// Thesis case 2, 32 runs × 600 s on the reference. Measured: the truth fed, 10.30″ steady
+/// pointing error; the MEKF in the loop 10.55″ (the EKF 33.7″ and the SMO 34.0″ in 8 runs); the
+/// KF in the loop diverges in every run (its 3800″ error against a 10° threshold, the controller chasing
 /// it). The MEKF-in-the-loop pointing must stay within a factor 2 of the truth-fed one and far
 /// below the KF's.
 #[test]
