@@ -35,16 +35,12 @@ impl EstimatorSet {
     /// All four estimators (the default).
     pub const ALL: Self = Self(0b1111);
 
-    /// The set of the named estimators (`kf`, `ekf`, `mekf`, `smo`); an unknown name is
-    /// returned as the error, and an empty list is refused (`None` name).
-    pub fn from_names<S: AsRef<str>>(names: &[S]) -> Result<Self, Option<String>> {
-        let mut bits = 0u8;
-        for n in names {
-            let n = n.as_ref().trim();
-            let i = NAMES.iter().position(|m| *m == n).ok_or_else(|| Some(n.to_string()))?;
-            bits |= 1 << i;
-        }
-        if bits == 0 { Err(None) } else { Ok(Self(bits)) }
+    /// The set of the estimators with these indices (each below 4).
+    pub fn of(indices: impl IntoIterator<Item = usize>) -> Self {
+        Self(indices.into_iter().fold(0, |bits, i| {
+            assert!(i < 4, "estimator index {i}");
+            bits | 1 << i
+        }))
     }
 
     /// The set holding estimator `i` alone.

@@ -293,20 +293,7 @@ pub fn campaign_plots(dir: &Path, st: &EnsembleStats, set: EstimatorSet) -> anyh
     };
     let env = |metric: usize, unit: &str, what: &str| -> Vec<Panel> {
         set.indices()
-            .map(|e| {
-                let (mean, band, p95) = column(st, metric_index(e, metric));
-                Panel {
-                    title: format!("{} {what}", NAMES[e].to_uppercase()),
-                    x_label: "t (s)".into(),
-                    y_label: unit.into(),
-                    log_x: false,
-                    log_y: true,
-                    series: vec![
-                        Series { label: "mean, ±3σ band".into(), points: mean, band, thin: false },
-                        Series { label: "p95".into(), points: p95, band: vec![], thin: true },
-                    ],
-                }
-            })
+            .map(|e| panel(metric_index(e, metric), format!("{} {what}", NAMES[e].to_uppercase()), unit))
             .collect()
     };
     let mut att = env(0, "attitude error (arcsec)", "attitude error");
@@ -320,20 +307,7 @@ pub fn campaign_plots(dir: &Path, st: &EnsembleStats, set: EstimatorSet) -> anyh
     let base = 4 * PER_ESTIMATOR.len();
     let mis: Vec<Panel> = [2usize, 3]
         .iter()
-        .map(|&j| {
-            let (mean, band, p95) = column(st, base + j);
-            Panel {
-                title: format!("MEKF {}", MEKF_EXTRA[j]),
-                x_label: "t (s)".into(),
-                y_label: "misalignment error (arcsec)".into(),
-                log_x: false,
-                log_y: true,
-                series: vec![
-                    Series { label: "mean, ±3σ band".into(), points: mean, band, thin: false },
-                    Series { label: "p95".into(), points: p95, band: vec![], thin: true },
-                ],
-            }
-        })
+        .map(|&j| panel(base + j, format!("MEKF {}", MEKF_EXTRA[j]), "misalignment error (arcsec)"))
         .collect();
     files.extend(write_plot(dir, "misalignment", &mis, 2)?);
     Ok(files)

@@ -126,9 +126,7 @@ impl Scenario {
     /// The estimators the scenario runs (`estimators.run`, kept in the bank's order KF, EKF,
     /// MEKF, SMO however it was written, so that equal sets are equal scenarios).
     pub fn estimator_set(&self) -> attmc_reference::bank::EstimatorSet {
-        let names: Vec<&str> =
-            self.estimators.run.iter().map(|e| attmc_reference::bank::NAMES[e.index()]).collect();
-        attmc_reference::bank::EstimatorSet::from_names(&names).unwrap_or_default()
+        attmc_reference::bank::EstimatorSet::of(self.estimators.run.iter().map(|e| e.index()))
     }
 
     /// The scenario running the estimators of the comma list `list` instead (`--estimators`),
