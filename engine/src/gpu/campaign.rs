@@ -18,7 +18,7 @@ use super::bindings;
 use super::metrics::{REDUCE_BLOCK, reduce};
 use super::pipeline::{MekfGpu, PIPELINE_TRACE_WIDTH, PipelineBatch, Variant};
 use super::run_acc::{LogUniformGpu, RUN_WORK_REALS, RunUniformGpu};
-use super::{GpuContext, KernelQueue, Real};
+use super::{GpuContext, KernelQueue, PipelineRequest, Real};
 use crate::campaign::stats::{CampaignError, EnsembleStats, Instance, RunRecord, log_times, settings};
 use crate::scenario::Scenario;
 use attmc_reference::params::InstanceParams;
@@ -131,11 +131,21 @@ pub fn run_gpu_instances<R: Real>(
     let set = settings(scenario);
     let variant = Variant::of(&set);
     let defines = variant.defines();
-    let stages = Stages {
-        pipeline: gpu.pipeline_variant(&PIPELINE, R::PRECISION, o.workgroup_size, &defines)?,
-        run: gpu.pipeline_variant(&RUN, R::PRECISION, o.workgroup_size, &defines)?,
-        metrics: gpu.pipeline_wg(&METRICS, R::PRECISION, o.workgroup_size)?,
+    let request = |stage, defines| PipelineRequest {
+        stage,
+        precision: R::PRECISION,
+        workgroup_size: o.workgroup_size,
+        defines,
     };
+    let [pipeline, run, metrics]: [wgpu::ComputePipeline; 3] = gpu
+        .pipelines_variant(&[
+            request(&PIPELINE, &defines),
+            request(&RUN, &defines),
+            request(&METRICS, attmc_shaders::FULL),
+        ])?
+        .try_into()
+        .expect("three pipelines");
+    let stages = Stages { pipeline, run, metrics };
     let batch = batch_size::<R>(gpu, &set, o)? as usize;
     let mut stats = vec![EnsembleStats::new(log_times(scenario, &set)); groups];
     let mut records = Vec::with_capacity(instances.len());

@@ -102,10 +102,15 @@ pub enum GpuError {
     Readback(String),
 }
 
+/// The instance, with no debug or validation flags in any build: with `DEBUG` wgpu puts the
+/// WGSL source into the SPIR-V as debug info, for which naga's writer finds each expression's
+/// line by scanning the source from its start (quadratic in the composed source's length) and
+/// lavapipe then processes it: 18 s of the 50-s warm start of the four-estimator f32
+/// pipeline on lavapipe. `VALIDATION` asks for Vulkan's validation layers, not shipped.
 fn instance() -> wgpu::Instance {
     let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
     desc.backends = wgpu::Backends::PRIMARY;
-    desc.flags = wgpu::InstanceFlags::from_build_config().with_env();
+    desc.flags = wgpu::InstanceFlags::empty();
     wgpu::Instance::new(desc)
 }
 
@@ -160,6 +165,19 @@ pub struct GpuContext {
 /// A compiled pipeline's cache key: stage, precision, workgroup size, defines (comma-joined).
 type PipelineKey = (&'static str, attmc_shaders::Precision, u32, String);
 
+/// One pipeline to build: a stage at a precision and workgroup size, composed with `defines`.
+#[derive(Clone, Copy)]
+pub struct PipelineRequest<'a> {
+    /// The stage.
+    pub stage: &'static attmc_shaders::Stage,
+    /// Its precision.
+    pub precision: attmc_shaders::Precision,
+    /// Invocations per workgroup (the stage's `WORKGROUP_SIZE` override).
+    pub workgroup_size: u32,
+    /// The estimator variant's defines.
+    pub defines: &'a [&'a str],
+}
+
 impl GpuContext {
     /// Open the best adapter (or the one `ATTMC_ADAPTER` names), with SHADER_F64 when offered
     /// and the adapter's own limits.
@@ -206,10 +224,10 @@ impl GpuContext {
     }
 
     /// Build a compute pipeline for a stage at a precision (automatic bind-group layout), once:
-    /// later calls return the cached one (llvmpipe takes ~18 s to compile the full pipeline).
+    /// later calls return the cached one (lavapipe takes ~15 s to compile the four-estimator pipeline with a warm shader cache, minutes with a cold one).
     pub fn pipeline(
         &self,
-        stage: &attmc_shaders::Stage,
+        stage: &'static attmc_shaders::Stage,
         precision: attmc_shaders::Precision,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
         self.pipeline_wg(stage, precision, DEFAULT_WORKGROUP_SIZE)
@@ -219,7 +237,7 @@ impl GpuContext {
     /// override).
     pub fn pipeline_wg(
         &self,
-        stage: &attmc_shaders::Stage,
+        stage: &'static attmc_shaders::Stage,
         precision: attmc_shaders::Precision,
         workgroup_size: u32,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
@@ -230,42 +248,67 @@ impl GpuContext {
     /// per variant.
     pub fn pipeline_variant(
         &self,
-        stage: &attmc_shaders::Stage,
+        stage: &'static attmc_shaders::Stage,
         precision: attmc_shaders::Precision,
         workgroup_size: u32,
         defines: &[&str],
     ) -> Result<wgpu::ComputePipeline, GpuError> {
-        let key = (stage.name, precision, workgroup_size, defines.join(","));
-        if let Some(p) = self.pipelines.lock().expect("pipeline cache").get(&key) {
-            return Ok(p.clone());
-        }
-        let p = self.build_pipeline(stage, precision, workgroup_size, defines)?;
-        self.pipelines.lock().expect("pipeline cache").insert(key, p.clone());
-        Ok(p)
+        let mut built =
+            self.pipelines_variant(&[PipelineRequest { stage, precision, workgroup_size, defines }])?;
+        Ok(built.remove(0))
     }
 
-    fn build_pipeline(
+    /// Several pipelines at once, in request order: those not cached yet are composed,
+    /// validated and compiled each on its own thread (the driver's compile of one stage
+    /// overlaps the others': on lavapipe the `run` stage's 4 s hide under the `pipeline`
+    /// stage's 15 s).
+    pub fn pipelines_variant(
         &self,
-        stage: &attmc_shaders::Stage,
-        precision: attmc_shaders::Precision,
-        workgroup_size: u32,
-        defines: &[&str],
-    ) -> Result<wgpu::ComputePipeline, GpuError> {
-        if precision == attmc_shaders::Precision::F64 && !self.report.shader_f64 {
+        requests: &[PipelineRequest<'_>],
+    ) -> Result<Vec<wgpu::ComputePipeline>, GpuError> {
+        let key =
+            |r: &PipelineRequest<'_>| (r.stage.name, r.precision, r.workgroup_size, r.defines.join(","));
+        let cached =
+            |r: &PipelineRequest<'_>| self.pipelines.lock().expect("pipeline cache").get(&key(r)).cloned();
+        let mut out: Vec<Option<wgpu::ComputePipeline>> = requests.iter().map(cached).collect();
+        let missing: Vec<usize> = (0..requests.len()).filter(|&i| out[i].is_none()).collect();
+        let built: Vec<(usize, Result<wgpu::ComputePipeline, GpuError>)> = if missing.len() <= 1 {
+            missing.iter().map(|&i| (i, self.build_pipeline(&requests[i]))).collect()
+        } else {
+            std::thread::scope(|s| {
+                let handles: Vec<_> = missing
+                    .iter()
+                    .map(|&i| (i, s.spawn(move || self.build_pipeline(&requests[i]))))
+                    .collect();
+                handles.into_iter().map(|(i, h)| (i, h.join().expect("pipeline compile thread"))).collect()
+            })
+        };
+        for (i, p) in built {
+            let p = p?;
+            self.pipelines.lock().expect("pipeline cache").insert(key(&requests[i]), p.clone());
+            out[i] = Some(p);
+        }
+        Ok(out.into_iter().map(|p| p.expect("every request built or cached")).collect())
+    }
+
+    /// Compose and validate with naga (once: wgpu takes naga's module, not the WGSL again),
+    /// then compile.
+    fn build_pipeline(&self, r: &PipelineRequest<'_>) -> Result<wgpu::ComputePipeline, GpuError> {
+        if r.precision == attmc_shaders::Precision::F64 && !self.report.shader_f64 {
             return Err(GpuError::NoF64(self.report.name.clone()));
         }
-        let source = attmc_shaders::validate_with(stage, precision, defines)?.source;
+        let module = attmc_shaders::validate_with(r.stage, r.precision, r.defines)?.module;
         let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some(stage.name),
-            source: wgpu::ShaderSource::Wgsl(source.into()),
+            label: Some(r.stage.name),
+            source: wgpu::ShaderSource::Naga(std::borrow::Cow::Owned(module)),
         });
         Ok(self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some(stage.name),
+            label: Some(r.stage.name),
             layout: None,
             module: &module,
-            entry_point: Some(stage.entry),
+            entry_point: Some(r.stage.entry),
             compilation_options: wgpu::PipelineCompilationOptions {
-                constants: &[("WORKGROUP_SIZE", f64::from(workgroup_size))],
+                constants: &[("WORKGROUP_SIZE", f64::from(r.workgroup_size))],
                 ..Default::default()
             },
             cache: None,

@@ -21,7 +21,7 @@ pub use campaign::{
 };
 pub use context::{
     ADAPTER_ENV, AdapterReport, DEFAULT_WORKGROUP_SIZE, GpuContext, GpuError, INSTALL_HINT, KernelQueue,
-    LLVMPIPE_PIPELINE_MAX_STEPS, list_adapters,
+    LLVMPIPE_PIPELINE_MAX_STEPS, PipelineRequest, list_adapters,
 };
 pub use dispatch::{Dispatch, NO_WINDOW, TruthStepUniform};
 pub use metrics::{MomentsGpu, REDUCE_BLOCK, ReduceUniformGpu};
