@@ -24,7 +24,7 @@
 #import smo
 #endif
 #if mekf
-#import mekf
+#import mekf_state
 #endif
 
 /// Per-dispatch uniform of the `run` stage. Host twin: attmc::gpu::LogUniformGpu.

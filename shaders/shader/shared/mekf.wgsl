@@ -4,21 +4,9 @@
 // Every access to P is in mekf_cov.wgsl, generated with literal indices (shaders/codegen/).
 #import estimator
 #import star_tracker
+#import mekf_state
 #import mekf_cov
 
-
-/// Host twin: attmc::gpu::MekfGpu.
-struct MekfGpu {
-    initialised: real,
-    q: array<real, 4>,
-    bias: array<real, 3>,
-    scale: array<real, 3>,
-    mis: array<real, 6>,
-    lf_a: array<real, 6>,
-    lf_b: array<real, 6>,
-    w: array<real, 3>,
-    p: array<real, MEKF_P_LEN>,
-}
 
 fn mekf_mis(m: ptr<function, MekfGpu>, h: u32) -> vec3<real> {
     return vec3<real>((*m).mis[3u * h], (*m).mis[3u * h + 1u], (*m).mis[3u * h + 2u]);
@@ -44,9 +32,16 @@ fn mekf_initialise(m: ptr<function, MekfGpu>, p: TruthParamsGpu, e: EstimatorPar
     (*m).initialised = 1.0;
 }
 
-/// One head's update: residual z, H (attitude block M, identity on its misalignment and
-/// low-frequency states), R from the noise table; Joseph form as P − KHP − (KHP)ᵀ + K S Kᵀ.
-fn mekf_head_update(m: ptr<function, MekfGpu>, p: TruthParamsGpu, h: u32, q_si: vec4<real>, rate: real) {
+/// A head's residual z, the attitude block M of H (row-major) and the noise σ per axis.
+struct MekfResidual {
+    z: vec3<real>,
+    mm: array<real, 9>,
+    sigma: vec3<real>,
+}
+
+/// One head's residual: z, H (attitude block M, identity on its misalignment and
+/// low-frequency states) and R's σ from the noise table.
+fn mekf_head_residual(m: ptr<function, MekfGpu>, p: TruthParamsGpu, h: u32, q_si: vec4<real>, rate: real) -> MekfResidual {
     var corr = vec4<real>(1.0, 0.0, 0.0, 0.0);
     let cal = h < MEKF_CAL_HEADS;
     if (cal) {
@@ -54,27 +49,24 @@ fn mekf_head_update(m: ptr<function, MekfGpu>, p: TruthParamsGpu, h: u32, q_si: 
     }
     let cm = quat_mul(corr, v4(p.heads[h].q_s0b));
     let predicted = quat_mul(cm, v4((*m).q));
-    let z = quat_to_rotvec(quat_mul(q_si, quat_conj(predicted)));
+    var r: MekfResidual;
+    r.z = quat_to_rotvec(quat_mul(q_si, quat_conj(predicted)));
     // M = A(corr ⊗ mount), row-major.
-    var mm: array<real, 9>;
     for (var c = 0u; c < 3u; c = c + 1u) {
         var e = vec3<real>(0.0, 0.0, 0.0);
         e[c] = 1.0;
         let col = quat_rotate(cm, e);
-        mm[c] = col.x;
-        mm[3u + c] = col.y;
-        mm[6u + c] = col.z;
+        r.mm[c] = col.x;
+        r.mm[3u + c] = col.y;
+        r.mm[6u + c] = col.z;
     }
-    // P Hᵀ, S, K, the Joseph update and the correction K z: generated per head with literal
-    // indices (mekf_cov.wgsl).
-    let sigma = str_noise_sigma(p, h, rate);
-    var dx: array<real, 27>;
-    switch h {
-        case 0u: { dx = mekf_cov_update_h0(m, mm, sigma, z); }
-        case 1u: { dx = mekf_cov_update_h1(m, mm, sigma, z); }
-        default: { dx = mekf_cov_update_h2(m, mm, sigma, z); }
-    }
-    // Apply the correction and reset it.
+    r.sigma = str_noise_sigma(p, h, rate);
+    return r;
+}
+
+/// Apply a head's correction K z (from mekf_cov_update_h*, the Joseph form
+/// P − KHP − (KHP)ᵀ + K S Kᵀ) to the state and reset it.
+fn mekf_correct(m: ptr<function, MekfGpu>, dx: array<real, 27>) {
     let dth = vec3<real>(dx[0], dx[1], dx[2]);
     (*m).q = a4(quat_normalize(quat_mul(quat_from_rotvec(dth), v4((*m).q))));
     for (var i = 0u; i < 3u; i = i + 1u) {
@@ -118,15 +110,21 @@ fn mekf_step(m: ptr<function, MekfGpu>, p: TruthParamsGpu, e: EstimatorParamsGpu
         mekf_cov_add_q(m, sv2 * dt + su2 * dt * dt * dt / 3.0, -0.5 * su2 * dt * dt, su2 * dt, qm);
     }
     let rate = norm3(v3((*m).w));
-    // Heads 0, 1, 2 written out, each head index a literal (see truth_advance).
+    // Heads 0, 1, 2 written out, each head index a literal (see truth_advance), each calling
+    // its own generated update (P Hᵀ, S, K, Joseph and K z with literal indices): one copy of
+    // each in the kernel, where a call through a switch on the head would inline all three at
+    // each of the three sites (nine 30 000-expression bodies for the driver to fold away).
     let nh = min(u32(p.n_heads), 3u);
     if (nh > 0u && inp.has_head[0]) {
-        mekf_head_update(m, p, 0u, inp.heads[0], rate);
+        let r = mekf_head_residual(m, p, 0u, inp.heads[0], rate);
+        mekf_correct(m, mekf_cov_update_h0(m, r.mm, r.sigma, r.z));
     }
     if (nh > 1u && inp.has_head[1]) {
-        mekf_head_update(m, p, 1u, inp.heads[1], rate);
+        let r = mekf_head_residual(m, p, 1u, inp.heads[1], rate);
+        mekf_correct(m, mekf_cov_update_h1(m, r.mm, r.sigma, r.z));
     }
     if (nh > 2u && inp.has_head[2]) {
-        mekf_head_update(m, p, 2u, inp.heads[2], rate);
+        let r = mekf_head_residual(m, p, 2u, inp.heads[2], rate);
+        mekf_correct(m, mekf_cov_update_h2(m, r.mm, r.sigma, r.z));
     }
 }

@@ -1,0 +1,17 @@
+// The MEKF's state as the GPU stores it (reference: cpu-reference/src/mekf.rs `Mekf`), a
+// module of its own so that the run stage reads it without composing the covariance algebra
+// of mekf_cov.wgsl (2.8 s of naga parsing at every start).
+
+/// Host twin: attmc::gpu::MekfGpu.
+struct MekfGpu {
+    initialised: real,
+    q: array<real, 4>,
+    bias: array<real, 3>,
+    scale: array<real, 3>,
+    mis: array<real, 6>,
+    lf_a: array<real, 6>,
+    lf_b: array<real, 6>,
+    w: array<real, 3>,
+    p: array<real, MEKF_P_LEN>,
+}
+
