@@ -1,10 +1,11 @@
 //! Generator of `run_nees.wgsl`: the `run` stage's small NEES quadratic forms eᵀ A⁻¹ e (the
 //! 7-state filters' 6×6 and the MEKF's attitude 3×3) and the 7-state filters' finiteness check,
 //! written out with literal indices (llvmpipe addresses arrays indexed by a run-time value lane
-//! by lane in memory). The MEKF's 27×27 form stays a loop over a storage workspace (run.wgsl):
-//! written out it made a lavapipe campaign slower (5.3–5.8 s against 2.9–4.1 s, 256 runs ×
-//! 30 s f32) and its compile 3× longer. Twin: cpu-reference/src/run.rs (`nees7`, the attitude
-//! NEES of `metrics_at`, `RunAcc::note_finite`).
+//! by lane in memory). The MEKF's 27×27 form is the same elimination as a loop over a
+//! structure-of-arrays storage workspace (run.wgsl `run_quadratic_form`): written out it made
+//! a lavapipe campaign slower (5.3–5.8 s against 2.9–4.1 s, 256 runs × 30 s f32) and its
+//! compile 3× longer. Twin: cpu-reference/src/run.rs (`nees7`, the attitude NEES of
+//! `metrics_at`, `RunAcc::note_finite`).
 //!
 //! eᵀ A⁻¹ e of a symmetric A by elimination without pivoting on its upper triangle:
 //! A = L D Lᵀ, y = L⁻¹ e, eᵀ A⁻¹ e = Σ y_c² / d_c. The reference inverts by LU with partial

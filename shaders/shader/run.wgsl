@@ -40,6 +40,8 @@ struct LogUniformGpu {
 }
 
 /// Offsets in an instance's RUN_WORK workspace (shared constant): the matrix at 0, e, the solution.
+/// Structure of arrays: element k of instance i at work[k · count + i] (`wk`), so that the
+/// invocations of a workgroup read and write neighbouring addresses.
 
 @group(0) @binding(0) var<uniform> lu: LogUniformGpu;
 @group(0) @binding(1) var<storage, read> params: array<TruthParamsGpu>;
@@ -58,7 +60,7 @@ struct LogUniformGpu {
 /// Metric m of instance i at logged sample s: [(s · RUN_N_METRICS + m) · count + i].
 @group(0) @binding(8) var<storage, read_write> metrics: array<real>;
 #if mekf
-/// RUN_WORK reals per instance.
+/// RUN_WORK reals per instance, structure of arrays (`wk`).
 @group(0) @binding(9) var<storage, read_write> work: array<real>;
 #endif
 
@@ -95,63 +97,35 @@ fn mekf_finite(i: u32) -> bool {
     return ok;
 }
 
-/// eᵀ A⁻¹ e for the n×n matrix A at work[w …] (row-major, stride n) and e at
-/// work[w + RUN_WORK_E …], by Gaussian elimination with partial pivoting in place (the right-hand
-/// side at work[w + RUN_WORK_X …]); NaN when a pivot is exactly zero (run.rs: `try_inverse`
-/// fails). The reference inverts by LU, so the two agree to the conditioning of A times the
-/// rounding (attmc::validate OTHER_REL_*).
-fn run_quadratic_form(w: u32, n: u32, nan: real) -> real {
-    let a = w;
-    let y = w + RUN_WORK_X;
+/// Element k of instance i's workspace.
+fn wk(i: u32, k: u32) -> u32 {
+    return k * lu.count + i;
+}
+
+/// eᵀ A⁻¹ e for instance i's n×n symmetric A (upper triangle at wk(i, r · n + c), c ≥ r) and e
+/// at wk(i, RUN_WORK_E + k), by the elimination of the generated small forms (run_nees.wgsl):
+/// A = L D Lᵀ without pivoting on the upper triangle, y = L⁻¹ e (at RUN_WORK_X), eᵀ A⁻¹ e =
+/// Σ y_c² / d_c. The reference inverts by LU with partial pivoting (run.rs); both are exact in
+/// exact arithmetic for any A with non-zero leading minors (every covariance) and agree to the
+/// conditioning of A times the rounding (attmc::validate OTHER_REL_*). A zero pivot gives ±∞
+/// or NaN where the reference's failed inverse gives NaN: not finite either way. The loop
+/// bounds are uniform across invocations, so every access is to neighbouring addresses.
+fn run_quadratic_form(i: u32, n: u32) -> real {
     for (var k = 0u; k < n; k = k + 1u) {
-        work[y + k] = work[w + RUN_WORK_E + k];
+        work[wk(i, RUN_WORK_X + k)] = work[wk(i, RUN_WORK_E + k)];
     }
-    for (var c = 0u; c < n; c = c + 1u) {
-        var piv = c;
-        var best = abs(work[a + c * n + c]);
-        for (var r = c + 1u; r < n; r = r + 1u) {
-            let v = abs(work[a + r * n + c]);
-            if (v > best) {
-                best = v;
-                piv = r;
-            }
-        }
-        if (!(best > 0.0)) {
-            return nan;
-        }
-        if (piv != c) {
-            for (var k = 0u; k < n; k = k + 1u) {
-                let t = work[a + c * n + k];
-                work[a + c * n + k] = work[a + piv * n + k];
-                work[a + piv * n + k] = t;
-            }
-            let t = work[y + c];
-            work[y + c] = work[y + piv];
-            work[y + piv] = t;
-        }
-        let inv = 1.0 / work[a + c * n + c];
-        for (var r = c + 1u; r < n; r = r + 1u) {
-            let f = work[a + r * n + c] * inv;
-            if (f != 0.0) {
-                for (var k = c; k < n; k = k + 1u) {
-                    work[a + r * n + k] = work[a + r * n + k] - f * work[a + c * n + k];
-                }
-                work[y + r] = work[y + r] - f * work[y + c];
-            }
-        }
-    }
-    // Back substitution x = A⁻¹ e, x overwriting y from the bottom up; the form is e·x.
     var q: real = 0.0;
-    for (var ii = 0u; ii < n; ii = ii + 1u) {
-        let i = n - 1u - ii;
-        var s = work[y + i];
-        for (var k = i + 1u; k < n; k = k + 1u) {
-            s = s - work[a + i * n + k] * work[y + k];
+    for (var c = 0u; c < n; c = c + 1u) {
+        let inv = 1.0 / work[wk(i, c * n + c)];
+        let yc = work[wk(i, RUN_WORK_X + c)];
+        q = q + yc * yc * inv;
+        for (var r = c + 1u; r < n; r = r + 1u) {
+            let f = work[wk(i, c * n + r)] * inv;
+            for (var k = r; k < n; k = k + 1u) {
+                work[wk(i, r * n + k)] = work[wk(i, r * n + k)] - f * work[wk(i, c * n + k)];
+            }
+            work[wk(i, RUN_WORK_X + r)] = work[wk(i, RUN_WORK_X + r)] - f * yc;
         }
-        work[y + i] = s / work[a + i * n + i];
-    }
-    for (var k = 0u; k < n; k = k + 1u) {
-        q = q + work[w + RUN_WORK_E + k] * work[y + k];
     }
     return q;
 }
@@ -201,18 +175,18 @@ fn run_filter7_metrics(m: ptr<function, array<real, RUN_N_METRICS>>, c: u32, f: 
 /// error against run.rs `true_misalignment`, rotvec(q_bias ⊗ q_mis) in sensor axes, and the
 /// low-frequency oscillator error against the true (a, b) = A (sin, cos)(ω0 t + φ) (`lf_arg` =
 /// ω0 t); returns the misalignment error in arcseconds. `h` is a literal at every call.
-fn run_mekf_head_errors(i: u32, h: u32, head: HeadGpu, lf_arg: real, e: u32) -> real {
+fn run_mekf_head_errors(i: u32, h: u32, head: HeadGpu, lf_arg: real) -> real {
     let tm = quat_to_rotvec(quat_mul(v4(head.q_bias), v4(head.q_mis)));
     var dm = vec3<real>(0.0, 0.0, 0.0);
     for (var k = 0u; k < 3u; k = k + 1u) {
         dm[k] = tm[k] - mekfs[i].mis[3u * h + k];
-        work[e + 9u + 3u * h + k] = dm[k];
+        work[wk(i, RUN_WORK_E + 9u + 3u * h + k)] = dm[k];
     }
     for (var k = 0u; k < 3u; k = k + 1u) {
         let sc = sincos_real(lf_arg + head.lf_phase[k]);
         let amp = head.lf_amplitude[k];
-        work[e + MEKF_LF0 + 6u * h + k] = amp * sc.x - mekfs[i].lf_a[3u * h + k];
-        work[e + MEKF_LF0 + 6u * h + 3u + k] = amp * sc.y - mekfs[i].lf_b[3u * h + k];
+        work[wk(i, RUN_WORK_E + MEKF_LF0 + 6u * h + k)] = amp * sc.x - mekfs[i].lf_a[3u * h + k];
+        work[wk(i, RUN_WORK_E + MEKF_LF0 + 6u * h + 3u + k)] = amp * sc.y - mekfs[i].lf_b[3u * h + k];
     }
     return norm3(dm) * ARCSEC_PER_RAD;
 }
@@ -252,30 +226,30 @@ fn run_metrics(i: u32, p: TruthParamsGpu, c: TruthCarry, step: u32, nan: real) -
         let dth = quat_to_rotvec(quat_mul(c.q, quat_conj(kq)));
         let db = c.bias - v3(mekfs[i].bias);
         let dk = v3(p.scale_factor) - v3(mekfs[i].scale);
-        let w = i * RUN_WORK;
-        let e = w + RUN_WORK_E;
         for (var k = 0u; k < MEKF_N; k = k + 1u) {
-            work[e + k] = 0.0;
+            work[wk(i, RUN_WORK_E + k)] = 0.0;
         }
         for (var k = 0u; k < 3u; k = k + 1u) {
-            work[e + k] = dth[k];
-            work[e + 3u + k] = db[k];
-            work[e + 6u + k] = dk[k];
+            work[wk(i, RUN_WORK_E + k)] = dth[k];
+            work[wk(i, RUN_WORK_E + 3u + k)] = db[k];
+            work[wk(i, RUN_WORK_E + 6u + k)] = dk[k];
         }
         // The calibrated heads written out, each head index a literal: a run-time index
         // `p.heads[h]` makes naga copy the parameters into a local array that llvmpipe indexes
         // lane by lane (lavapipe f32 campaign 1.3 s with the loop, 0.35 s without).
         var mis_err = array<real, 2>(nan, nan);
         if (0u < MEKF_CAL_HEADS && 0u < u32(p.n_heads)) {
-            mis_err[0] = run_mekf_head_errors(i, 0u, p.heads[0], p.lf_omega * t, e);
+            mis_err[0] = run_mekf_head_errors(i, 0u, p.heads[0], p.lf_omega * t);
         }
         if (1u < MEKF_CAL_HEADS && 1u < u32(p.n_heads)) {
-            mis_err[1] = run_mekf_head_errors(i, 1u, p.heads[1], p.lf_omega * t, e);
+            mis_err[1] = run_mekf_head_errors(i, 1u, p.heads[1], p.lf_omega * t);
         }
-        for (var k = 0u; k < MEKF_P_LEN; k = k + 1u) {
-            work[w + k] = mekfs[i].p[k];
+        for (var r = 0u; r < MEKF_N; r = r + 1u) {
+            for (var c = r; c < MEKF_N; c = c + 1u) {
+                work[wk(i, r * MEKF_N + c)] = mekfs[i].p[r * MEKF_N + c];
+            }
         }
-        m[8] = run_quadratic_form(w, MEKF_N, nan);
+        m[8] = run_quadratic_form(i, MEKF_N);
         m[12] = norm3(db) * to_deg_h;
         m[13] = norm3(dk) * 1e6;
         m[14] = mis_err[0];

@@ -89,10 +89,13 @@ impl Campaign {
         gpu: Option<&'a GpuContext>,
         owned: &'a mut Option<GpuContext>,
     ) -> Result<Box<dyn Engine + 'a>, CampaignError> {
+        let runs = u64::from(self.runs.end.saturating_sub(self.runs.start));
+        let work = backend::Workload::of(&self.scenario, runs, self.precision);
         let (backend, gpu) = match (self.backend, gpu) {
-            (Backend::Cpu, _) | (_, Some(_)) => (self.backend, gpu),
+            (Backend::Cpu, _) => (self.backend, gpu),
+            (b, Some(g)) => (b.with(Some(g), Some(&work)), gpu),
             (b, None) => {
-                let r = b.resolve()?;
+                let r = b.resolve(&work)?;
                 *owned = r.gpu;
                 (r.backend, owned.as_ref())
             }

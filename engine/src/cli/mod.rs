@@ -7,7 +7,7 @@ mod args;
 mod run;
 mod study;
 
-use crate::backend::{Backend, Resolved};
+use crate::backend::{Backend, Resolved, Workload};
 use crate::gpu;
 use crate::scenario::{PRESETS, Scenario};
 use args::{MergeArgs, ReplayArgs, RunArgs, SweepArgs, ValidateArgs};
@@ -243,9 +243,9 @@ pub(crate) fn claim_out_dir(
 }
 
 /// Resolve a backend choice; a GPU that cannot be had is an error saying how to get one or to
-/// run on the CPU, and `auto`'s note (a software adapter passed over) goes to stderr.
-fn resolve(backend: Backend) -> Result<Resolved, CliError> {
-    let r = backend.resolve().map_err(|e| match e {
+/// run on the CPU, and `auto`'s note (why it took a software adapter or passed it over) goes to stderr.
+fn resolve(backend: Backend, work: &Workload) -> Result<Resolved, CliError> {
+    let r = backend.resolve(work).map_err(|e| match e {
         crate::campaign::CampaignError::Gpu(g) => {
             CliError::Other(anyhow::anyhow!("{g}; or run on the CPU reference with --backend cpu"))
         }

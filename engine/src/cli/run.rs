@@ -2,7 +2,7 @@
 
 use super::args::{MergeArgs, PrecisionArg, RunArgs};
 use super::{CliError, Progress, input_err, load_scenario};
-use crate::backend::Backend;
+use crate::backend::{Backend, Workload};
 use crate::campaign::Campaign;
 use std::path::Path;
 
@@ -120,7 +120,8 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
             }
             job.trace_runs = Some(given);
         }
-        let resolved = super::resolve(stored_backend)?;
+        let work = Workload::of(&job.campaign.scenario, u64::from(id.runs), job.campaign.precision);
+        let resolved = super::resolve(stored_backend, &work)?;
         (job, Some(st), resolved)
     } else {
         let runs = a.runs.unwrap_or(1);
@@ -153,10 +154,13 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
                 dir.display()
             )));
         }
-        let resolved = super::resolve(a.backend.unwrap_or(Backend::Auto))?;
+        let precision = a.precision.unwrap_or(PrecisionArg::F32).precision();
+        // The runs this shard computes.
+        let work = Workload::of(&scenario, u64::from(runs.div_ceil(shard.count.max(1))), precision);
+        let resolved = super::resolve(a.backend.unwrap_or(Backend::Auto), &work)?;
         let mut campaign = Campaign::new(scenario, runs);
         campaign.seed = seed;
-        campaign.precision = a.precision.unwrap_or(PrecisionArg::F32).precision();
+        campaign.precision = precision;
         campaign.backend = resolved.backend;
         let block = a.block_runs.unwrap_or_else(|| {
             crate::campaign::default_block_runs(resolved.backend, campaign.scenario.timing().steps)

@@ -2,7 +2,7 @@
 
 use super::args::{ReplayArgs, SweepArgs, ValidateArgs};
 use super::{CliError, Progress, input_err, io_err, load_scenario, prepare_out_dir};
-use crate::backend::Backend;
+use crate::backend::{Backend, Workload};
 use crate::campaign::Campaign;
 use crate::output::{self, AtomicFile};
 
@@ -14,8 +14,8 @@ pub(super) fn validate(a: ValidateArgs) -> Result<(), CliError> {
     for r in 0..a.runs {
         scenario.instance(a.seed, r)?;
     }
-    let resolved = super::resolve(Backend::Gpu)?;
     let precision = a.precision.precision();
+    let resolved = super::resolve(Backend::Gpu, &Workload::of(&scenario, u64::from(a.runs), precision))?;
     let mut c = Campaign::new(scenario, a.runs);
     c.seed = a.seed;
     c.precision = precision;
@@ -227,7 +227,9 @@ pub(super) fn sweep(a: SweepArgs) -> Result<(), CliError> {
     // Every point's scenario and every run's draws must be valid before any work starts.
     let plan = sw::Plan::new(scenario, params, pts, a.runs, a.seed)?;
     let _lock = super::claim_out_dir(&a.out, a.force, |_| false)?;
-    let resolved = super::resolve(a.backend)?;
+    let instance_runs = u64::from(plan.runs) * plan.points.len() as u64;
+    let resolved =
+        super::resolve(a.backend, &Workload::of(&plan.base, instance_runs, a.precision.precision()))?;
     let engine = crate::backend::engine(
         resolved.backend,
         a.precision.precision(),
