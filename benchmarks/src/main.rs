@@ -21,7 +21,7 @@ use attmc::scenario::Scenario;
 use attmc_shaders::Precision;
 use clap::Parser;
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 #[derive(Parser)]
@@ -78,17 +78,22 @@ struct Args {
     #[arg(long, default_value_t = 600.0)]
     basilisk_duration_s: f64,
     /// Runs and duration of the `studies` section's `attmc run` commands.
-    #[arg(long, default_value_t = 64)]
+    #[arg(long, default_value_t = 512)]
     studies_runs: u32,
     #[arg(long, default_value_t = 300.0)]
     studies_duration_s: f64,
-    /// Sections to run (scaling, stage, dispatch, workgroup, split, campaign, studies, peer).
+    /// Sections to run (scaling, stage, dispatch, workgroup, split, campaign, startup, studies,
+    /// peer).
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "scaling,stage,dispatch,workgroup,split,campaign,studies,peer"
+        default_value = "scaling,stage,dispatch,workgroup,split,campaign,startup,studies,peer"
     )]
     sections: Vec<String>,
+    /// Also time the `startup` section's commands with an empty Mesa shader cache (minutes
+    /// per estimator set holding the MEKF on lavapipe).
+    #[arg(long)]
+    cold: bool,
     /// Do not open a GPU adapter.
     #[arg(long)]
     no_gpu: bool,
@@ -470,6 +475,65 @@ fn main() -> anyhow::Result<()> {
         }
     }
 
+    // Start-up: what `attmc run --backend gpu` takes for a campaign too small to matter (8 runs
+    // × 2 s), per estimator set: warm (the set run once before, untimed, so Mesa's shader
+    // cache holds its kernels) and, with --cold, with an empty cache directory.
+    if on("startup") && gpu.is_some() {
+        let exe = std::env::current_exe()?.with_file_name("attmc");
+        let steps = (2.0 / sc.dt_s).round() as u64;
+        for list in ["kf,ekf,mekf,smo", "kf,ekf,smo", "ekf", "smo", "mekf"] {
+            let run = |cache: Option<&Path>| -> anyhow::Result<Option<f64>> {
+                let dir = tempfile::tempdir()?;
+                let mut cmd = std::process::Command::new(&exe);
+                cmd.args(["run", "--backend", "gpu", "--quiet", "--trace-runs", "", "--runs", "8"])
+                    .args(["--duration", "2", "--estimators", list, "--out"])
+                    .arg(dir.path().join("out"));
+                if let Some(c) = cache {
+                    cmd.env("MESA_SHADER_CACHE_DIR", c);
+                }
+                let t0 = Instant::now();
+                let status = cmd.status();
+                let secs = t0.elapsed().as_secs_f64();
+                Ok(match status {
+                    Ok(s) if s.success() => Some(secs),
+                    Ok(s) => {
+                        println!("startup {list}: attmc exited with {s}");
+                        None
+                    }
+                    Err(e) => {
+                        println!(
+                            "startup: not measured ({}: {e}; cargo build the attmc binary)",
+                            exe.display()
+                        );
+                        None
+                    }
+                })
+            };
+            let mut cases = vec![];
+            if a.cold {
+                let empty = tempfile::tempdir()?;
+                cases.push(("cold", run(Some(empty.path()))?));
+            }
+            run(None)?;
+            cases.push(("warm", run(None)?));
+            for (how, secs) in cases {
+                if let Some(secs) = secs {
+                    o.add(
+                        "startup",
+                        &format!("attmc run --estimators {} ({how} cache)", list.replace(',', "+")),
+                        "attmc-gpu",
+                        "f32",
+                        0,
+                        (0, 0),
+                        (8, steps, secs),
+                        0,
+                        format!("wall time of the command, 8 runs × 2 s, Mesa's shader cache {how}"),
+                    );
+                }
+            }
+        }
+    }
+
     // Studies: the `attmc run` command's wall time (start-up, compilation and writing included)
     // with all four estimators, the SMO alone and the EKF alone; the GPU kernel's size and its
     // first compile per estimator set.
@@ -645,6 +709,46 @@ fn ratios(o: &Out) -> Vec<String> {
             g.instance_steps_per_s,
             g.instance_steps_per_s / 1e9
         ));
+    }
+    // What the user waits for: the attmc command, CPU against GPU f32, per estimator set.
+    for list in ["kf+ekf+mekf+smo", "smo", "ekf"] {
+        let w = format!("attmc run --estimators {list}");
+        if let (Some(c), Some(g)) =
+            (o.best("studies", &w, "attmc-cpu", "f64"), o.best("studies", &w, "attmc-gpu", "f32"))
+        {
+            lines.push(format!(
+                "{w} ({} runs × {} steps), wall time CPU / GPU f32: {:.2}× ({:.1} s / {:.1} s)",
+                c.instances,
+                c.steps,
+                c.seconds / g.seconds,
+                c.seconds,
+                g.seconds
+            ));
+        }
+    }
+    for r in o.rows.iter().filter(|r| r.section == "startup") {
+        lines.push(format!("{}: {:.2} s", r.workload, r.seconds));
+    }
+    // The campaign path against the kernel at the nearest N.
+    if let Some(c) = o.best("campaign", "Campaign::run", "campaign:", "f32") {
+        let kernel = o
+            .rows
+            .iter()
+            .filter(|r| {
+                r.section == "scaling"
+                    && r.workload == "pipeline"
+                    && r.backend.starts_with("gpu:")
+                    && r.precision == "f32"
+            })
+            .min_by_key(|r| r.instances.abs_diff(c.instances));
+        if let Some(k) = kernel {
+            lines.push(format!(
+                "Campaign::run GPU f32 ({} runs) / pipeline kernel f32 (N = {}): {:.2}",
+                c.instances,
+                k.instances,
+                c.instance_steps_per_s / k.instance_steps_per_s
+            ));
+        }
     }
     let mekf_ref = rate(o.best("stage", "mekf", "reference-1-thread", "f64"));
     let numpy = rate(o.best("peer", "mekf", "numpy", "f64"));
