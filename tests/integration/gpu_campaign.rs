@@ -181,3 +181,27 @@ fn a_poisoned_instance_is_excluded_and_touches_nothing_else() {
         }
     }
 }
+
+/// `auto` with the adapter at hand: a hardware adapter is always taken; a software one only
+/// for an f32 campaign above the measured break-even (attmc::backend::Workload), never in f64.
+/// Nothing is dispatched: only the engine chosen is checked.
+#[test]
+fn gpu_auto_takes_a_software_adapter_only_for_a_large_f32_campaign() {
+    let Some(gpu) = gpu_or_skip("gpu_auto_takes_a_software_adapter_only_for_a_large_f32_campaign") else {
+        return;
+    };
+    let chosen = |runs: u32, precision: Precision| {
+        let mut c = attmc::Campaign::new(scenario("thesis-case1", 3600.0), runs);
+        c.backend = attmc::Backend::Auto;
+        c.precision = precision;
+        let mut owned = None;
+        c.engine(Some(gpu), &mut owned).unwrap().backend()
+    };
+    let software = gpu.report.is_software();
+    let small = if software { attmc::Backend::Cpu } else { attmc::Backend::Gpu };
+    assert_eq!(chosen(1, Precision::F32), small);
+    assert_eq!(chosen(1, Precision::F64), small);
+    // 100 000 runs × 36 000 steps: 3.6e9 instance-steps, above the break-even on up to ~300 cores.
+    assert_eq!(chosen(100_000, Precision::F32), attmc::Backend::Gpu);
+    assert_eq!(chosen(100_000, Precision::F64), small);
+}

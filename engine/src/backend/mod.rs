@@ -156,7 +156,9 @@ impl Backend {
                     let (n, m) = (work.instance_steps as f64, work.software_break_even());
                     if Backend::Auto.with(Some(&g), Some(work)) == Backend::Gpu {
                         let note = format!(
-                            "only a software adapter ({}) is present; running on it: {n:.2e} instance-steps,                              above the {m:.2e} from which it beats the CPU reference here even when the                              driver first compiles the kernels (minutes; --backend cpu forces the CPU)",
+                            "only a software adapter ({}) is present; running on it: {n:.2e} instance-steps, \
+                             above the {m:.2e} from which it beats the CPU reference here even when the \
+                             driver first compiles the kernels (minutes; --backend cpu forces the CPU)",
                             g.report.name
                         );
                         Resolved { backend: Backend::Gpu, gpu: Some(g), note: Some(note) }
@@ -169,7 +171,8 @@ impl Backend {
                             "the adapter is not faster in f64".to_string()
                         };
                         let note = format!(
-                            "only a software adapter ({}) is present; running on the CPU reference: {why}                              (--backend gpu forces the adapter)",
+                            "only a software adapter ({}) is present; running on the CPU reference: {why} \
+                             (--backend gpu forces the adapter)",
                             g.report.name
                         );
                         Resolved { backend: Backend::Cpu, gpu: None, note: Some(note) }
