@@ -298,10 +298,20 @@ impl GpuContext {
             return Err(GpuError::NoF64(self.report.name.clone()));
         }
         let module = attmc_shaders::validate_with(r.stage, r.precision, r.defines)?.module;
-        let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        let desc = wgpu::ShaderModuleDescriptor {
             label: Some(r.stage.name),
             source: wgpu::ShaderSource::Naga(std::borrow::Cow::Owned(module)),
-        });
+        };
+        // SAFETY: the one check left out is wgpu's loop bounding (a counter in every loop that
+        // breaks it after 2⁶⁴ iterations, so that an untrusted shader cannot hang the device).
+        // Every loop of attmc's stages ends after a bounded count: counted loops up to a
+        // uniform's step count, a constant or an instance count, the metrics stage's binary
+        // search over the histogram edges, mathfn's halving exponent; buffer bounds checks
+        // stay on. Without the counters
+        // lavapipe builds the four-estimator f32 pipeline in 12.2 s instead of 16.4 s.
+        let checks =
+            wgpu::ShaderRuntimeChecks { force_loop_bounding: false, ..wgpu::ShaderRuntimeChecks::checked() };
+        let module = unsafe { self.device.create_shader_module_trusted(desc, checks) };
         Ok(self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(r.stage.name),
             layout: None,
