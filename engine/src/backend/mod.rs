@@ -47,17 +47,17 @@ pub struct SoftwareGpuCost {
     pub gpu_per_core: f64,
 }
 
-/// A campaign with the MEKF (all four estimators measured): cold start 227 s; 512 runs ×
-/// 300 s took 51.2 s on the CPU (3.0e4 instance-steps/s on 2 cores) and 40.1 s on lavapipe, of
-/// which 21.5 s warm start (8.3e4/s after it).
+/// A campaign with the MEKF (all four estimators measured): cold start 206 s; 512 runs ×
+/// 300 s took 53.6 s on the CPU (2.87e4 instance-steps/s on 2 cores) and 36.2 s on lavapipe, of
+/// which 15.9 s warm start (7.55e4/s after it).
 pub const SOFTWARE_GPU_WITH_MEKF: SoftwareGpuCost =
-    SoftwareGpuCost { cold_start_s: 227.0, cpu_per_core: 1.50e4, gpu_per_core: 4.13e4 };
+    SoftwareGpuCost { cold_start_s: 206.0, cpu_per_core: 1.433e4, gpu_per_core: 3.774e4 };
 
-/// A campaign without the MEKF (KF, EKF and SMO measured): cold start 31 s; 512 runs × 300 s
-/// took 15.0 s on the CPU (1.03e5/s on 2 cores) and 12.1 s on lavapipe, of which 7.4 s warm
-/// start (3.3e5/s after it).
+/// A campaign without the MEKF (KF, EKF and SMO measured): cold start 26.6 s; 512 runs × 300 s
+/// took 13.3 s on the CPU (1.15e5/s on 2 cores) and 8.97 s on lavapipe, of which 4.6 s warm
+/// start (3.51e5/s after it).
 pub const SOFTWARE_GPU_WITHOUT_MEKF: SoftwareGpuCost =
-    SoftwareGpuCost { cold_start_s: 31.0, cpu_per_core: 5.15e4, gpu_per_core: 1.63e5 };
+    SoftwareGpuCost { cold_start_s: 26.6, cpu_per_core: 5.77e4, gpu_per_core: 1.757e5 };
 
 impl SoftwareGpuCost {
     /// Instance-steps above which the adapter with a cold cache finishes first on `cores`
@@ -267,7 +267,7 @@ mod tests {
     fn software_break_even_is_the_cold_start_over_the_time_saved() {
         let c = SOFTWARE_GPU_WITH_MEKF;
         let two = c.break_even_instance_steps(2);
-        let expect = 227.0 / (1.0 / 3.0e4 - 1.0 / 8.26e4);
+        let expect = 206.0 / (1.0 / 2.866e4 - 1.0 / 7.548e4);
         assert!((two / expect - 1.0).abs() < 1e-3, "{two:e} against {expect:e}");
         assert!((c.break_even_instance_steps(4) / two - 2.0).abs() < 1e-12);
         // Without the MEKF the kernels compile in seconds: a smaller campaign already wins.
