@@ -154,7 +154,7 @@ impl Backend {
                 }
                 Ok(g) => {
                     let (n, m) = (work.instance_steps as f64, work.software_break_even());
-                    if Backend::Auto.with(Some(&g), Some(work)) == Backend::Gpu {
+                    if work.software_gpu_wins() {
                         let note = format!(
                             "only a software adapter ({}) is present; running on it: {n:.2e} instance-steps, \
                              above the {m:.2e} from which it beats the CPU reference here even when the \

@@ -89,8 +89,7 @@ impl Campaign {
         gpu: Option<&'a GpuContext>,
         owned: &'a mut Option<GpuContext>,
     ) -> Result<Box<dyn Engine + 'a>, CampaignError> {
-        let runs = u64::from(self.runs.end.saturating_sub(self.runs.start));
-        let work = backend::Workload::of(&self.scenario, runs, self.precision);
+        let work = backend::Workload::of(&self.scenario, self.runs.len() as u64, self.precision);
         let (backend, gpu) = match (self.backend, gpu) {
             (Backend::Cpu, _) => (self.backend, gpu),
             (b, Some(g)) => (b.with(Some(g), Some(&work)), gpu),

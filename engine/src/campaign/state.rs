@@ -55,10 +55,7 @@ impl Identity {
 
     /// Run indices of shard `i` of `n`: [i N / n, (i + 1) N / n).
     pub fn shard_range(&self, shard: Shard) -> std::ops::Range<u32> {
-        let n = u64::from(self.runs);
-        let lo = n * u64::from(shard.index) / u64::from(shard.count);
-        let hi = n * u64::from(shard.index + 1) / u64::from(shard.count);
-        lo as u32..hi as u32
+        shard.range(self.runs)
     }
 }
 
@@ -76,6 +73,14 @@ impl Shard {
     pub const WHOLE: Shard = Shard { index: 0, count: 1 };
 
     /// Parse `i/n` (0 ≤ i < n).
+    /// This shard's runs of a campaign of `runs`.
+    pub fn range(self, runs: u32) -> std::ops::Range<u32> {
+        let n = u64::from(runs);
+        let lo = n * u64::from(self.index) / u64::from(self.count);
+        let hi = n * u64::from(self.index + 1) / u64::from(self.count);
+        lo as u32..hi as u32
+    }
+
     pub fn parse(text: &str) -> Result<Shard, String> {
         let bad = || format!("--shard `{text}`: expected i/n with 0 <= i < n, e.g. 0/4");
         let (i, n) = text.split_once('/').ok_or_else(bad)?;

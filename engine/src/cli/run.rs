@@ -120,7 +120,8 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
             }
             job.trace_runs = Some(given);
         }
-        let work = Workload::of(&job.campaign.scenario, u64::from(id.runs), job.campaign.precision);
+        let work =
+            Workload::of(&job.campaign.scenario, job.campaign.runs.len() as u64, job.campaign.precision);
         let resolved = super::resolve(stored_backend, &work)?;
         (job, Some(st), resolved)
     } else {
@@ -155,8 +156,7 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
             )));
         }
         let precision = a.precision.unwrap_or(PrecisionArg::F32).precision();
-        // The runs this shard computes.
-        let work = Workload::of(&scenario, u64::from(runs.div_ceil(shard.count.max(1))), precision);
+        let work = Workload::of(&scenario, shard.range(runs).len() as u64, precision);
         let resolved = super::resolve(a.backend.unwrap_or(Backend::Auto), &work)?;
         let mut campaign = Campaign::new(scenario, runs);
         campaign.seed = seed;
