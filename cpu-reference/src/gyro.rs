@@ -1,14 +1,23 @@
 //! Rate-integrating gyro triad (SPEC §3, eq 3.63–3.66). Twin: `shaders/shader/shared/gyro.wgsl`.
 
 use crate::params::GyroParams;
-use crate::quaternion::Quat;
+use crate::quaternion::{Quat, relative_rotation};
 use crate::rng::StreamCtx;
 use nalgebra::Vector3;
 
 /// Mean body rate over a sample interval from the attitude change the truth integrator made:
-/// ω̄ = rotvec(q_BI(t_k+1) ⊗ q_BI(t_k)⁻¹) / Δt, what a rate-integrating gyro reports (SPEC §3).
-pub fn mean_rate(q_bi_now: &Quat, q_bi_prev: &Quat, interval_s: f64) -> Vector3<f64> {
-    q_bi_now.mul(&q_bi_prev.conj()).to_rotvec() / interval_s
+/// ω̄ = rotvec(q_BI(t_k+1) ⊗ q_BI(t_k)⁻¹) / Δt, what a rate-integrating gyro reports (SPEC §3),
+/// the rotation taken from the difference of the two compensated attitudes
+/// ([`relative_rotation`]): in f32 the plain product's ulp-sized error is 3e-7 rad/s during a
+/// slew, a third of the ARW's 1σ per sample.
+pub fn mean_rate(
+    q_now: &Quat,
+    q_now_lo: &Quat,
+    q_prev: &Quat,
+    q_prev_lo: &Quat,
+    interval_s: f64,
+) -> Vector3<f64> {
+    relative_rotation(q_now, q_now_lo, q_prev, q_prev_lo).to_rotvec() / interval_s
 }
 
 /// One gyro sample (eq 3.64–3.66 with SPEC §3's corrections), drawing 6 normals from the gyro

@@ -130,6 +130,15 @@ fn sincos_quadrant(r: f64, q: i32) -> (f64, f64) {
     }
 }
 
+/// `(a + b, e)` with `a + b = s + e` exactly (Knuth's TwoSum, six additions, any magnitudes):
+/// the rounding error of a sum, for compensated accumulation (SPEC §8). Twin: `two_sum4` in
+/// mathfn.wgsl, which multiplies by a run-time 1.0 so that no shader compiler folds it.
+pub fn two_sum(a: f64, b: f64) -> (f64, f64) {
+    let s = a + b;
+    let bb = s - a;
+    (s, (a - (s - bb)) + (b - bb))
+}
+
 /// (sin x, cos x) for |x| ≤ 200 rad (orbit phases, low-frequency sinusoids), SPEC §8.
 ///
 /// Cody–Waite reduction by π/2 in three parts (each k·part exact for the stated range in f32),

@@ -9,7 +9,9 @@
 //! slow error, treated as white, made the filter overconfident: ensemble NEES of the 15 other
 //! states 130–340 instead of 15 (case 2, 24 runs); with them it is consistent. The gyro is the propagation model:
 //! ω̂ = (ω_m − β̂) ⊘ (1 + k̂), q̂ ← δq(ω̂ Δt) ⊗ q̂, with the sample taken as the mean rate over the
-//! step (SPEC §3). δθ̇ = −[ω̂×] δθ − δβ − diag(ω̂) δk − η_v, δβ̇ = η_u.
+//! step (SPEC §3); every composition of q̂ (propagation and correction) is compensated, the
+//! attitude held as a pair of quaternions, so that f32 keeps it to the precision of the small
+//! rotations, not of a unit quaternion's components. δθ̇ = −[ω̂×] δθ − δβ − diag(ω̂) δk − η_v, δβ̇ = η_u.
 //! Each head gives a 3-component update: z = rotvec(q_SI,m ⊗ (δq(m̂_h) ⊗ q_S0←B ⊗ q̂_BI)⁻¹)
 //! ≈ A(q_S0←B) δθ + δm_h + δa_h + noise, with R from the rate-dependent noise table; the
 //! misalignment states may carry a random walk (default 0). The covariance update is the
@@ -19,7 +21,7 @@
 use crate::constants::MAX_HEADS;
 use crate::estimator::{StepInputs, all_finite, body_attitude};
 use crate::params::InstanceParams;
-use crate::quaternion::{Quat, skew};
+use crate::quaternion::{Quat, ZERO, relative_rotation, rotate_compensated, skew};
 use crate::star_tracker;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
@@ -39,8 +41,10 @@ pub type VN = SVector<f64, N>;
 pub struct Mekf {
     /// Whether it has been initialised (at the first star-tracker measurement).
     pub initialised: bool,
-    /// q̂_BI.
+    /// q̂_BI: the high part of the attitude, q̂ = q + q_lo ([`crate::quaternion::rotate_compensated`]).
     pub q: Quat,
+    /// The attitude's low part: the rounding the compositions of `q` left, below half an ulp of it.
+    pub q_lo: Quat,
     /// Gyro bias estimate, rad/s.
     pub bias: Vector3<f64>,
     /// Scale-factor estimate.
@@ -60,6 +64,7 @@ impl Default for Mekf {
         Self {
             initialised: false,
             q: Quat::IDENTITY,
+            q_lo: Quat([0.0; 4]),
             bias: Vector3::zeros(),
             scale: Vector3::zeros(),
             mis: [Vector3::zeros(); CALIBRATED_HEADS],
@@ -86,6 +91,7 @@ impl Mekf {
         };
         let t = &p.estimators.mekf;
         self.q = body_attitude(p, h, &inputs.heads[h].unwrap()).normalized();
+        self.q_lo = Quat([0.0; 4]);
         self.p = MN::zeros();
         for i in 0..3 {
             self.p[(i, i)] = t.p0_attitude_rad * t.p0_attitude_rad;
@@ -239,7 +245,7 @@ pub fn predicted_head(p: &InstanceParams, m: &Mekf, h: usize) -> Quat {
 /// Apply an error-state correction and reset it.
 fn apply(m: &mut Mekf, dx: &VN) {
     let dth = Vector3::new(dx[0], dx[1], dx[2]);
-    m.q = Quat::from_rotvec(&dth).mul(&m.q).normalized();
+    rotate_compensated(&mut m.q, &mut m.q_lo, &dth);
     m.bias += Vector3::new(dx[3], dx[4], dx[5]);
     m.scale += Vector3::new(dx[6], dx[7], dx[8]);
     for hh in 0..CALIBRATED_HEADS {
@@ -258,7 +264,7 @@ pub fn head_update_terms(
     q_si: &Quat,
     rate_rad_s: f64,
 ) -> (Vector3<f64>, SMatrix<f64, 3, N>, Matrix3<f64>) {
-    let z = q_si.mul(&predicted_head(p, m, h).conj()).to_rotvec();
+    let z = relative_rotation(q_si, &ZERO, &predicted_head(p, m, h), &ZERO).to_rotvec();
     let mut hm = SMatrix::<f64, 3, N>::zeros();
     let mount = p.star_tracker.heads[h].q_s0b;
     hm.fixed_view_mut::<3, 3>(0, 0).copy_from(&head_correction(m, h).mul(&mount).to_matrix());
@@ -282,7 +288,7 @@ pub fn step(p: &InstanceParams, m: &mut Mekf, inputs: &StepInputs) {
     if let Some(w_m) = inputs.gyro {
         let w = (w_m - m.bias).component_div(&(Vector3::repeat(1.0) + m.scale));
         m.w = w;
-        m.q = Quat::from_rotvec(&(w * dt)).mul(&m.q).normalized();
+        rotate_compensated(&mut m.q, &mut m.q_lo, &(w * dt));
         let (s, c) = crate::mathfn::sincos(p.star_tracker.lf_omega_rad_s * dt);
         for lf in m.lf.iter_mut() {
             *lf = (lf.0 * c + lf.1 * s, lf.1 * c - lf.0 * s);

@@ -115,14 +115,77 @@ impl Quat {
 
     /// Rotation angle between two attitudes, `2 atan2(|v|, |q0|)` of `self ⊗ other⁻¹`, rad.
     pub fn angle_to(&self, other: &Quat) -> f64 {
-        let d = self.mul(&other.conj()).canonical();
-        2.0 * mathfn::atan2_pos(d.vector().norm(), d.scalar())
+        relative_rotation(self, &ZERO, other, &ZERO).angle()
+    }
+
+    /// The rotation angle `2 atan2(|v|, q0)` of a quaternion with q0 ≥ 0, rad.
+    pub fn angle(&self) -> f64 {
+        2.0 * mathfn::atan2_pos(self.vector().norm(), self.scalar())
     }
 
     /// Componentwise a·self + b·other (RK4 stage combination).
     pub fn axpy(&self, a: f64, other: &Quat, b: f64) -> Quat {
         Quat(std::array::from_fn(|i| a * self.0[i] + b * other.0[i]))
     }
+}
+
+/// Zero: the low part of an attitude held as one quaternion.
+pub const ZERO: Quat = Quat([0.0; 4]);
+
+/// (a + a_lo) ⊗ (b + b_lo)⁻¹ in the q0 ≥ 0 hemisphere, for nearby attitudes a and b (an
+/// estimate and the truth, a measurement and its prediction, two gyro samples), each given as a
+/// compensated pair (low part [`ZERO`] for a plain quaternion). Its vector part is taken from
+/// the difference, vec(a ⊗ b⁻¹) = vec((a − b) ⊗ b⁻¹) (vec(b ⊗ b⁻¹) = 0 for any b), and a − b of
+/// nearby quaternions is exact in floating point, so a small rotation keeps its relative
+/// precision instead of an ulp of a unit quaternion's components (6e-8 rad in f32: as large as
+/// the gyro's ARW over a 0.1-s sample, 0.6 % of an MEKF's 2″ error). The scalar part is |a·b|
+/// (it only needs its relative precision). Twin: `quat_relative` in quaternion.wgsl.
+pub fn relative_rotation(a: &Quat, a_lo: &Quat, b: &Quat, b_lo: &Quat) -> Quat {
+    let (x, y) = (&a.0, &b.0);
+    let s = x[0] * y[0] + x[1] * y[1] + x[2] * y[2] + x[3] * y[3];
+    let sign = if s < 0.0 { -1.0 } else { 1.0 };
+    let d = Quat(std::array::from_fn(|i| (sign * x[i] - y[i]) + (sign * a_lo.0[i] - b_lo.0[i])));
+    Quat::from_parts(s.abs(), d.mul(&b.conj()).vector())
+}
+
+/// (hi, lo) ← hi + lo + δ for a small increment δ, the attitude held as the unevaluated sum of
+/// two quaternions (`lo` below half an ulp of `hi`), added per component by TwoSum
+/// ([`mathfn::two_sum`]) so that the rounding of `hi` is kept in `lo` instead of walking the
+/// attitude. The norm is held at 1 by adding −½(|q|² − 1) q, a radial term that rotates
+/// nothing however coarsely |q|² is rounded. Used for the truth's RK4 step and the MEKF's
+/// compositions ([`rotate_compensated`]). Twin: `quat_add_compensated` in quaternion.wgsl.
+pub fn add_compensated(hi: &mut Quat, lo: &mut Quat, delta: &Quat) {
+    let (h, l) = (hi.0, lo.0);
+    let n2 = (h[0] * h[0] + h[1] * h[1] + h[2] * h[2] + h[3] * h[3] - 1.0)
+        + 2.0 * (h[0] * l[0] + h[1] * l[1] + h[2] * l[2] + h[3] * l[3]);
+    let radial = -0.5 * n2;
+    for i in 0..4 {
+        let (s, e) = mathfn::two_sum(h[i], l[i] + (delta.0[i] + radial * h[i]));
+        hi.0[i] = s;
+        lo.0[i] = e;
+    }
+}
+
+/// δq(φ) ⊗ (hi + lo) for a small rotation φ, the attitude a compensated pair: written as q + Δ
+/// with Δ = [c−1; s u] ⊗ q (c − 1 = −2 sin²(|φ|/4), so it keeps its relative precision) and
+/// added by [`add_compensated`], the composition loses nothing to the rounding of `hi`. In f32
+/// that rounding walk is what moved the MEKF's ensemble statistics by 4–15 % from f64 (a
+/// 1e-7-rad correction is below half an ulp of a component of 0.5); with this form they agree
+/// to a few 1e-3 (docs/validation.md). Twin: `quat_rotate_compensated` in quaternion.wgsl.
+pub fn rotate_compensated(hi: &mut Quat, lo: &mut Quat, phi: &Vector3<f64>) {
+    let a = phi.norm();
+    let (sv, cm1) = if a == 0.0 {
+        (Vector3::zeros(), 0.0)
+    } else {
+        let (s4, c4) = mathfn::sincos(0.25 * a);
+        (phi * (2.0 * s4 * c4 / a), -2.0 * s4 * s4)
+    };
+    let delta = |q: &Quat| {
+        let (q0, w) = (q.scalar(), q.vector());
+        Quat::from_parts(cm1 * q0 - sv.dot(&w), w * cm1 + sv * q0 - sv.cross(&w))
+    };
+    let (dh, dl) = (delta(hi), delta(lo));
+    add_compensated(hi, lo, &Quat(std::array::from_fn(|i| dh.0[i] + dl.0[i])));
 }
 
 #[cfg(test)]
@@ -133,6 +196,46 @@ mod tests {
 
     /// Identities below hold to rounding: a few ulps of unit-sized quantities.
     const ALGEBRA_EPS: f64 = 1e-14;
+
+    /// The compensated composition equals δq(φ) ⊗ q to the rounding of the plain product
+    /// (a few ulps of unit-sized components).
+    const PAIR_EPS: f64 = 1e-15;
+
+    proptest! {
+        #[test]
+        fn relative_rotation_is_the_canonical_product(a in unit_quat(), b in unit_quat()) {
+            let want = a.mul(&b.conj()).canonical();
+            let got = relative_rotation(&a, &ZERO, &b, &ZERO);
+            prop_assert!((0..4).all(|i| (got.0[i] - want.0[i]).abs() < ALGEBRA_EPS), "{got:?} {want:?}");
+        }
+
+        #[test]
+        fn compensated_rotation_is_the_product(q in unit_quat(), phi in rotvec(0.1)) {
+            let want = Quat::from_rotvec(&phi).mul(&q);
+            let (mut hi, mut lo) = (q, ZERO);
+            rotate_compensated(&mut hi, &mut lo, &phi);
+            prop_assert!((0..4).all(|i| (hi.0[i] + lo.0[i] - want.0[i]).abs() < PAIR_EPS), "{hi:?} {want:?}");
+            prop_assert!((0..4).all(|i| lo.0[i].abs() <= 0.5 * f64::EPSILON * hi.0[i].abs().max(f64::MIN_POSITIVE) + 1e-300));
+        }
+    }
+
+    /// Rotations far below an ulp of the components: 10⁵ steps of 1e-17 rad about z. Composed
+    /// as plain quaternions each is rounded away (the attitude does not move); as a compensated
+    /// pair their sum, 1e-12 rad, is kept to the precision of the steps.
+    #[test]
+    fn compensated_composition_keeps_rotations_below_an_ulp() {
+        let q0 = Quat([0.5, 0.5, 0.5, 0.5]);
+        let step = Vector3::new(0.0, 0.0, 1e-17);
+        let (mut hi, mut lo, mut plain) = (q0, ZERO, q0);
+        for _ in 0..100_000 {
+            rotate_compensated(&mut hi, &mut lo, &step);
+            plain = Quat::from_rotvec(&step).mul(&plain).normalized();
+        }
+        let total = relative_rotation(&hi, &lo, &q0, &ZERO).to_rotvec();
+        // Measured: 2.0e-16 relative on z, exactly 0 on x and y.
+        assert!((total.z - 1e-12).abs() < 1e-12 * 1e-15 && total.xy().norm() == 0.0, "{total}");
+        assert_eq!(relative_rotation(&plain, &ZERO, &q0, &ZERO).to_rotvec().norm(), 0.0);
+    }
 
     proptest! {
         #[test]

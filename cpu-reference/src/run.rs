@@ -10,7 +10,7 @@ use crate::estimator::{StepInputs, match_hemisphere};
 use crate::lvlh;
 use crate::mekf::CALIBRATED_HEADS;
 use crate::params::InstanceParams;
-use crate::quaternion::Quat;
+use crate::quaternion::{Quat, ZERO, relative_rotation};
 use crate::truth::{self, RunStreams, TruthState};
 use nalgebra::{SMatrix, SVector, Vector3};
 
@@ -162,9 +162,12 @@ pub fn metrics_at(p: &InstanceParams, s: &TruthState, b: &Bank, set: EstimatorSe
     }
     let k = &b.mekf;
     if set.has(MEKF) && k.initialised {
-        m[metric_index(MEKF, 0)] = k.q.angle_to(&s.q_bi) * ARCSEC_PER_RAD;
+        // The estimate is the pair q + q_lo; δθ from the difference (quaternion::relative_rotation).
+        let rel = relative_rotation(&k.q, &k.q_lo, &s.q_bi, &s.q_bi_lo);
+        m[metric_index(MEKF, 0)] = rel.angle() * ARCSEC_PER_RAD;
         m[metric_index(MEKF, 1)] = (k.w - s.w_bi).norm() * to_deg_h;
-        let dth = s.q_bi.mul(&k.q.conj()).to_rotvec();
+        // δθ = rotvec(q ⊗ q̂⁻¹) = −rotvec(q̂ ⊗ q⁻¹).
+        let dth = -rel.to_rotvec();
         let db = s.gyro_bias - k.bias;
         let dk = p.gyro.scale_factor - k.scale;
         let mut e = SVector::<f64, { crate::mekf::N }>::zeros();
@@ -304,7 +307,7 @@ impl RunAcc {
             for h in 0..n_heads {
                 if let Some(q_si) = heads[h] {
                     let pred = p.star_tracker.heads[h].q_s0b.mul(q_hat);
-                    self.mis_sum[i][h] += q_si.mul(&pred.conj()).canonical().vector() * 2.0;
+                    self.mis_sum[i][h] += relative_rotation(&q_si, &ZERO, &pred, &ZERO).vector() * 2.0;
                     self.mis_n[i][h] += 1;
                 }
             }
@@ -315,7 +318,7 @@ impl RunAcc {
     /// chattering measure (an estimator with no estimate yet restarts its difference chain).
     pub fn add_step_errors(&mut self, q_true: &Quat, q_hat: &[Option<Quat>; 4]) {
         for (i, q) in q_hat.iter().enumerate() {
-            let e = q.map(|q| q_true.mul(&q.normalized().conj()).to_rotvec());
+            let e = q.map(|q| relative_rotation(q_true, &ZERO, &q.normalized(), &ZERO).to_rotvec());
             if let (Some(e), Some(prev)) = (e, self.prev_err[i]) {
                 self.chat_sum_sq[i] += (e - prev).norm_squared();
                 self.chat_n[i] += 1;

@@ -19,7 +19,7 @@
 use crate::estimator::{StepInputs, all_finite, mean_body_lvlh};
 use crate::mathfn;
 use crate::params::InstanceParams;
-use crate::quaternion::Quat;
+use crate::quaternion::{Quat, ZERO, relative_rotation};
 use nalgebra::Vector3;
 
 /// Observer state.
@@ -97,7 +97,7 @@ pub fn step(p: &InstanceParams, o: &mut Smo, inputs: &StepInputs) {
     }
     if let Some(q_m) = mean_body_lvlh(p, inputs, &o.q) {
         // z = vec(q_m ⊗ q̂⁻¹) in the q̃0 ≥ 0 hemisphere; relax it, then rebuild q̂ from q_m.
-        let qt = q_m.mul(&o.q.conj()).canonical();
+        let qt = relative_rotation(&q_m, &ZERO, &o.q, &ZERO);
         let mut z = qt.vector();
         for i in 0..3 {
             z[i] = relax(z[i], g.luenberger[4 + i], g.switching[4 + i], g.boundary_layer, dt);

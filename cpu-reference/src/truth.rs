@@ -28,6 +28,11 @@ pub struct TruthState {
     pub gyro_bias: Vector3<f64>,
     /// q_BI at the last gyro sample (start of the current gyro interval).
     pub q_bi_gyro: Quat,
+    /// The low part of q_BI: the attitude is the compensated pair q_bi + q_bi_lo
+    /// ([`crate::quaternion::add_compensated`]), so that its rounding does not walk it.
+    pub q_bi_lo: Quat,
+    /// The low part of q_bi_gyro.
+    pub q_bi_gyro_lo: Quat,
 }
 
 /// What the sensors put out at the end of a step (at most one sample each).
@@ -68,7 +73,16 @@ pub fn initial_state(p: &InstanceParams) -> TruthState {
     let q_bl = p.initial.q_bl.normalized();
     let q_bi = q_bl.mul(&p.orbit.q_li0);
     let w_bi = p.initial.rate_bl_rad_s + q_bl.rotate(&lvlh::omega_li(&p.orbit));
-    TruthState { step: 0, q_bi, w_bi, gyro_bias: p.gyro.bias0_rad_s, q_bi_gyro: q_bi }
+    let lo = Quat([0.0; 4]);
+    TruthState {
+        step: 0,
+        q_bi,
+        w_bi,
+        gyro_bias: p.gyro.bias0_rad_s,
+        q_bi_gyro: q_bi,
+        q_bi_lo: lo,
+        q_bi_gyro_lo: lo,
+    }
 }
 
 /// The truth attitude and rate relative to LVLH at the state's time.
@@ -97,8 +111,9 @@ pub fn step(
     rng: &RunStreams,
 ) -> Measurements {
     let t = time_of(p, s.step);
-    let (q, w) = dynamics::rk4_step(p, t, p.dt_s, &s.q_bi, &s.w_bi, control_nm);
+    let (q, q_lo, w) = dynamics::rk4_step(p, t, p.dt_s, &s.q_bi, &s.q_bi_lo, &s.w_bi, control_nm);
     s.q_bi = q;
+    s.q_bi_lo = q_lo;
     s.w_bi = w;
     s.step += 1;
     let k = s.step;
@@ -107,10 +122,11 @@ pub fn step(
 
     if k.is_multiple_of(p.gyro.period_steps) {
         let interval = f64::from(p.gyro.period_steps) * p.dt_s;
-        let w_mean = gyro::mean_rate(&s.q_bi, &s.q_bi_gyro, interval);
+        let w_mean = gyro::mean_rate(&s.q_bi, &s.q_bi_lo, &s.q_bi_gyro, &s.q_bi_gyro_lo, interval);
         let (w_m, bias) = gyro::sample(&p.gyro, interval, &w_mean, &s.gyro_bias, &rng.gyro, k);
         s.gyro_bias = bias;
         s.q_bi_gyro = s.q_bi;
+        s.q_bi_gyro_lo = s.q_bi_lo;
         out.gyro = Some(w_m);
     }
 

@@ -221,9 +221,10 @@ fn run_metrics(i: u32, p: TruthParamsGpu, c: TruthCarry, step: u32, nan: real) -
 #if mekf
     if (mekfs[i].initialised != 0.0) {
         let kq = v4(mekfs[i].q);
-        m[6] = quat_angle_between(kq, c.q) * ARCSEC_PER_RAD;
+        let rel = quat_relative(kq, v4(mekfs[i].q_lo), c.q, c.q_lo);
+        m[6] = quat_angle(rel) * ARCSEC_PER_RAD;
         m[7] = norm3(v3(mekfs[i].w) - c.w) * to_deg_h;
-        let dth = quat_to_rotvec(quat_mul(c.q, quat_conj(kq)));
+        let dth = -quat_to_rotvec(rel);
         let db = c.bias - v3(mekfs[i].bias);
         let dk = v3(p.scale_factor) - v3(mekfs[i].scale);
         for (var k = 0u; k < MEKF_N; k = k + 1u) {

@@ -144,9 +144,9 @@ fn scenario_show_prints_files_that_load_back_unchanged() {
 }
 
 /// f32 trace against the f64 reference, attitude error per step (arcsec): measured on
-/// lavapipe 1.7″ for the MEKF (f32 rounding of its 27×27 P, 5e-6 in q), ≤ 0.16″ for the others;
-/// bound about 3.5× (tests/integration/gpu_pipeline.rs's F32_EST would allow 4·2e-5 rad = 16″).
-const GPU_TRACE_ATT_ERR_ARCSEC: f64 = 6.0;
+/// lavapipe (case 1, 20 s) 0.099″ KF, 0.14″ EKF, 0.043″ MEKF, 0.045″ SMO; bound about 3× the
+/// largest.
+const GPU_TRACE_ATT_ERR_ARCSEC: f64 = 0.4;
 
 /// `attmc run --backend gpu` writes the same files as the CPU backend, and `attmc validate`
 /// passes (exit 0) on the default scenario.

@@ -72,11 +72,15 @@ fn worst(gpu: &[f64], reference: &[f64]) -> [f64; 8] {
 /// lavapipe over 60 s: ≤ 4.1e-15 (quaternion components) and 6.7e-16 rad/s; 1e-12 leaves room
 /// for drivers that fuse multiply-adds.
 pub(crate) const F64_EST: f64 = 1e-12;
-/// f32: rounding of 6e-8 per operation through the Kalman gains. Measured on lavapipe over 60 s:
-/// ≤ 5.1e-6 (MEKF quaternion, 1″) and 1.4e-6 rad/s; bound 4× that.
-pub(crate) const F32_EST: f64 = 2e-5;
+/// f32 quaternion components: rounding of 6e-8 per operation through the Kalman gains, the
+/// MEKF's attitude and the truth's compensated. Measured on lavapipe over 60 s (cases 1 and 2):
+/// ≤ 1.3e-6 (the EKF; the MEKF 1.7e-7); bound about 3× that.
+pub(crate) const F32_EST: f64 = 4e-6;
+/// f32 rates, rad/s: measured ≤ 9.6e-8 (as above); bound about 3× that.
+pub(crate) const F32_EST_RATE: f64 = 3e-7;
 
-fn check(preset: &str, tol: f64, f64_path: bool) {
+/// `tol` on the quaternion components, `tol_rate` on the rates (rad/s).
+fn check(preset: &str, tol: f64, tol_rate: f64, f64_path: bool) {
     let Some(gpu) = gpu_or_skip("gpu pipeline parity") else { return };
     let params = instances(preset, 4);
     let steps = 600;
@@ -102,19 +106,19 @@ fn check(preset: &str, tol: f64, f64_path: bool) {
         w[6],
         w[7]
     );
-    assert!(w.iter().all(|x| *x < tol), "{w:?}");
+    assert!(w.iter().enumerate().all(|(k, x)| *x < if k % 2 == 0 { tol } else { tol_rate }), "{w:?}");
 }
 
 #[test]
 fn pipeline_f64_matches_the_reference_bank() {
-    check("thesis-case1", F64_EST, true);
-    check("thesis-case2", F64_EST, true);
+    check("thesis-case1", F64_EST, F64_EST, true);
+    check("thesis-case2", F64_EST, F64_EST, true);
 }
 
 #[test]
 fn pipeline_f32_matches_the_reference_bank() {
-    check("thesis-case1", F32_EST, false);
-    check("thesis-case2", F32_EST, false);
+    check("thesis-case1", F32_EST, F32_EST_RATE, false);
+    check("thesis-case2", F32_EST, F32_EST_RATE, false);
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! reference's trace of the same run, and bit-identical whatever runs beside them, the chunk
 //! length and the workgroup size.
 
-use crate::gpu_pipeline::{F32_EST, F64_EST};
+use crate::gpu_pipeline::{F32_EST, F32_EST_RATE, F64_EST};
 use crate::gpu_truth::{
     F32_ATT, F32_BIAS, F32_GYRO, F32_RATE, F32_STR, F32_TORQUE_NM, F64_ATT, F64_BIAS, F64_GYRO, F64_RATE,
     F64_STR, F64_TORQUE_NM,
@@ -88,7 +88,10 @@ fn a_gpu_trace_matches_the_reference_trace() {
     assert_eq!(reference.steps.len(), 600);
     for (precision, tol) in [
         (Precision::F64, [F64_ATT, F64_RATE, F64_GYRO, F64_STR, F64_BIAS, F64_TORQUE_NM, F64_EST, F64_EST]),
-        (Precision::F32, [F32_ATT, F32_RATE, F32_GYRO, F32_STR, F32_BIAS, F32_TORQUE_NM, F32_EST, F32_EST]),
+        (
+            Precision::F32,
+            [F32_ATT, F32_RATE, F32_GYRO, F32_STR, F32_BIAS, F32_TORQUE_NM, F32_EST, F32_EST_RATE],
+        ),
     ] {
         let g = campaign(Backend::Gpu, precision).trace(Some(gpu), RUN).unwrap();
         assert_eq!(g.precision, precision);

@@ -75,8 +75,10 @@ pub struct SmoGpu<R> {
 pub struct MekfGpu<R> {
     /// 1 once initialised.
     pub initialised: R,
-    /// q̂_BI.
+    /// q̂_BI, high part.
     pub q: [R; 4],
+    /// q̂_BI, low part.
+    pub q_lo: [R; 4],
     /// Bias.
     pub bias: [R; 3],
     /// Scale factors.
@@ -139,6 +141,7 @@ fn mekf<R: Real>(m: &Mekf) -> MekfGpu<R> {
     MekfGpu {
         initialised: r(if m.initialised { 1.0 } else { 0.0 }),
         q: m.q.0.map(r),
+        q_lo: m.q_lo.0.map(r),
         bias: [m.bias.x, m.bias.y, m.bias.z].map(r),
         scale: [m.scale.x, m.scale.y, m.scale.z].map(r),
         mis: std::array::from_fn(|k| r(m.mis[k / 3][k % 3])),
@@ -413,6 +416,7 @@ impl<R: Real> MekfGpu<R> {
         Mekf {
             initialised: self.initialised.to_f64() != 0.0,
             q: attmc_reference::quaternion::Quat(self.q.map(|v| v.to_f64())),
+            q_lo: attmc_reference::quaternion::Quat(self.q_lo.map(|v| v.to_f64())),
             bias: v3(&self.bias, 0),
             scale: v3(&self.scale, 0),
             mis: std::array::from_fn(|h| v3(&self.mis, 3 * h)),
@@ -496,7 +500,7 @@ mod tests {
                 MekfGpu<$r>,
                 "MekfGpu",
                 $p,
-                [initialised, q, bias, scale, mis, lf_a, lf_b, w, p]
+                [initialised, q, q_lo, bias, scale, mis, lf_a, lf_b, w, p]
             );
         };
     }

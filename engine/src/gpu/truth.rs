@@ -90,6 +90,9 @@ pub struct TruthParamsGpu<R> {
     pub noise_rates: [R; 4],
     /// Heads.
     pub heads: [HeadGpu<R>; MAX_HEADS as usize],
+    /// 1.0, read at run time: the compensated sums multiply by it so that no shader compiler
+    /// folds them algebraically (`two_sum4` in mathfn.wgsl).
+    pub unit: R,
 }
 
 /// Twin of WGSL `TruthStateGpu`.
@@ -104,6 +107,10 @@ pub struct TruthStateGpu<R> {
     pub gyro_bias: [R; 3],
     /// q_BI at the last gyro sample.
     pub q_bi_gyro: [R; 4],
+    /// Low parts of q_BI and of q_BI at the last gyro sample (the attitude is a compensated pair).
+    pub q_bi_lo: [R; 4],
+    /// See `q_bi_lo`.
+    pub q_bi_gyro_lo: [R; 4],
 }
 
 real_pod!(HeadGpu, TruthParamsGpu, TruthStateGpu);
@@ -173,6 +180,7 @@ impl<R: Real> TruthParamsGpu<R> {
             lf_omega: r(st.lf_omega_rad_s),
             noise_rates: arr(st.noise_rates_rad_s),
             heads,
+            unit: r(1.0),
         }
     }
 }
@@ -185,6 +193,8 @@ impl<R: Real> TruthStateGpu<R> {
             w_bi: v3(&s.w_bi),
             gyro_bias: v3(&s.gyro_bias),
             q_bi_gyro: q4(&s.q_bi_gyro),
+            q_bi_lo: q4(&s.q_bi_lo),
+            q_bi_gyro_lo: q4(&s.q_bi_gyro_lo),
         }
     }
 
@@ -195,12 +205,16 @@ impl<R: Real> TruthStateGpu<R> {
         let w = f(&self.w_bi);
         let b = f(&self.gyro_bias);
         let g = f(&self.q_bi_gyro);
+        let ql = f(&self.q_bi_lo);
+        let gl = f(&self.q_bi_gyro_lo);
         TruthState {
             step,
             q_bi: Quat([q[0], q[1], q[2], q[3]]),
             w_bi: Vector3::new(w[0], w[1], w[2]),
             gyro_bias: Vector3::new(b[0], b[1], b[2]),
             q_bi_gyro: Quat([g[0], g[1], g[2], g[3]]),
+            q_bi_lo: Quat([ql[0], ql[1], ql[2], ql[3]]),
+            q_bi_gyro_lo: Quat([gl[0], gl[1], gl[2], gl[3]]),
         }
     }
 }
@@ -305,6 +319,7 @@ mod tests {
                         lf_omega,
                         noise_rates,
                         heads,
+                        unit,
                     ]
                 )
             };
@@ -316,14 +331,14 @@ mod tests {
             TruthStateGpu<f32>,
             "TruthStateGpu",
             Precision::F32,
-            [q_bi, w_bi, gyro_bias, q_bi_gyro]
+            [q_bi, w_bi, gyro_bias, q_bi_gyro, q_bi_lo, q_bi_gyro_lo]
         );
         check_layout!(
             TRUTH,
             TruthStateGpu<f64>,
             "TruthStateGpu",
             Precision::F64,
-            [q_bi, w_bi, gyro_bias, q_bi_gyro]
+            [q_bi, w_bi, gyro_bias, q_bi_gyro, q_bi_lo, q_bi_gyro_lo]
         );
         for p in [Precision::F32, Precision::F64] {
             check_layout!(

@@ -80,7 +80,8 @@ fn put(r: &mut [f64], at: u32, v: &[f64]) {
 }
 
 fn truth_state(step: u32, q_bi: Quat, w_bi: Vector3<f64>, gyro_bias: Vector3<f64>) -> TruthState {
-    TruthState { step, q_bi, w_bi, gyro_bias, q_bi_gyro: q_bi }
+    let lo = attmc_reference::quaternion::ZERO;
+    TruthState { step, q_bi, w_bi, gyro_bias, q_bi_gyro: q_bi, q_bi_lo: lo, q_bi_gyro_lo: lo }
 }
 
 impl TraceStep {

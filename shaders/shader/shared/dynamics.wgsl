@@ -17,8 +17,15 @@ fn derivatives(p: TruthParamsGpu, t: real, q_bi: vec4<real>, w_bi: vec3<real>, u
     return Deriv(quat_derivative(q_bi, w_bi), w_dot);
 }
 
-/// One RK4 step from t, the quaternion renormalised after it.
-fn rk4_step(p: TruthParamsGpu, t: real, dt: real, q: vec4<real>, w: vec3<real>, u: vec3<real>) -> Deriv {
+/// The state after an RK4 step: the attitude as a compensated pair (q, q_lo), the rate.
+struct Rk4State {
+    q: vec4<real>,
+    q_lo: vec4<real>,
+    w: vec3<real>,
+}
+
+/// One RK4 step from t, the attitude increment added to the compensated pair (q, q_lo).
+fn rk4_step(p: TruthParamsGpu, t: real, dt: real, q: vec4<real>, q_lo: vec4<real>, w: vec3<real>, u: vec3<real>) -> Rk4State {
     let half = 0.5 * dt;
     let k1 = derivatives(p, t, q, w, u);
     let k2 = derivatives(p, t + half, q + k1.q * half, w + k1.w * half, u);
@@ -26,7 +33,7 @@ fn rk4_step(p: TruthParamsGpu, t: real, dt: real, q: vec4<real>, w: vec3<real>, 
     let k4 = derivatives(p, t + dt, q + k3.q * dt, w + k3.w * dt, u);
     let sixth = dt / 6.0;
     let q_sum = k1.q + 2.0 * k2.q + 2.0 * k3.q + k4.q;
-    let q_new = quat_normalize(q + q_sum * sixth);
+    let qp = quat_add_compensated(q, q_lo, q_sum * sixth, p.unit);
     let w_new = w + (k1.w + 2.0 * k2.w + 2.0 * k3.w + k4.w) * sixth;
-    return Deriv(q_new, w_new);
+    return Rk4State(qp[0], qp[1], w_new);
 }

@@ -3,9 +3,9 @@
 #import quaternion
 #import params
 
-/// Mean rate over the interval from the attitude change.
-fn gyro_mean_rate(q_now: vec4<real>, q_prev: vec4<real>, interval: real) -> vec3<real> {
-    return quat_to_rotvec(quat_mul(q_now, quat_conj(q_prev))) / interval;
+/// Mean rate over the interval from the attitude change (taken from the difference).
+fn gyro_mean_rate(q_now: vec4<real>, q_now_lo: vec4<real>, q_prev: vec4<real>, q_prev_lo: vec4<real>, interval: real) -> vec3<real> {
+    return quat_to_rotvec(quat_relative(q_now, q_now_lo, q_prev, q_prev_lo)) / interval;
 }
 
 /// A gyro sample and the next bias.

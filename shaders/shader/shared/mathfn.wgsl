@@ -84,6 +84,16 @@ fn sincos_quadrant(r: real, q: i32) -> vec2<real> {
     }
 }
 
+/// (a + b, e) with a + b = s + e exactly (Knuth's TwoSum), per component. `unit` is 1.0 read
+/// from a buffer: multiplying by it is exact, and it keeps the driver's algebraic optimiser
+/// from rewriting (a + b) − a as b, which turns e into 0 (Mesa's NIR does: measured, the f32
+/// MEKF then moved by 1–2 % from f64 as without compensation). Twin of mathfn::two_sum.
+fn two_sum4(a: vec4<real>, b: vec4<real>, unit: real) -> array<vec4<real>, 2> {
+    let s = (a + b) * unit;
+    let bb = (s - a) * unit;
+    return array<vec4<real>, 2>(s, (a - (s - bb) * unit) + (b - bb));
+}
+
 /// (sin x, cos x) for |x| ≤ 200 rad: Cody–Waite reduction by π/2 in three parts.
 fn sincos_real(x: real) -> vec2<real> {
     let k = floor(x * TWO_OVER_PI + 0.5);

@@ -16,6 +16,13 @@ fn mekf_lf_a(m: ptr<function, MekfGpu>, h: u32) -> vec3<real> {
     return vec3<real>((*m).lf_a[3u * h], (*m).lf_a[3u * h + 1u], (*m).lf_a[3u * h + 2u]);
 }
 
+/// q̂ ← δq(φ) ⊗ q̂, compensated (the attitude is the pair q, q_lo).
+fn mekf_rotate(m: ptr<function, MekfGpu>, phi: vec3<real>, unit: real) {
+    let r = quat_rotate_compensated(v4((*m).q), v4((*m).q_lo), phi, unit);
+    (*m).q = a4(r[0]);
+    (*m).q_lo = a4(r[1]);
+}
+
 /// Initialise from the first head with a measurement.
 fn mekf_initialise(m: ptr<function, MekfGpu>, p: TruthParamsGpu, e: EstimatorParamsGpu, inp: StepInputs) {
     var h = 99u;
@@ -28,6 +35,7 @@ fn mekf_initialise(m: ptr<function, MekfGpu>, p: TruthParamsGpu, e: EstimatorPar
         return;
     }
     (*m).q = a4(quat_normalize(body_attitude(p, h, inp.heads[h])));
+    (*m).q_lo = array<real, 4>(0.0, 0.0, 0.0, 0.0);
     mekf_cov_init(m, e);
     (*m).initialised = 1.0;
 }
@@ -50,7 +58,7 @@ fn mekf_head_residual(m: ptr<function, MekfGpu>, p: TruthParamsGpu, h: u32, q_si
     let cm = quat_mul(corr, v4(p.heads[h].q_s0b));
     let predicted = quat_mul(cm, v4((*m).q));
     var r: MekfResidual;
-    r.z = quat_to_rotvec(quat_mul(q_si, quat_conj(predicted)));
+    r.z = quat_to_rotvec(quat_relative(q_si, QUAT_ZERO, predicted, QUAT_ZERO));
     // M = A(corr ⊗ mount), row-major.
     for (var c = 0u; c < 3u; c = c + 1u) {
         var e = vec3<real>(0.0, 0.0, 0.0);
@@ -66,9 +74,9 @@ fn mekf_head_residual(m: ptr<function, MekfGpu>, p: TruthParamsGpu, h: u32, q_si
 
 /// Apply a head's correction K z (from mekf_cov_update_h*, the Joseph form
 /// P − KHP − (KHP)ᵀ + K S Kᵀ) to the state and reset it.
-fn mekf_correct(m: ptr<function, MekfGpu>, dx: array<real, 27>) {
+fn mekf_correct(m: ptr<function, MekfGpu>, dx: array<real, 27>, unit: real) {
     let dth = vec3<real>(dx[0], dx[1], dx[2]);
-    (*m).q = a4(quat_normalize(quat_mul(quat_from_rotvec(dth), v4((*m).q))));
+    mekf_rotate(m, dth, unit);
     for (var i = 0u; i < 3u; i = i + 1u) {
         (*m).bias[i] = (*m).bias[i] + dx[3u + i];
         (*m).scale[i] = (*m).scale[i] + dx[6u + i];
@@ -92,7 +100,7 @@ fn mekf_step(m: ptr<function, MekfGpu>, p: TruthParamsGpu, e: EstimatorParamsGpu
     if (inp.has_gyro) {
         let w = (inp.gyro - v3((*m).bias)) / (vec3<real>(1.0, 1.0, 1.0) + v3((*m).scale));
         (*m).w = a3(w);
-        (*m).q = a4(quat_normalize(quat_mul(quat_from_rotvec(w * dt), v4((*m).q))));
+        mekf_rotate(m, w * dt, p.unit);
         let sc = sincos_real(p.lf_omega * dt);
         for (var i = 0u; i < 6u; i = i + 1u) {
             let a = (*m).lf_a[i];
@@ -117,14 +125,14 @@ fn mekf_step(m: ptr<function, MekfGpu>, p: TruthParamsGpu, e: EstimatorParamsGpu
     let nh = min(u32(p.n_heads), 3u);
     if (nh > 0u && inp.has_head[0]) {
         let r = mekf_head_residual(m, p, 0u, inp.heads[0], rate);
-        mekf_correct(m, mekf_cov_update_h0(m, r.mm, r.sigma, r.z));
+        mekf_correct(m, mekf_cov_update_h0(m, r.mm, r.sigma, r.z), p.unit);
     }
     if (nh > 1u && inp.has_head[1]) {
         let r = mekf_head_residual(m, p, 1u, inp.heads[1], rate);
-        mekf_correct(m, mekf_cov_update_h1(m, r.mm, r.sigma, r.z));
+        mekf_correct(m, mekf_cov_update_h1(m, r.mm, r.sigma, r.z), p.unit);
     }
     if (nh > 2u && inp.has_head[2]) {
         let r = mekf_head_residual(m, p, 2u, inp.heads[2], rate);
-        mekf_correct(m, mekf_cov_update_h2(m, r.mm, r.sigma, r.z));
+        mekf_correct(m, mekf_cov_update_h2(m, r.mm, r.sigma, r.z), p.unit);
     }
 }

@@ -6,6 +6,7 @@
 struct MekfGpu {
     initialised: real,
     q: array<real, 4>,
+    q_lo: array<real, 4>,
     bias: array<real, 3>,
     scale: array<real, 3>,
     mis: array<real, 6>,

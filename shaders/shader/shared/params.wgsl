@@ -46,6 +46,8 @@ struct TruthParamsGpu {
     lf_omega: real,
     noise_rates: array<real, 4>,
     heads: array<HeadGpu, 3>,
+    /// 1.0 from the host: the factor that keeps compensated sums from being folded.
+    unit: real,
 }
 
 /// Truth state of one instance (cpu-reference truth::TruthState; the step index is shared).
@@ -54,6 +56,8 @@ struct TruthStateGpu {
     w_bi: array<real, 3>,
     gyro_bias: array<real, 3>,
     q_bi_gyro: array<real, 4>,
+    q_bi_lo: array<real, 4>,
+    q_bi_gyro_lo: array<real, 4>,
 }
 
 fn v4(a: array<real, 4>) -> vec4<real> {

@@ -59,6 +59,39 @@ fn quat_from_rotvec(phi: vec3<real>) -> vec4<real> {
     return vec4<real>(sc.y, phi * (sc.x / angle));
 }
 
+/// The low part of an attitude held as one quaternion (quaternion::ZERO).
+const QUAT_ZERO = vec4<real>(0.0, 0.0, 0.0, 0.0);
+
+/// [c−1; s u] ⊗ q: what composing with δq(φ) adds to q.
+fn quat_small_delta(q: vec4<real>, sv: vec3<real>, cm1: real) -> vec4<real> {
+    let w = q.yzw;
+    return vec4<real>(cm1 * q.x - dot(sv, w), cm1 * w + q.x * sv - cross3(sv, w));
+}
+
+/// δq(φ) ⊗ (hi + lo), the attitude held as an unevaluated pair (hi, lo) and added by TwoSum,
+/// so the rounding of hi never walks it; returns (hi, lo). Twin of
+/// quaternion::rotate_compensated.
+fn quat_rotate_compensated(hi: vec4<real>, lo: vec4<real>, phi: vec3<real>, unit: real) -> array<vec4<real>, 2> {
+    let a = norm3(phi);
+    var sv = vec3<real>(0.0, 0.0, 0.0);
+    var cm1: real = 0.0;
+    if (a != 0.0) {
+        let sc = sincos_real(0.25 * a);
+        sv = phi * (2.0 * sc.x * sc.y / a);
+        cm1 = -2.0 * sc.x * sc.x;
+    }
+    return quat_add_compensated(hi, lo, quat_small_delta(hi, sv, cm1) + quat_small_delta(lo, sv, cm1), unit);
+}
+
+/// (hi, lo) + δ for a small increment δ, added by TwoSum with the norm held by a radial term;
+/// returns (hi, lo). Twin of quaternion::add_compensated.
+fn quat_add_compensated(hi: vec4<real>, lo: vec4<real>, delta: vec4<real>, unit: real) -> array<vec4<real>, 2> {
+    let n2 = (hi.x * hi.x + hi.y * hi.y + hi.z * hi.z + hi.w * hi.w - 1.0)
+        + 2.0 * (hi.x * lo.x + hi.y * lo.y + hi.z * lo.z + hi.w * lo.w);
+    let radial = -0.5 * n2;
+    return two_sum4(hi, lo + (delta + radial * hi), unit);
+}
+
 /// Rotation vector of q in its q0 ≥ 0 hemisphere.
 fn quat_to_rotvec(q_in: vec4<real>) -> vec3<real> {
     let q = quat_canonical(q_in);
@@ -75,8 +108,24 @@ fn quat_derivative(q: vec4<real>, w: vec3<real>) -> vec4<real> {
     return 0.5 * quat_mul(vec4<real>(0.0, w), q);
 }
 
+/// (a + a_lo) ⊗ (b + b_lo)⁻¹ with q0 ≥ 0, its vector part from the difference (a − b) ⊗ b⁻¹ so
+/// a small rotation keeps its relative precision. Twin of quaternion::relative_rotation.
+fn quat_relative(a: vec4<real>, a_lo: vec4<real>, b: vec4<real>, b_lo: vec4<real>) -> vec4<real> {
+    let s = a.x * b.x + a.y * b.y + a.z * b.z + a.w * b.w;
+    var sign: real = 1.0;
+    if (s < 0.0) {
+        sign = -1.0;
+    }
+    let d = (sign * a - b) + (sign * a_lo - b_lo);
+    return vec4<real>(abs(s), quat_mul(d, quat_conj(b)).yzw);
+}
+
+/// 2 atan2(|v|, q0) of a quaternion with q0 ≥ 0.
+fn quat_angle(d: vec4<real>) -> real {
+    return 2.0 * atan2_pos(norm3(d.yzw), d.x);
+}
+
 /// Rotation angle between two attitudes: 2 atan2(|v|, |q0|) of a ⊗ b⁻¹.
 fn quat_angle_between(a: vec4<real>, b: vec4<real>) -> real {
-    let d = quat_canonical(quat_mul(a, quat_conj(b)));
-    return 2.0 * atan2_pos(norm3(d.yzw), d.x);
+    return quat_angle(quat_relative(a, QUAT_ZERO, b, QUAT_ZERO));
 }

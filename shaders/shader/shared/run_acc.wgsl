@@ -64,7 +64,7 @@ fn max_like_rust(a: real, b: real) -> real {
 /// Head h's thesis misalignment residual for estimator e, summed (run.rs `add_residuals`).
 fn run_window_residual(acc: ptr<function, RunAccGpu>, e: u32, h: u32, q_si: vec4<real>, q_s0b: vec4<real>, q_hat: vec4<real>) {
     let pred = quat_mul(q_s0b, q_hat);
-    let r = quat_canonical(quat_mul(q_si, quat_conj(pred))).yzw * 2.0;
+    let r = quat_relative(q_si, QUAT_ZERO, pred, QUAT_ZERO).yzw * 2.0;
     let b = (e * 2u + h) * 3u;
     (*acc).mis_sum[b] = (*acc).mis_sum[b] + r.x;
     (*acc).mis_sum[b + 1u] = (*acc).mis_sum[b + 1u] + r.y;
@@ -97,7 +97,7 @@ fn run_window_estimator(
     if (1u < u32(p.n_heads) && inp.has_head[1]) {
         run_window_residual(acc, e, 1u, inp.heads[1], v4(p.heads[1].q_s0b), q_hat);
     }
-    let err = quat_to_rotvec(quat_mul(q_true, quat_conj(quat_normalize(q_hat))));
+    let err = quat_to_rotvec(quat_relative(q_true, QUAT_ZERO, quat_normalize(q_hat), QUAT_ZERO));
     if ((*acc).has_prev[e] != 0.0) {
         let d = err - vec3<real>((*acc).prev_err[3u * e], (*acc).prev_err[3u * e + 1u], (*acc).prev_err[3u * e + 2u]);
         (*acc).chat_sum_sq[e] = (*acc).chat_sum_sq[e] + (d.x * d.x + d.y * d.y + d.z * d.z);

@@ -74,7 +74,7 @@ fn smo_step(o: ptr<function, SmoGpu>, p: TruthParamsGpu, e: EstimatorParamsGpu, 
     }
     let q_m = mean_body_lvlh(p, inp, q);
     if (dot(q_m, q_m) > 0.0) {
-        let qt = quat_canonical(quat_mul(q_m, quat_conj(q)));
+        let qt = quat_relative(q_m, QUAT_ZERO, q, QUAT_ZERO);
         var z = qt.yzw;
         for (var i = 0u; i < 3u; i = i + 1u) {
             z[i] = smo_relax(z[i], e.smo_luenberger[4u + i], e.smo_switching[4u + i], phi, dt);

@@ -33,14 +33,16 @@ struct TruthCarry {
     w: vec3<real>,
     bias: vec3<real>,
     q_gyro: vec4<real>,
+    q_lo: vec4<real>,
+    q_gyro_lo: vec4<real>,
 }
 
 fn truth_load(s: TruthStateGpu) -> TruthCarry {
-    return TruthCarry(v4(s.q_bi), v3(s.w_bi), v3(s.gyro_bias), v4(s.q_bi_gyro));
+    return TruthCarry(v4(s.q_bi), v3(s.w_bi), v3(s.gyro_bias), v4(s.q_bi_gyro), v4(s.q_bi_lo), v4(s.q_bi_gyro_lo));
 }
 
 fn truth_store(c: TruthCarry) -> TruthStateGpu {
-    return TruthStateGpu(a4(c.q), a3(c.w), a3(c.bias), a4(c.q_gyro));
+    return TruthStateGpu(a4(c.q), a3(c.w), a3(c.bias), a4(c.q_gyro), a4(c.q_lo), a4(c.q_gyro_lo));
 }
 
 /// The PD torque from the true state at step k (truth.rs `control_torque` fed the truth).
@@ -68,8 +70,9 @@ fn truth_advance_with(
     torque: vec3<real>,
 ) -> StepInputs {
     let t = real(k) * p.dt;
-    let next = rk4_step(p, t, p.dt, (*c).q, (*c).w, torque);
+    let next = rk4_step(p, t, p.dt, (*c).q, (*c).q_lo, (*c).w, torque);
     (*c).q = next.q;
+    (*c).q_lo = next.q_lo;
     (*c).w = next.w;
     let k1 = k + 1u;
     var inp: StepInputs;
@@ -85,9 +88,10 @@ fn truth_advance_with(
     if (k1 % gyro_period == 0u) {
         let interval = real(gyro_period) * p.dt;
         let ctx = StreamCtx(key, run, STREAM_GYRO);
-        let gs = gyro_sample(p, interval, gyro_mean_rate((*c).q, (*c).q_gyro, interval), (*c).bias, ctx, k1);
+        let gs = gyro_sample(p, interval, gyro_mean_rate((*c).q, (*c).q_lo, (*c).q_gyro, (*c).q_gyro_lo, interval), (*c).bias, ctx, k1);
         (*c).bias = gs.bias;
         (*c).q_gyro = (*c).q;
+        (*c).q_gyro_lo = (*c).q_lo;
         inp.has_gyro = true;
         inp.gyro = gs.w_m;
     }
