@@ -1,8 +1,9 @@
 //! Sliding-mode observer (thesis §3.4.2, eq 3.54–3.59; SPEC §4). Twin: `shaders/shader/smo.wgsl`
 //! (GPU engine issue).
 //!
-//! `ẋ̂ = f(x̂) + B u + H (y − ŷ) + K sat((y − ŷ)/φ)` with x = [ω (3); q (4)], f of eq 3.54
-//! (Euler's equations and the kinematics with the estimated rate), B = [J⁻¹; 0], y the gyro rate
+//! `ẋ̂ = f(x̂) + B u + H (y − ŷ) + K sat((y − ŷ)/φ)` with x = [ω_BI (3); q_BL (4)], f of eq 3.54
+//! (Euler's equations and the kinematics of q_BL with the rate relative to LVLH, ω_BL =
+//! ω_BI − A(q_BL) ω_LI: eq 3.54 writes ω for both, docs/model.md), B = [J⁻¹; 0], y the gyro rate
 //! and the heads' mean q_BL, and the quaternion error taken multiplicatively (eq 3.59):
 //! z = vec(q_m ⊗ q̂⁻¹).
 //!
@@ -17,6 +18,7 @@
 //! q1..q3.
 
 use crate::estimator::{StepInputs, all_finite, mean_body_lvlh};
+use crate::lvlh;
 use crate::mathfn;
 use crate::params::InstanceParams;
 use crate::quaternion::{Quat, ZERO, relative_rotation};
@@ -67,10 +69,13 @@ pub fn relax(e0: f64, h: f64, k: f64, phi: f64, t: f64) -> f64 {
     s * a * mathfn::exp_neg((h + k / phi) * t_left)
 }
 
-/// Eq 3.54 plus B u: (ω̇, q̇).
+/// Eq 3.54 plus B u: (ω̇, q̇), with q = q_BL and ω = ω_BI, so the kinematics take the rate
+/// relative to LVLH, q̇_BL = ½ [0; ω_BI] ⊗ q_BL − ½ q_BL ⊗ [0; ω_LI] (= ½ [0; ω_BL] ⊗ q_BL with
+/// ω_BL = ω_BI − A(q_BL) ω_LI, SPEC §4), as the EKF's model.
 fn model(p: &InstanceParams, w: &Vector3<f64>, q: &Quat, u: &Vector3<f64>) -> (Vector3<f64>, Quat) {
     let j = &p.body.inertia;
-    (p.body.inertia_inv * (-w.cross(&(j * w)) + u), q.derivative(w))
+    let w_li = Quat::from_parts(0.0, lvlh::omega_li(&p.orbit));
+    (p.body.inertia_inv * (-w.cross(&(j * w)) + u), q.derivative(w).axpy(1.0, &q.mul(&w_li), -0.5))
 }
 
 /// One SMO step k → k+1.

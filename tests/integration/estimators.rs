@@ -24,7 +24,12 @@ fn scenario(preset_name: &str, duration: f64, edits: &[(&str, &str)]) -> Scenari
 /// Sensor errors set to (near) zero: the noise tables to 0.01" (R must stay invertible), no
 /// bias, no misalignment, no low-frequency error, no gyro noise, bias or scale factor.
 fn noise_free(preset_name: &str, duration: f64) -> Scenario {
-    let mut s = scenario(preset_name, duration, &[]);
+    noise_free_edited(preset_name, duration, &[])
+}
+
+/// [`noise_free`] after the text edits of [`scenario`].
+fn noise_free_edited(preset_name: &str, duration: f64, edits: &[(&str, &str)]) -> Scenario {
+    let mut s = scenario(preset_name, duration, edits);
     s.gyro.arw_rad_per_sqrt_s = 0.0;
     s.gyro.rrw_rad_per_s_3_2 = 0.0;
     s.gyro.initial_bias_deg_h = [0.0.into(); 3];
@@ -65,6 +70,36 @@ fn each_estimator_converges_on_a_noise_free_run() {
             assert!(sm.convergence_s.is_finite());
         }
     }
+}
+
+/// The SMO propagates q_BL with the rate relative to LVLH (SPEC §4). With small gains the
+/// injection no longer hides a model error: propagated with the inertial rate, the estimate of a
+/// nadir hold lags the orbital rotation by e with ω0/2 = (H + K/φ) e, 680″ at K = 1e-3,
+/// H = 1e-2, φ = 0.003; with the relative rate a noise-free, torque-free run converges to the
+/// truth.
+#[test]
+fn smo_with_small_gains_converges_on_a_nadir_hold() {
+    let s = noise_free_edited(
+        "thesis-case1",
+        600.0,
+        &[
+            ("q_body_lvlh = [0.2, 0.3, 0.6, 0.8]", "q_body_lvlh = [1.0, 0.0, 0.0, 0.0]"),
+            ("rate_body_lvlh_rad_s = [0.02, 0.02, 0.02]", "rate_body_lvlh_rad_s = [0.0, 0.0, 0.0]"),
+            ("enabled = true", "enabled = false"),
+            (
+                "luenberger_gain = [0.005, 0.005, 0.005, 0.001, 0.001, 0.001, 0.001]",
+                "luenberger_gain = [0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01]",
+            ),
+            (
+                "switching_gain = [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]",
+                "switching_gain = [0.001, 0.001, 0.001, 0.001, 0.001, 0.001, 0.001]",
+            ),
+        ],
+    );
+    let p = s.instance(1, 0).unwrap().0;
+    let sm = &run::simulate(&p, 1, 0, &campaign::settings(&s)).summary[SMO];
+    eprintln!("SMO, K = 1e-3, H = 1e-2, nadir hold: rms {:.4}\" over the last 20 %", sm.att_rms_arcsec);
+    assert!(!sm.diverged && sm.att_rms_arcsec < NOISE_FREE_ARCSEC, "{}", sm.att_rms_arcsec);
 }
 
 /// Central differences (h = 1e-6) of a quadratic model: truncation O(h²) ≈ 1e-12, rounding
