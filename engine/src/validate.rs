@@ -8,29 +8,43 @@ use attmc_shaders::Precision;
 
 /// f64 GPU vs f64 reference, mean and std of every attitude-error metric at every logged time:
 /// the estimators run the same operations in the same order (the GPU's f64 truth is
-/// bit-identical; the `run` stage computes the metrics with the same formulas), so only
-/// rounding differences in the filters remain; measured ≤ 5.2e-11 (thesis cases 1–3, 128 runs
-/// × 300 s, metrics on the device), so 1e-9 leaves more than an order of magnitude of margin
-/// for longer runs.
+/// bit-identical on lavapipe; the `run` stage computes the metrics with the same formulas), so
+/// only the rounding of the small inverses written out differently remains; measured
+/// ≤ 6.6e-12 (thesis cases 1–3, 128 runs × 300 s and 16 runs × 3600 s, lavapipe). Another GPU
+/// fuses multiply-adds and sums in its own order: that changes each operation by at most an
+/// ulp (1.1e-16), the size of the differences already measured here, and the filters are
+/// contractive, so its deviations are of the same order; 1e-9 leaves a factor 150 for that
+/// and still catches a wrong model, which moves these statistics by 1e-6 and more.
 pub const ATT_REL_F64: f64 = 1e-9;
 /// f64, the other metrics (rate error, NEES, bias, scale, misalignment): the NEES quadratic
-/// forms are solved by Gaussian elimination on the GPU and by nalgebra's LU on the reference,
-/// which differ by the conditioning of P (up to ~1e8 for the 27-state MEKF) times 1e-16
-/// (measured ≤ 7e-11 on thesis cases 1–3, 128 runs × 300 s).
+/// forms are solved by elimination without pivoting on the GPU and by nalgebra's LU on the
+/// reference, whose results differ by up to the conditioning of P (~1e8 for the 27-state MEKF)
+/// times an ulp, 1e-8, on any GPU; measured ≤ 5.0e-11 (as above). 1e-6 is that bound with a
+/// factor 100.
 pub const OTHER_REL_F64: f64 = 1e-6;
-/// f32 GPU vs f64 reference, attitude-error moments of KF, EKF and SMO: f32 resolves a
-/// quaternion to ~6e-8 rad (0.012″) against ensemble errors of 35″ to 3800″; measured ≤ 0.4 %
-/// (16 runs × 300 s, case 1) and, with the truth and metrics in f32 on the device too, ≤ 0.23 %
-/// (cases 1–3, 128 runs × 300 s), so 5 % catches a wrong model without flagging rounding.
-pub const ATT_REL_F32: f64 = 5e-2;
-/// f32, every MEKF metric and the other filters' rate and NEES metrics: the 27-state MEKF's
-/// Joseph update subtracts terms of ~1e-10 rad² that nearly cancel, so f32 keeps ~4 of its 7
-/// digits in P and the gain; its 2–4″ errors then move by up to 11 % (mean) and 34 % (std) at
-/// some logged time (measured, 16 runs × 300 s, case 1; with 128 runs × 300 s, cases 1–3 and
-/// the metrics on the device: ≤ 13 % mean, 16 % std; the rate errors of the f32 truth ≤ 6.4 %).
-/// 50 % is a sanity bound: the f32 path is a screening tier for the MEKF; use f64 for MEKF
-/// statistics.
-pub const OTHER_REL_F32: f64 = 0.5;
+// f32 GPU vs f64 reference. Each tolerance is about 3× the largest deviation measured with
+// `attmc validate --precision f32` on lavapipe (thesis cases 1–3; 64 runs × 300 s, 128 × 300 s,
+// 16 × 3600 s and the default 16 × 60 s; seed 1): rounding only, since the attitudes (the
+// truth's and the MEKF's) are compensated pairs and small rotations are taken from differences
+// (attmc_reference::quaternion), without which the MEKF moved by 4–15 % and every rate error
+// by 2–5 %.
+
+/// f32, attitude error of KF, EKF and SMO and the controller's pointing error: measured
+/// ≤ 8.0e-3 (the KF's std in case 2 over an hour: the spread of a 3760″ offset).
+pub const ATT_REL_F32: f64 = 2.5e-2;
+/// f32, NEES of KF and EKF: measured ≤ 7.6e-3.
+pub const NEES_REL_F32: f64 = 2.5e-2;
+/// f32, rate error of every estimator: measured ≤ 1.8e-3.
+pub const RATE_REL_F32: f64 = 5e-3;
+/// f32, the MEKF's attitude, bias, scale-factor and misalignment errors and its attitude NEES:
+/// measured ≤ 5.1e-3.
+pub const MEKF_REL_F32: f64 = 1.5e-2;
+/// f32, the MEKF's 27-state NEES: measured ≤ 7.3e-3 in runs up to 300 s. After an hour it is
+/// not reproduced (4e-2 in cases 2 and 3, and indefinite covariances in case 1): P held in f32
+/// accumulates rounding (~190 ulps over 36 000 steps) in the common misalignment direction,
+/// whose correlation eigenvalue falls to 4e-5; validate then fails, as it should, until the
+/// covariance is factorised.
+pub const MEKF_NEES_REL_F32: f64 = 2e-2;
 
 /// Agreement of one metric column over all logged times.
 #[derive(Clone, Debug, PartialEq)]
@@ -85,11 +99,10 @@ pub fn compare(
                 (true, None) => "truth",
                 (false, _) => estimator,
             };
-            let tolerance = match (precision, att) {
-                (Precision::F64, true) => ATT_REL_F64,
-                (Precision::F64, false) => OTHER_REL_F64,
-                (Precision::F32, true) if judged_as != "mekf" => ATT_REL_F32,
-                (Precision::F32, _) => OTHER_REL_F32,
+            let tolerance = match precision {
+                Precision::F64 if att => ATT_REL_F64,
+                Precision::F64 => OTHER_REL_F64,
+                Precision::F32 => f32_tolerance(judged_as, metric, att),
             };
             let mut a =
                 Agreement { estimator, metric, mean_rel: 0.0, std_rel: 0.0, counts_equal: true, tolerance };
@@ -106,6 +119,17 @@ pub fn compare(
             a
         })
         .collect()
+}
+
+/// The f32 tolerance of a metric: by what it measures, for the estimator it is judged as.
+fn f32_tolerance(judged_as: &str, metric: &str, att: bool) -> f64 {
+    match (judged_as, metric) {
+        (_, m) if m == run::PER_ESTIMATOR[1] => RATE_REL_F32,
+        ("mekf", m) if m == run::PER_ESTIMATOR[2] => MEKF_NEES_REL_F32,
+        ("mekf", _) => MEKF_REL_F32,
+        _ if att => ATT_REL_F32,
+        _ => NEES_REL_F32,
+    }
 }
 
 /// A campaign run on a GPU engine and on the reference with the same seed, and every

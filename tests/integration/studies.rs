@@ -227,8 +227,8 @@ fn the_loop_closed_on_an_estimator_degrades_pointing_as_the_estimator_does() {
 
 /// Twins: the KF, the EKF and the SMO alone and a pair, fed the truth, on the GPU (f64 and f32)
 /// against the reference with the `attmc validate` tolerances; and the loop closed on the MEKF
-/// (all four run), case 2, 32 runs × 600 s, on the GPU in f64 (f32's MEKF is a screening tier:
-/// `OTHER_REL_F32`), which reuses the full kernel the other GPU tests compile (the feedback is a
+/// (all four run), case 2, 32 runs × 600 s, on the GPU in f64 (the f32 MEKF is compared in
+/// gpu_campaign.rs), which reuses the full kernel the other GPU tests compile (the feedback is a
 /// uniform). The MEKF alone is left out here: it is one more kernel whose cold first dispatch on
 /// llvmpipe takes minutes (195 s f32, docs/gpu.md), and the CPU test above shows the MEKF's
 /// records do not depend on the estimators beside it.
