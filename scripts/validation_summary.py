@@ -2,10 +2,15 @@
 """Summarise an `attmc run` output directory for docs/validation.md (standard library only).
 
 Usage: scripts/validation_summary.py DIR [DIR ...]
+       scripts/validation_summary.py --sweep SWEEP_DIR
+       scripts/validation_summary.py --validate LABEL=FILE [LABEL=FILE ...]
 Prints, per directory and estimator: steady-state attitude error (mean and p95 over runs of
 the per-run RMS over the last 20 %), convergence time (median), divergences, misalignment
 error per axis (thesis residual method and MEKF), and the fraction of logged times at which
-the MEKF's ensemble-mean NEES lies inside the 95 % chi-square band.
+the MEKF's ensemble-mean NEES lies inside the 95 % chi-square band. With --sweep, the SMO
+gain table of an `attmc sweep` over smo.switching_gain and smo.luenberger_gain (points.csv).
+With --validate, the f32-vs-f64 table of `attmc validate --precision f32` outputs: per metric
+the larger of the mean's and the standard deviation's relative difference.
 """
 import csv
 import math
@@ -79,5 +84,58 @@ def summarise(d):
     print()
 
 
-for d in sys.argv[1:]:
-    summarise(d)
+def fmt(x, digits):
+    x = float(x)
+    return "∞" if math.isinf(x) else f"{x:.{digits}f}"
+
+
+def sweep_table(d):
+    """The SMO gain sweep as a table: K rows, H columns within each row."""
+    with open(f"{d}/points.csv") as f:
+        points = list(csv.DictReader(f))
+    print("| K (switching) | H (Luenberger) | diverged | steady error mean (\") | p95 (\") "
+          "| convergence median (s) | chattering (\") |")
+    print("|---|---|---|---|---|---|---|")
+    for p in points:
+        print(f"| {float(p['estimators.smo.switching_gain']):g} | {float(p['estimators.smo.luenberger_gain']):g} "
+              f"| {100 * float(p['smo_divergence_rate']):.0f} % | {fmt(p['smo_att_rms_mean_arcsec'], 1)} "
+              f"| {fmt(p['smo_att_rms_p95_arcsec'], 1)} | {fmt(p['smo_convergence_median_s'], 0)} "
+              f"| {fmt(p['smo_chatter_mean_arcsec'], 3)} |")
+
+
+def validate_table(args):
+    """Rows (estimator, metric), one column per `attmc validate` output."""
+    labels, cols, order = [], [], []
+    for a in args:
+        label, path = a.split("=", 1)
+        labels.append(label)
+        col = {}
+        with open(path) as f:
+            for line in f:
+                p = line.split()
+                if len(p) == 7 and p[0] in ESTIMATORS + ["control"] and p[-1] in ("ok", "FAIL"):
+                    key = (p[0], p[1])
+                    col[key] = (max(float(p[2]), float(p[3])), p[-1])
+                    if key not in order:
+                        order.append(key)
+        cols.append(col)
+    print("| estimator | metric | " + " | ".join(labels) + " |")
+    print("|---|---|" + "---|" * len(labels))
+    for key in order:
+        cells = []
+        for col in cols:
+            if key not in col:
+                cells.append("—")  # no run left to compare (every run diverged or not run)
+                continue
+            v, verdict = col[key]
+            cells.append(f"{v:.1e}" + (" (fail)" if verdict == "FAIL" else ""))
+        print(f"| {key[0]} | {key[1]} | " + " | ".join(cells) + " |")
+
+
+if sys.argv[1:2] == ["--sweep"]:
+    sweep_table(sys.argv[2])
+elif sys.argv[1:2] == ["--validate"]:
+    validate_table(sys.argv[2:])
+else:
+    for d in sys.argv[1:]:
+        summarise(d)
