@@ -6,7 +6,7 @@
 //! F of eq 3.7 re-evaluated at the estimate each step; measurements y = [q_BL,m; ω_gyro],
 //! H = I7 (eq 3.60), one quaternion update per head, Joseph update (eq 3.31).
 
-use crate::estimator::{StepInputs, all_finite, body_lvlh_attitude, match_hemisphere};
+use crate::estimator::{StepInputs, all_finite, body_lvlh_attitude, lvlh_model, match_hemisphere};
 use crate::lvlh;
 use crate::params::{FilterTuning, InstanceParams};
 use crate::quaternion::{Quat, skew};
@@ -139,10 +139,7 @@ pub fn right(p: &Quat) -> SMatrix<f64, 4, 4> {
 pub fn model(p: &InstanceParams, x: &V7, control_nm: &Vector3<f64>) -> V7 {
     let q = Quat([x[0], x[1], x[2], x[3]]);
     let w = Vector3::new(x[4], x[5], x[6]);
-    let w_li = Quat::from_parts(0.0, lvlh::omega_li(&p.orbit));
-    let qd = q.derivative(&w).axpy(1.0, &q.mul(&w_li), -0.5);
-    let j = &p.body.inertia;
-    let wd = p.body.inertia_inv * (-w.cross(&(j * w)) + control_nm);
+    let (qd, wd) = lvlh_model(p, &q, &w, control_nm);
     V7::from_column_slice(&[qd.0[0], qd.0[1], qd.0[2], qd.0[3], wd.x, wd.y, wd.z])
 }
 

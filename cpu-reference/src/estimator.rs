@@ -21,6 +21,22 @@ pub struct StepInputs {
     pub heads: [Option<Quat>; MAX_HEADS as usize],
 }
 
+/// The model the EKF and the SMO propagate (eq 3.54 with B u, SPEC §4), as (q̇_BL, ω̇_BI):
+/// Euler's equations with the known control torque, J ω̇ = −ω × (J ω) + u, and the kinematics
+/// of q_BL with the rate relative to LVLH, q̇ = ½[0; ω_BI] ⊗ q − ½ q ⊗ [0; ω_LI]
+/// (= ½[0; ω_BL] ⊗ q with ω_BL = ω_BI − A(q_BL) ω_LI). Twin: `lvlh_model` in estimator.wgsl.
+pub fn lvlh_model(
+    p: &InstanceParams,
+    q: &Quat,
+    w: &Vector3<f64>,
+    control_nm: &Vector3<f64>,
+) -> (Quat, Vector3<f64>) {
+    let w_li = Quat::from_parts(0.0, lvlh::omega_li(&p.orbit));
+    let qd = q.derivative(w).axpy(1.0, &q.mul(&w_li), -0.5);
+    let j = &p.body.inertia;
+    (qd, p.body.inertia_inv * (-w.cross(&(j * w)) + control_nm))
+}
+
 /// A head's measurement mapped to the body with its nominal mount: q_BI,m = q_S0←B⁻¹ ⊗ q_SI,m.
 pub fn body_attitude(p: &InstanceParams, head: usize, q_si: &Quat) -> Quat {
     p.star_tracker.heads[head].q_s0b.conj().mul(q_si)

@@ -64,7 +64,7 @@ impl Default for Mekf {
         Self {
             initialised: false,
             q: Quat::IDENTITY,
-            q_lo: Quat([0.0; 4]),
+            q_lo: ZERO,
             bias: Vector3::zeros(),
             scale: Vector3::zeros(),
             mis: [Vector3::zeros(); CALIBRATED_HEADS],
@@ -91,7 +91,7 @@ impl Mekf {
         };
         let t = &p.estimators.mekf;
         self.q = body_attitude(p, h, &inputs.heads[h].unwrap()).normalized();
-        self.q_lo = Quat([0.0; 4]);
+        self.q_lo = ZERO;
         self.p = MN::zeros();
         for i in 0..3 {
             self.p[(i, i)] = t.p0_attitude_rad * t.p0_attitude_rad;

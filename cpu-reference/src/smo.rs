@@ -17,8 +17,7 @@
 //! used: the multiplicative error has three independent components (z), whose gains are those of
 //! q1..q3.
 
-use crate::estimator::{StepInputs, all_finite, mean_body_lvlh};
-use crate::lvlh;
+use crate::estimator::{StepInputs, all_finite, lvlh_model, mean_body_lvlh};
 use crate::mathfn;
 use crate::params::InstanceParams;
 use crate::quaternion::{Quat, ZERO, relative_rotation};
@@ -69,13 +68,10 @@ pub fn relax(e0: f64, h: f64, k: f64, phi: f64, t: f64) -> f64 {
     s * a * mathfn::exp_neg((h + k / phi) * t_left)
 }
 
-/// Eq 3.54 plus B u: (ω̇, q̇), with q = q_BL and ω = ω_BI, so the kinematics take the rate
-/// relative to LVLH, q̇_BL = ½ [0; ω_BI] ⊗ q_BL − ½ q_BL ⊗ [0; ω_LI] (= ½ [0; ω_BL] ⊗ q_BL with
-/// ω_BL = ω_BI − A(q_BL) ω_LI, SPEC §4), as the EKF's model.
+/// Eq 3.54 plus B u, the EKF's model ([`lvlh_model`]), as (ω̇, q̇).
 fn model(p: &InstanceParams, w: &Vector3<f64>, q: &Quat, u: &Vector3<f64>) -> (Vector3<f64>, Quat) {
-    let j = &p.body.inertia;
-    let w_li = Quat::from_parts(0.0, lvlh::omega_li(&p.orbit));
-    (p.body.inertia_inv * (-w.cross(&(j * w)) + u), q.derivative(w).axpy(1.0, &q.mul(&w_li), -0.5))
+    let (qd, wd) = lvlh_model(p, q, w, u);
+    (wd, qd)
 }
 
 /// One SMO step k → k+1.

@@ -10,7 +10,7 @@ use crate::dynamics;
 use crate::gyro;
 use crate::lvlh;
 use crate::params::InstanceParams;
-use crate::quaternion::Quat;
+use crate::quaternion::{Quat, ZERO};
 use crate::rng::StreamCtx;
 use crate::star_tracker;
 use nalgebra::Vector3;
@@ -73,15 +73,14 @@ pub fn initial_state(p: &InstanceParams) -> TruthState {
     let q_bl = p.initial.q_bl.normalized();
     let q_bi = q_bl.mul(&p.orbit.q_li0);
     let w_bi = p.initial.rate_bl_rad_s + q_bl.rotate(&lvlh::omega_li(&p.orbit));
-    let lo = Quat([0.0; 4]);
     TruthState {
         step: 0,
         q_bi,
         w_bi,
         gyro_bias: p.gyro.bias0_rad_s,
         q_bi_gyro: q_bi,
-        q_bi_lo: lo,
-        q_bi_gyro_lo: lo,
+        q_bi_lo: ZERO,
+        q_bi_gyro_lo: ZERO,
     }
 }
 

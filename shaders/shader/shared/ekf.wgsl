@@ -76,10 +76,8 @@ fn filter7_add_q(f: ptr<function, Filter7Gpu>, tuning: array<real, 5>, dt: real)
 fn ekf_model(p: TruthParamsGpu, x: array<real, 7>, u: vec3<real>) -> array<real, 7> {
     let q = vec4<real>(x[0], x[1], x[2], x[3]);
     let w = vec3<real>(x[4], x[5], x[6]);
-    let w_li = vec4<real>(0.0, omega_li(p));
-    let qd = quat_derivative(q, w) + (-0.5) * quat_mul(q, w_li);
-    let wd = mat_vec(p.inertia_inv, -cross3(w, mat_vec(p.inertia, w)) + u);
-    return array<real, 7>(qd.x, qd.y, qd.z, qd.w, wd.x, wd.y, wd.z);
+    let d = lvlh_model(p, q, w, u);
+    return array<real, 7>(d.q.x, d.q.y, d.q.z, d.q.w, d.w.x, d.w.y, d.w.z);
 }
 
 /// F = ∂f/∂x (eq 3.7 with the orbital-rate term), row-major 7×7.

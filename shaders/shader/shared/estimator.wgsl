@@ -25,6 +25,19 @@ struct EstimatorParamsGpu {
     mekf_lf_variance: array<real, 9>,
 }
 
+/// (q̇_BL, ω̇_BI) of the model the EKF and the SMO propagate: Euler's equations with u, and
+/// q̇ = ½[0; ω_BI] ⊗ q − ½ q ⊗ [0; ω_LI]. Twin of estimator::lvlh_model.
+struct LvlhDeriv {
+    q: vec4<real>,
+    w: vec3<real>,
+}
+
+fn lvlh_model(p: TruthParamsGpu, q: vec4<real>, w: vec3<real>, u: vec3<real>) -> LvlhDeriv {
+    let w_li = vec4<real>(0.0, omega_li(p));
+    let qd = quat_derivative(q, w) + (-0.5) * quat_mul(q, w_li);
+    return LvlhDeriv(qd, mat_vec(p.inertia_inv, -cross3(w, mat_vec(p.inertia, w)) + u));
+}
+
 /// What every estimator is fed at the end of a step.
 struct StepInputs {
     t: real,

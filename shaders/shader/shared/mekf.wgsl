@@ -35,7 +35,7 @@ fn mekf_initialise(m: ptr<function, MekfGpu>, p: TruthParamsGpu, e: EstimatorPar
         return;
     }
     (*m).q = a4(quat_normalize(body_attitude(p, h, inp.heads[h])));
-    (*m).q_lo = array<real, 4>(0.0, 0.0, 0.0, 0.0);
+    (*m).q_lo = a4(QUAT_ZERO);
     mekf_cov_init(m, e);
     (*m).initialised = 1.0;
 }

@@ -38,16 +38,9 @@ fn smo_relax(e0: real, h: real, k: real, phi: real, t: real) -> real {
     return s * a * exp_neg((h + k / phi) * t_left);
 }
 
-struct SmoDeriv {
-    w: vec3<real>,
-    q: vec4<real>,
-}
-
-/// Eq 3.54 plus B u, the kinematics of q_BL with ω_BL = ω_BI − A(q_BL) ω_LI (as ekf_model).
-fn smo_model(p: TruthParamsGpu, w: vec3<real>, q: vec4<real>, u: vec3<real>) -> SmoDeriv {
-    let w_li = vec4<real>(0.0, omega_li(p));
-    let qd = quat_derivative(q, w) + (-0.5) * quat_mul(q, w_li);
-    return SmoDeriv(mat_vec(p.inertia_inv, -cross3(w, mat_vec(p.inertia, w)) + u), qd);
+/// Eq 3.54 plus B u: the EKF's model (estimator.wgsl lvlh_model).
+fn smo_model(p: TruthParamsGpu, w: vec3<real>, q: vec4<real>, u: vec3<real>) -> LvlhDeriv {
+    return lvlh_model(p, q, w, u);
 }
 
 /// One SMO step k → k+1.
