@@ -227,6 +227,13 @@ shared_constants! {
     /// attitude NEES, then the controller's true pointing error.
     u32 RUN_N_METRICS = 18;
 
+    // ---- Quantile sketch of the ensemble statistics (metrics.rs `QuantileSketch`) ----
+    /// Mantissa bits a bucket keeps: 2^6 = 64 buckets per octave, so every value of a bucket
+    /// lies within 1/128 = 0.78 % of the bucket's midpoint.
+    u32 SKETCH_SUB_BITS = 6;
+    /// |x| < 2^-SKETCH_OCTAVE0 (1.2e-38, f32's smallest normal number) falls in the zero bucket.
+    u32 SKETCH_OCTAVE0 = 126;
+
     // ---- Units of the metrics (SPEC §5) ----
     /// Arcseconds per radian.
     f64 ARCSEC_PER_RAD = 180.0 * 3600.0 / std::f64::consts::PI;

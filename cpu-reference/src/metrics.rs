@@ -1,5 +1,5 @@
 //! Metrics (SPEC §5) and ensemble statistics that merge exactly (count, mean and M2 with Chan's
-//! update, min/max, fixed log-spaced histograms for p50/p95/p99), so that GPU partials and
+//! update, min/max, log-bucketed quantile sketches for p50/p95/p99), so that GPU partials and
 //! cluster shards combine into the same numbers.
 
 /// Count, mean, M2, min and max of a sample, mergeable (Chan, Golub & LeVeque 1979).
@@ -67,99 +67,136 @@ impl Moments {
     }
 }
 
-/// Bins per decade of the histograms.
-pub const HIST_BINS_PER_DECADE: usize = 20;
-/// Lowest decade: 10^HIST_LOG10_MIN.
-pub const HIST_LOG10_MIN: i32 = -12;
-/// Decades covered.
-pub const HIST_DECADES: usize = 18;
-/// Bins: one underflow (≤ 10^min, zero included), the log bins, one overflow.
-pub const HIST_BINS: usize = HIST_DECADES * HIST_BINS_PER_DECADE + 2;
+use crate::constants::{SKETCH_OCTAVE0, SKETCH_SUB_BITS};
 
-/// Fixed log-spaced histogram of |x| (metrics are magnitudes), for quantiles; merging adds counts.
-#[derive(Clone, Debug, PartialEq)]
-pub struct LogHistogram {
-    /// Counts per bin.
-    pub counts: Vec<u32>,
+/// Largest relative error of a quantile read from a [`QuantileSketch`]: a bucket's midpoint is
+/// within 2^-(SKETCH_SUB_BITS + 1) = 1/128 of every value in the bucket.
+pub const SKETCH_QUANTILE_REL: f64 = 1.0 / (2u32 << SKETCH_SUB_BITS) as f64;
+
+/// Bucket of |x|: 0 for |x| < 2^-SKETCH_OCTAVE0 (zero included) and for NaN, else
+/// (octave + SKETCH_OCTAVE0) · 2^SKETCH_SUB_BITS + (the mantissa's first SKETCH_SUB_BITS bits) + 1,
+/// with |x| = 1.m · 2^octave. Read from the bits of the f64; the `metrics` shader computes the
+/// same key from `frexp` of an f32 or f64, which has the same octave and leading mantissa bits.
+pub fn sketch_key(x: f64) -> u32 {
+    let a = x.abs();
+    if a.is_nan() || a < f64::from_bits(((1023 - SKETCH_OCTAVE0) as u64) << 52) {
+        return 0;
+    }
+    let bits = a.to_bits();
+    let octave = ((bits >> 52) & 0x7ff) as u32 + SKETCH_OCTAVE0 - 1023;
+    let sub = ((bits >> (52 - SKETCH_SUB_BITS)) & ((1 << SKETCH_SUB_BITS) - 1)) as u32;
+    (octave << SKETCH_SUB_BITS) + sub + 1
 }
 
-impl Default for LogHistogram {
-    fn default() -> Self {
-        Self { counts: vec![0; HIST_BINS] }
-    }
+/// 2^(k − SKETCH_OCTAVE0) for every octave k of the sketch (2^-126 … 2^1023), the table the
+/// `metrics` shader finds a value's octave in.
+pub fn sketch_octaves() -> Vec<f64> {
+    (0..=(1023 + SKETCH_OCTAVE0) as i32).map(|k| 2f64.powi(k - SKETCH_OCTAVE0 as i32)).collect()
 }
 
-impl LogHistogram {
-    /// Bin of a value.
-    pub fn bin(x: f64) -> usize {
-        let a = x.abs();
-        let edges = Self::lower_edges();
-        if a.is_nan() || a <= edges[0] {
-            return 0;
-        }
-        // Bin b ≥ 1 holds [edge(b), edge(b + 1)): b = the number of edges ≤ a, with the same
-        // edges `quantile` interpolates between (a device-side reduction must use this table).
-        edges.partition_point(|&e| e <= a)
+/// The value a bucket stands for: its midpoint (0 for the zero bucket).
+pub fn sketch_value(key: u32) -> f64 {
+    if key == 0 {
+        return 0.0;
     }
+    let k = key - 1;
+    let octave = (k >> SKETCH_SUB_BITS) as i32 - SKETCH_OCTAVE0 as i32;
+    let sub = f64::from(k & ((1 << SKETCH_SUB_BITS) - 1));
+    (1.0 + (sub + 0.5) / f64::from(1u32 << SKETCH_SUB_BITS)) * 2f64.powi(octave)
+}
 
-    /// Lower edges of bins 1 … HIST_BINS − 1: 10^(HIST_LOG10_MIN + k / HIST_BINS_PER_DECADE).
-    pub fn lower_edges() -> &'static [f64] {
-        static EDGES: std::sync::OnceLock<Vec<f64>> = std::sync::OnceLock::new();
-        EDGES.get_or_init(|| (1..HIST_BINS).map(Self::edge).collect())
-    }
+/// Log-bucketed counts of |x| (metrics are magnitudes) for quantiles of any finite value
+/// within [`SKETCH_QUANTILE_REL`]: the occupied buckets only, sorted by key. Merging adds the
+/// counts of equal keys, so parts of a campaign merge exactly, in any order.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct QuantileSketch {
+    /// (bucket key, count), keys ascending, counts non-zero.
+    pub bins: Vec<(u32, u64)>,
+}
 
-    /// Lower edge of a log bin.
-    fn edge(b: usize) -> f64 {
-        10f64.powf(f64::from(HIST_LOG10_MIN) + (b as f64 - 1.0) / HIST_BINS_PER_DECADE as f64)
-    }
-
+impl QuantileSketch {
     /// Add one value.
     pub fn push(&mut self, x: f64) {
-        self.counts[Self::bin(x)] += 1;
+        self.add(sketch_key(x), 1);
+    }
+
+    /// Add `count` values of bucket `key`.
+    pub fn add(&mut self, key: u32, count: u64) {
+        if count == 0 {
+            return;
+        }
+        match self.bins.binary_search_by_key(&key, |b| b.0) {
+            Ok(i) => self.bins[i].1 += count,
+            Err(i) => self.bins.insert(i, (key, count)),
+        }
     }
 
     /// Merge counts.
-    pub fn merge(&mut self, o: &LogHistogram) {
-        for (a, b) in self.counts.iter_mut().zip(&o.counts) {
-            *a += *b;
+    pub fn merge(&mut self, o: &QuantileSketch) {
+        if o.bins.is_empty() {
+            return;
         }
+        let (x, y) = (&self.bins, &o.bins);
+        let mut out = Vec::with_capacity(x.len() + y.len());
+        let (mut i, mut j) = (0, 0);
+        while i < x.len() && j < y.len() {
+            match x[i].0.cmp(&y[j].0) {
+                std::cmp::Ordering::Less => {
+                    out.push(x[i]);
+                    i += 1;
+                }
+                std::cmp::Ordering::Greater => {
+                    out.push(y[j]);
+                    j += 1;
+                }
+                std::cmp::Ordering::Equal => {
+                    out.push((x[i].0, x[i].1 + y[j].1));
+                    i += 1;
+                    j += 1;
+                }
+            }
+        }
+        out.extend_from_slice(&x[i..]);
+        out.extend_from_slice(&y[j..]);
+        self.bins = out;
     }
 
-    /// Quantile p ∈ (0, 1): geometric interpolation inside the bin (relative resolution
-    /// 10^(1/20) ≈ 12 %).
+    /// Values counted.
+    pub fn total(&self) -> u64 {
+        self.bins.iter().map(|b| b.1).sum()
+    }
+
+    /// Quantile p ∈ [0, 1] by nearest rank (the ⌈p n⌉-th smallest value, the smallest for
+    /// p = 0): its bucket's midpoint, within [`SKETCH_QUANTILE_REL`] of that value.
     pub fn quantile(&self, p: f64) -> f64 {
-        let total: u64 = self.counts.iter().map(|&c| u64::from(c)).sum();
+        let total = self.total();
         if total == 0 {
             return f64::NAN;
         }
-        let target = p * total as f64;
-        let mut acc = 0.0;
-        for (b, &c) in self.counts.iter().enumerate() {
-            let next = acc + f64::from(c);
-            if next >= target && c > 0 {
-                if b == 0 {
-                    return 0.0;
-                }
-                if b == HIST_BINS - 1 {
-                    return Self::edge(b);
-                }
-                let f = ((target - acc) / f64::from(c)).clamp(0.0, 1.0);
-                let (lo, hi) = (Self::edge(b), Self::edge(b + 1));
-                return lo * (hi / lo).powf(f);
+        self.at_rank(((p * total as f64).ceil() as u64).clamp(1, total))
+    }
+
+    /// The value of 1-based rank `rank` in ascending order (its bucket's midpoint; NaN past
+    /// the last value).
+    pub fn at_rank(&self, rank: u64) -> f64 {
+        let mut acc = 0;
+        for &(key, c) in &self.bins {
+            acc += c;
+            if acc >= rank {
+                return sketch_value(key);
             }
-            acc = next;
         }
-        Self::edge(HIST_BINS - 1)
+        f64::NAN
     }
 }
 
-/// Moments and histogram of one metric at one logged time.
+/// Moments and quantile sketch of one metric at one logged time.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct MetricStats {
     /// Moments.
     pub moments: Moments,
-    /// Histogram.
-    pub hist: LogHistogram,
+    /// Quantile sketch.
+    pub hist: QuantileSketch,
 }
 
 impl MetricStats {
@@ -177,7 +214,8 @@ impl MetricStats {
         self.hist.merge(&o.hist);
     }
 
-    /// Quantile from the histogram, clamped to the exact [min, max].
+    /// Quantile from the sketch (within [`SKETCH_QUANTILE_REL`]), clamped to the exact
+    /// [min, max] so that p = 0 and p = 1 are exact.
     pub fn quantile(&self, p: f64) -> f64 {
         if self.moments.count == 0 {
             return f64::NAN;
@@ -192,6 +230,8 @@ mod tests {
 
     /// Chan's merge and a single Welford pass agree to rounding.
     const MERGE_REL: f64 = 1e-12;
+    /// A few ulps of the ratio that checks the sketch's bound.
+    const ROUNDING: f64 = 1e-15;
 
     #[test]
     fn merged_halves_equal_the_whole() {
@@ -210,16 +250,85 @@ mod tests {
         assert!((a.moments.m2 / whole.moments.m2 - 1.0).abs() < MERGE_REL);
     }
 
+    /// Nearest-rank quantile of a sample, exactly.
+    fn exact(xs: &[f64], p: f64) -> f64 {
+        let mut v = xs.to_vec();
+        v.sort_by(f64::total_cmp);
+        v[((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1]
+    }
+
     #[test]
-    fn quantiles_are_within_a_bin() {
-        let mut h = LogHistogram::default();
-        for i in 1..=10000 {
-            h.push(f64::from(i) * 1e-3);
+    fn quantiles_are_within_the_stated_bound_over_the_whole_range() {
+        // Values from 1e-30 to 1e300 (the range where a fixed histogram failed above 1e6), one
+        // sample per decade band, plus the reported case (KF NEES 2.0864e7 … 2.1144e7).
+        let mut rng = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut samples: Vec<Vec<f64>> = (-30..300)
+            .step_by(10)
+            .map(|d| (0..997).map(|_| 10f64.powf(f64::from(d) + 3.0 * next())).collect())
+            .collect();
+        samples.push((0..8).map(|i| 2.0864e7 + f64::from(i) * 4.0e4).collect());
+        for xs in &samples {
+            let mut m = MetricStats::default();
+            xs.iter().for_each(|&x| m.push(x));
+            for p in [0.0, 0.05, 0.5, 0.95, 0.99, 1.0] {
+                let (q, want) = (m.quantile(p), exact(xs, p));
+                // The bound itself is reached at a bucket's lower edge; ROUNDING covers the
+                // division that checks it.
+                assert!((q / want - 1.0).abs() <= SKETCH_QUANTILE_REL + ROUNDING, "p{p}: {q} vs {want}");
+            }
         }
-        for p in [0.5, 0.95, 0.99] {
-            let q = h.quantile(p);
-            let want = p * 10.0;
-            assert!((q / want - 1.0).abs() < 0.13, "p{p}: {q} vs {want}");
+        // Zero and values below the sketch's range: the zero bucket, reported as 0 (or the min).
+        let mut m = MetricStats::default();
+        [0.0, 1e-40, 1e-39, 3.0].iter().for_each(|&x| m.push(x));
+        assert_eq!(m.quantile(0.5), 0.0);
+        assert_eq!(m.quantile(1.0), 3.0);
+    }
+
+    #[test]
+    fn sketch_keys_are_monotone_and_their_values_within_the_bound() {
+        let mut last = 0;
+        let mut x = f64::from_bits(((1023 - SKETCH_OCTAVE0) as u64) << 52);
+        while x < 1e307 {
+            let k = sketch_key(x);
+            assert!(k >= last, "{x}: key {k} < {last}");
+            assert!((sketch_value(k) / x - 1.0).abs() <= SKETCH_QUANTILE_REL + ROUNDING, "{x}");
+            last = k;
+            x *= 1.003;
         }
+        assert_eq!(sketch_key(0.0), 0);
+        assert_eq!(sketch_key(f64::NAN), 0);
+        assert_eq!(sketch_key(-2.5), sketch_key(2.5));
+        // The same key for an f32 value widened to f64 (the GPU's f32 path bins f32 values).
+        for v in [1.0f32, 1.015_625, 3.7e-38, 2.0864e7, 3.4e38] {
+            let b = v.to_bits();
+            let want = if b >> 23 == 0 { 0 } else { ((b >> 23) - 1) * 64 + ((b >> 17) & 63) + 1 };
+            assert_eq!(sketch_key(f64::from(v)), want, "{v}");
+        }
+    }
+
+    #[test]
+    fn merging_in_any_order_gives_the_same_sketch() {
+        let xs: Vec<f64> = (0..3000).map(|i| (f64::from(i) * 0.37).exp() % 1e9 + 1e-3).collect();
+        let mut whole = QuantileSketch::default();
+        xs.iter().for_each(|&x| whole.push(x));
+        let mut parts: Vec<QuantileSketch> = xs
+            .chunks(700)
+            .map(|c| {
+                let mut s = QuantileSketch::default();
+                c.iter().for_each(|&x| s.push(x));
+                s
+            })
+            .collect();
+        parts.reverse();
+        let mut merged = QuantileSketch::default();
+        parts.iter().for_each(|p| merged.merge(p));
+        assert_eq!(merged, whole);
+        assert_eq!(merged.total(), 3000);
     }
 }

@@ -1,10 +1,12 @@
-// The `metrics` stage: ensemble statistics of a batch on the device (SPEC §5). Per logged
-// sample × metric, each invocation folds a fixed block of instances, in instance order, into
-// Welford moments (a partial that the host merges in f64 with Chan's update, in block order)
-// and adds the values' log bins to a u32 histogram with atomics (integer sums: order-free).
-// Values of an estimator that diverged in that run (the host's per-metric mask) are left out, as are
-// non-finite values. Twin of cpu-reference/src/metrics.rs (`Moments::push`,
-// `LogHistogram::bin`) as driven by attmc's `EnsembleStats::add`.
+// The `metrics` stage: ensemble statistics of a batch on the device (SPEC §5), in two phases
+// over the same rows (logged sample × metric). Phase 0: each invocation folds a fixed block of
+// instances, in instance order, into Welford moments (a partial that the host merges in f64
+// with Chan's update, in block order). Phase 1: the same blocks add their values' quantile-sketch
+// buckets to u32 counts with atomics (integer sums: order-free), in a window per row that the
+// host sizes from phase 0's minimum and maximum, so that every finite value has its bucket.
+// Values of an estimator that diverged in that run (the host's per-metric mask) are left out,
+// as are non-finite values. Twin of cpu-reference/src/metrics.rs (`Moments::push`,
+// `sketch_key`) as driven by attmc's `EnsembleStats::add`.
 #import run_acc
 
 /// Host twin: attmc::gpu::ReduceUniformGpu.
@@ -14,11 +16,11 @@ struct ReduceUniformGpu {
     /// Instances per block (one invocation each).
     block: u32,
     n_blocks: u32,
-    /// Histogram bins per (sample, metric): metrics.rs HIST_BINS.
-    hist_bins: u32,
+    /// 0: moments into `partials`; 1: sketch counts into `hist`.
+    phase: u32,
     /// Rows (logged samples × metrics) in this dispatch.
     n_rows: u32,
-    /// First row of this dispatch (the partials and histograms are this dispatch's rows only).
+    /// First row of this dispatch (the partials and windows are this dispatch's rows only).
     row0: u32,
     pad1: u32,
     pad2: u32,
@@ -40,34 +42,53 @@ struct MomentsGpu {
 /// Per instance, bit k set: metric column k is left out (its estimator diverged in that run;
 /// the host's run.rs `metric_estimator` and `EstimatorSummary::diverged`).
 @group(0) @binding(2) var<storage, read> excluded: array<u32>;
-/// Lower edges of histogram bins 1 … hist_bins − 1 (metrics.rs LogHistogram::lower_edges).
-@group(0) @binding(3) var<storage, read> edges: array<real>;
-/// [(sample · RUN_N_METRICS + metric) · n_blocks + block].
+/// Phase 1, per row of this dispatch: (first element in `hist`, the sketch key it counts,
+/// number of keys, unused); keys outside are not counted (the host checks every value was).
+@group(0) @binding(3) var<storage, read> windows: array<vec4<u32>>;
+/// Phase 0: [(row − row0) · n_blocks + block].
 @group(0) @binding(4) var<storage, read_write> partials: array<MomentsGpu>;
-/// [(sample · RUN_N_METRICS + metric) · hist_bins + bin].
+/// Phase 1: sketch counts, each row's window after the previous row's.
 @group(0) @binding(5) var<storage, read_write> hist: array<atomic<u32>>;
+/// 2^(k − SKETCH_OCTAVE0) for every octave k of the sketch (metrics.rs `sketch_octaves`; +∞
+/// where f32 has no such power).
+@group(0) @binding(6) var<storage, read> octaves: array<real>;
 
 /// Invocations per workgroup, set when the pipeline is built (results never depend on it).
 override WORKGROUP_SIZE: u32 = 64u;
 
-/// Log bin of |x| (metrics.rs LogHistogram::bin): 0 at or below the first edge, else the
-/// number of edges ≤ |x| (binary search over the sorted edges).
-fn log_bin(x: real) -> u32 {
+/// Quantile-sketch bucket of |x| (metrics.rs `sketch_key`): 0 below 2^-SKETCH_OCTAVE0, else
+/// (octave + SKETCH_OCTAVE0) · 2^SKETCH_SUB_BITS + the mantissa's first SKETCH_SUB_BITS bits + 1,
+/// with |x| = 1.m · 2^octave. Found by comparisons only, with exact operands: the octave by a
+/// binary search of `octaves`, the leading bits by one of 2^octave · (1 + j / 2^SKETCH_SUB_BITS),
+/// a product of a power of two and a short number, exact in f32 and f64 on every device.
+fn sketch_key(x: real) -> u32 {
     let a = abs(x);
-    if (!(a > edges[0])) {
+    if (!(a >= octaves[0])) {
         return 0u;
     }
     var lo = 0u;
-    var hi = r.hist_bins - 1u;
-    while (lo < hi) {
+    var hi = arrayLength(&octaves);
+    while (hi - lo > 1u) {
         let mid = (lo + hi) / 2u;
-        if (edges[mid] <= a) {
-            lo = mid + 1u;
+        if (octaves[mid] <= a) {
+            lo = mid;
         } else {
             hi = mid;
         }
     }
-    return lo;
+    let p = octaves[lo];
+    let subs = 1u << SKETCH_SUB_BITS;
+    var j0 = 0u;
+    var j1 = subs;
+    while (j1 - j0 > 1u) {
+        let mid = (j0 + j1) / 2u;
+        if (p * (1.0 + real(mid) / real(subs)) <= a) {
+            j0 = mid;
+        } else {
+            j1 = mid;
+        }
+    }
+    return lo * subs + j0 + 1u;
 }
 
 @compute @workgroup_size(WORKGROUP_SIZE)
@@ -79,8 +100,22 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let b = g % r.n_blocks;
     let row = g / r.n_blocks;
     let bit = 1u << ((r.row0 + row) % RUN_N_METRICS);
-    var mo = MomentsGpu(0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
     let end = min((b + 1u) * r.block, r.count);
+    if (r.phase == 1u) {
+        let w = windows[row];
+        for (var i = b * r.block; i < end; i = i + 1u) {
+            let x = metrics[(r.row0 + row) * r.count + i];
+            if ((excluded[i] & bit) != 0u || !is_finite_real(x)) {
+                continue;
+            }
+            let k = sketch_key(x) - w.y;
+            if (k < w.z) {
+                atomicAdd(&hist[w.x + k], 1u);
+            }
+        }
+        return;
+    }
+    var mo = MomentsGpu(0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
     for (var i = b * r.block; i < end; i = i + 1u) {
         let x = metrics[(r.row0 + row) * r.count + i];
         if ((excluded[i] & bit) != 0u || !is_finite_real(x)) {
@@ -98,7 +133,6 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             mo.max = max(mo.max, x);
         }
         mo.sum_sq = mo.sum_sq + x * x;
-        atomicAdd(&hist[row * r.hist_bins + log_bin(x)], 1u);
     }
     partials[g] = mo;
 }

@@ -525,8 +525,9 @@ fn campaign_tool_bad_inputs_exit_2_and_write_nothing() {
 }
 
 /// A resumed campaign traces the runs its start asked for (the checkpoint records them), a
-/// disagreeing `--trace-runs` on resume is refused, and a hand-broken checkpoint is an input
-/// error (exit 2), never a panic.
+/// disagreeing `--trace-runs` on resume is refused, and a hand-edited checkpoint is refused by
+/// its digest (exit 2), never a panic; `attmc::campaign` unit tests check each field's own
+/// check behind the digest.
 #[test]
 fn resume_keeps_trace_runs_and_refuses_a_malformed_checkpoint() {
     let dir = tempfile::tempdir().unwrap();
@@ -557,6 +558,15 @@ fn resume_keeps_trace_runs_and_refuses_a_malformed_checkpoint() {
         assert!(good.contains(from), "{from} in {good}");
         std::fs::write(&state, good.replace(from, to)).unwrap();
         assert_eq!(attmc(&["run", "--resume", ds, "--quiet"]), 2, "{to}");
+        let why = read_state(&state).unwrap_err().to_string();
+        assert!(why.contains("digest does not match"), "{to}: {why}");
+    }
+    // Pretty-printed by a JSON tool, or cut short: refused as well.
+    let pretty =
+        serde_json::to_string_pretty(&serde_json::from_str::<serde_json::Value>(&good).unwrap()).unwrap();
+    for text in [pretty.as_str(), &good[..good.len() / 2], ""] {
+        std::fs::write(&state, text).unwrap();
+        assert_eq!(attmc(&["run", "--resume", ds, "--quiet"]), 2);
     }
     std::fs::write(&state, &good).unwrap();
     assert_eq!(attmc(&["run", "--resume", ds, "--trace-runs", "1", "--quiet"]), 2);

@@ -38,7 +38,7 @@ fn stats_rel(a: &EnsembleStats, b: &EnsembleStats) -> f64 {
     for (ra, rb) in a.stats.iter().zip(&b.stats) {
         for (x, y) in ra.iter().zip(rb) {
             assert_eq!(x.moments.count, y.moments.count);
-            assert_eq!(x.hist.counts, y.hist.counts);
+            assert_eq!(x.hist, y.hist);
             for (u, v) in [
                 (x.moments.mean, y.moments.mean),
                 (x.moments.std(), y.moments.std()),
@@ -204,4 +204,60 @@ fn gpu_auto_takes_a_software_adapter_only_for_a_large_f32_campaign() {
     // 100 000 runs × 36 000 steps: 3.6e9 instance-steps, above the break-even on up to ~300 cores.
     assert_eq!(chosen(100_000, Precision::F32), attmc::Backend::Gpu);
     assert_eq!(chosen(100_000, Precision::F64), small);
+}
+
+/// The `metrics` stage's quantile sketch equals the reference's for the same values, bucket
+/// for bucket, over the whole range of each precision (the fixed histogram it replaced had
+/// every value above 1e6 in one overflow bin): values from 1e-37 (f32) or 1e-300 (f64) to
+/// 1e38 or 1e300, zeros, a sign change in one row, NaN and ±∞ left out, 200 runs (4 blocks).
+#[test]
+fn the_metrics_stage_sketches_every_finite_value_as_the_reference_does() {
+    use attmc_reference::metrics::MetricStats;
+    use attmc_reference::run::N_METRICS;
+    let Some(gpu) = gpu_or_skip("the_metrics_stage_sketches_every_finite_value_as_the_reference_does") else {
+        return;
+    };
+    let n = 200;
+    let rows = 2 * N_METRICS;
+    for (precision, lo, hi) in [(Precision::F32, -37.0, 38.0), (Precision::F64, -300.0, 300.0)] {
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let mut values = Vec::with_capacity(rows * n);
+        for row in 0..rows {
+            for i in 0..n {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                let u = (x >> 11) as f64 / (1u64 << 53) as f64;
+                // Each row spans a part of the range; row 0 the whole of it.
+                let (a, b) = if row == 0 { (lo, hi) } else { (lo + (hi - lo) * u * 0.9, hi) };
+                let mut v = 10f64.powf(a + (b - a) * u);
+                match (row, i % 50) {
+                    (_, 7) => v = 0.0,
+                    (_, 11) => v = f64::NAN,
+                    (_, 13) => v = f64::INFINITY,
+                    (3, 17) => v = -v,
+                    _ => {}
+                }
+                values.push(v);
+            }
+        }
+        let (got, widen): (attmc::campaign::EnsembleStats, fn(f64) -> f64) = match precision {
+            Precision::F32 => {
+                (attmc::gpu::reduce_values::<f32>(gpu, &values, n).unwrap(), |v| f64::from(v as f32))
+            }
+            Precision::F64 => (attmc::gpu::reduce_values::<f64>(gpu, &values, n).unwrap(), |v| v),
+        };
+        for row in 0..rows {
+            let mut want = MetricStats::default();
+            values[row * n..(row + 1) * n].iter().for_each(|&v| want.push(widen(v)));
+            let g = &got.stats[row / N_METRICS][row % N_METRICS];
+            assert_eq!(g.moments.count, want.moments.count, "{precision} row {row}");
+            assert_eq!(
+                (g.moments.min, g.moments.max),
+                (want.moments.min, want.moments.max),
+                "{precision} row {row}"
+            );
+            assert_eq!(g.hist, want.hist, "{precision} row {row}");
+        }
+    }
 }

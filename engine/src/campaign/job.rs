@@ -6,8 +6,8 @@
 //! and `attmc replay` reads.
 
 use super::state::{CAMPAIGN_FILE, Identity, JobError, PARTIAL_DIR, STATE_FORMAT, Shard, State};
-use super::state::{checkpoint, io, read_state, write_json};
-use super::{Backend, Campaign, CampaignError, EnsembleStats, RunRecord};
+use super::state::{checkpoint, io, read_state, write_state};
+use super::{Backend, Campaign, CampaignError, EnsembleStats, Headline, HeadlineAcc};
 use crate::backend::Engine;
 use crate::output;
 use std::io::{Seek, Write};
@@ -50,9 +50,11 @@ pub struct Finished {
     pub state: State,
     /// Statistics.
     pub stats: EnsembleStats,
-    /// Per-run records in run order.
-    pub records: Vec<RunRecord>,
-    /// Path of the runs file (header and every row) to copy into place as `runs.csv`.
+    /// Headline figures over the runs.
+    pub headline: Vec<Headline>,
+    /// Runs in the runs file.
+    pub n_runs: usize,
+    /// Path of the runs file (header and every row) to put into place as `runs.csv`.
     pub runs_file: PathBuf,
 }
 
@@ -172,7 +174,7 @@ impl Job {
                     trace_runs: self.trace_runs.clone(),
                     stats: (&stats).into(),
                 };
-                write_json(&state_path, &st)?;
+                write_state(&state_path, &st)?;
                 (st, stats)
             }
         };
@@ -205,24 +207,34 @@ impl Job {
             st.blocks_done += 1;
             st.compute_s += t0.elapsed().as_secs_f64();
             st.stats = (&stats).into();
-            write_json(&state_path, &st)?;
+            write_state(&state_path, &st)?;
             log::info!("block {}/{} (runs {block:?}) checkpointed", st.blocks_done, blocks.len());
             if crate::campaign::stop_requested() && (st.blocks_done as usize) < blocks.len() {
                 return Err(interrupted(st.blocks_done));
             }
         }
-        let records = output::read_runs(&runs_path, &draw_paths, self.campaign.scenario.estimator_set())
-            .map_err(JobError::Io)?;
-        if records.len() != self.campaign.runs.len() {
+        // The headline from the runs file, one row at a time, each row the run it should be.
+        let set = self.campaign.scenario.estimator_set();
+        let mut acc = HeadlineAcc::new(set);
+        let mut next = self.campaign.runs.start;
+        let rows = output::for_each_run(&runs_path, &draw_paths, set, |r| {
+            if r.run != next {
+                return Err(format!("{}: run {} where run {next} belongs", runs_path.display(), r.run));
+            }
+            next += 1;
+            acc.add(&r);
+            Ok(())
+        })
+        .map_err(JobError::Io)?;
+        if rows != self.campaign.runs.len() as u64 {
             return Err(JobError::Io(format!(
-                "{}: {} rows for {} runs",
+                "{}: {rows} rows for {} runs",
                 runs_path.display(),
-                records.len(),
                 self.campaign.runs.len()
             )));
         }
         st.complete = true;
-        Ok(Finished { state: st, stats, records, runs_file: runs_path })
+        Ok(Finished { state: st, stats, headline: acc.finish(), n_runs: rows as usize, runs_file: runs_path })
     }
 }
 
@@ -241,10 +253,25 @@ pub fn finish(dir: &Path) -> Result<(), JobError> {
     Ok(())
 }
 
+/// What `attmc merge` writes: the merged state and statistics, the headline over every run,
+/// and the shards' runs files in run order.
+pub struct Merged {
+    /// The merged state (complete).
+    pub state: State,
+    /// Statistics merged in shard order.
+    pub stats: EnsembleStats,
+    /// Headline figures over every run.
+    pub headline: Vec<Headline>,
+    /// Runs.
+    pub n_runs: usize,
+    /// The shards' runs.csv, in shard order.
+    pub runs_files: Vec<PathBuf>,
+}
+
 /// The parts of a campaign from finished shard directories, merged exactly: statistics merged
-/// in shard order, records concatenated in run order. Every shard of the campaign must be
-/// there exactly once.
-pub fn merge(dirs: &[PathBuf]) -> Result<(State, EnsembleStats, Vec<RunRecord>), JobError> {
+/// in shard order, runs read one at a time (each shard's must be exactly its runs). Every shard
+/// of the campaign must be there exactly once.
+pub fn merge(dirs: &[PathBuf]) -> Result<Merged, JobError> {
     if dirs.is_empty() {
         return Err(JobError::Input("merge: give at least one shard directory".into()));
     }
@@ -303,7 +330,9 @@ pub fn merge(dirs: &[PathBuf]) -> Result<(State, EnsembleStats, Vec<RunRecord>),
     let scenario = first.identity.scenario().map_err(|e| JobError::Input(e.to_string()))?;
     let draw_paths = scenario.dispersed_paths();
     let mut stats: Option<EnsembleStats> = None;
-    let mut records = Vec::new();
+    let mut acc = HeadlineAcc::new(scenario.estimator_set());
+    let mut n_runs = 0;
+    let mut runs_files = Vec::new();
     let mut compute_s = 0.0;
     let mut devices: Vec<String> = Vec::new();
     for (d, st) in &parts {
@@ -312,15 +341,25 @@ pub fn merge(dirs: &[PathBuf]) -> Result<(State, EnsembleStats, Vec<RunRecord>),
             Some(all) => all.merge(&s),
             None => stats = Some(s),
         }
-        let rs = output::read_runs(&d.join("runs.csv"), &draw_paths, scenario.estimator_set())
-            .map_err(JobError::Input)?;
-        if rs.iter().map(|r| r.run).ne(st.identity.shard_range(st.shard)) {
-            return Err(JobError::Input(format!(
-                "merge: {}/runs.csv does not hold exactly its shard's runs",
-                d.display()
-            )));
+        let range = st.identity.shard_range(st.shard);
+        let mut next = range.start;
+        let path = d.join("runs.csv");
+        let not_its_runs =
+            || format!("merge: {}/runs.csv does not hold exactly its shard's runs", d.display());
+        let rows = output::for_each_run(&path, &draw_paths, scenario.estimator_set(), |r| {
+            if r.run != next {
+                return Err(not_its_runs());
+            }
+            next += 1;
+            acc.add(&r);
+            Ok(())
+        })
+        .map_err(JobError::Input)?;
+        if rows != range.len() as u64 {
+            return Err(JobError::Input(not_its_runs()));
         }
-        records.extend(rs);
+        n_runs += range.len();
+        runs_files.push(path);
         compute_s += st.compute_s;
         if !devices.contains(&st.device) {
             devices.push(st.device.clone());
@@ -341,5 +380,5 @@ pub fn merge(dirs: &[PathBuf]) -> Result<(State, EnsembleStats, Vec<RunRecord>),
         trace_runs: first.trace_runs.clone(),
         stats: (&stats).into(),
     };
-    Ok((state, stats, records))
+    Ok(Merged { state, stats, headline: acc.finish(), n_runs, runs_files })
 }

@@ -8,11 +8,11 @@ mod state;
 pub(crate) mod stats;
 
 pub use crate::backend::Backend;
-pub use headline::{Headline, headline};
-pub use job::{CPU_BLOCK_INSTANCE_STEPS, Finished, Job, default_block_runs, finish, merge};
+pub use headline::{EXACT_ORDER_STATISTICS, Headline, HeadlineAcc, headline};
+pub use job::{CPU_BLOCK_INSTANCE_STEPS, Finished, Job, Merged, default_block_runs, finish, merge};
 pub use state::{
     CAMPAIGN_FILE, Identity, JobError, PARTIAL_DIR, STATE_FORMAT, Shard, State, StoredStats, checkpoint,
-    read_state, write_json,
+    read_state, write_state,
 };
 pub use stats::{
     CampaignError, EnsembleStats, Instance, RunRecord, instances, log_times, request_stop, settings,

@@ -5,14 +5,15 @@
 use super::{Backend, CampaignError, EnsembleStats};
 use crate::output::AtomicFile;
 use crate::scenario::Scenario;
-use attmc_reference::metrics::{HIST_BINS, LogHistogram, MetricStats, Moments};
+use attmc_reference::metrics::{MetricStats, Moments, QuantileSketch, sketch_key};
 use serde::{Deserialize, Serialize};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// Version of the `state.json` / `campaign.json` format (2: per-slot exclusion counts with the
-/// controller's, 18 metric columns, runs.csv with the chosen estimators' and `control_*`
-/// columns).
-pub const STATE_FORMAT: u32 = 2;
+/// Version of the `state.json` / `campaign.json` format (3: a leading digest, quantile sketches
+/// in the statistics, per-slot exclusion counts with the controller's, 18 metric columns,
+/// runs.csv with the chosen estimators' and `control_*` columns).
+pub const STATE_FORMAT: u32 = 3;
 /// Checkpoint directory inside an output directory, present while a campaign is unfinished.
 pub const PARTIAL_DIR: &str = ".attmc-partial";
 /// The exact statistics of a finished campaign (or shard).
@@ -93,10 +94,10 @@ impl Shard {
     }
 }
 
-/// One metric cell as stored: moments as f64 bit patterns, then the histogram from its first
-/// non-empty bin.
+/// One metric cell as stored: moments as f64 bit patterns, then the quantile sketch's occupied
+/// buckets as (key − previous key, count) pairs, flattened (the first key from 0).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-struct Cell(u64, u64, u64, u64, u64, u64, usize, Vec<u32>);
+struct Cell(u64, u64, u64, u64, u64, u64, Vec<u64>);
 
 /// [`EnsembleStats`] stored exactly (f64 as bit patterns, so NaN and ±∞ survive).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -111,9 +112,12 @@ pub struct StoredStats {
 impl From<&EnsembleStats> for StoredStats {
     fn from(s: &EnsembleStats) -> Self {
         let cell = |m: &MetricStats| {
-            let c = &m.hist.counts;
-            let first = c.iter().position(|&x| x != 0).unwrap_or(c.len());
-            let last = c.iter().rposition(|&x| x != 0).map_or(first, |l| l + 1);
+            let mut prev = 0;
+            let mut bins = Vec::with_capacity(2 * m.hist.bins.len());
+            for &(key, count) in &m.hist.bins {
+                bins.extend([u64::from(key - prev), count]);
+                prev = key;
+            }
             let mo = &m.moments;
             Cell(
                 mo.count,
@@ -122,8 +126,7 @@ impl From<&EnsembleStats> for StoredStats {
                 mo.min.to_bits(),
                 mo.max.to_bits(),
                 mo.sum_sq.to_bits(),
-                first,
-                c[first..last].to_vec(),
+                bins,
             )
         };
         StoredStats {
@@ -146,7 +149,7 @@ impl StoredStats {
             if cells.len() != row.len() {
                 return Err("statistics: wrong number of metrics".into());
             }
-            for (m, Cell(count, mean, m2, min, max, sum_sq, first, bins)) in row.iter_mut().zip(cells) {
+            for (m, Cell(count, mean, m2, min, max, sum_sq, bins)) in row.iter_mut().zip(cells) {
                 let f = f64::from_bits;
                 m.moments = Moments {
                     count: *count,
@@ -156,11 +159,27 @@ impl StoredStats {
                     max: f(*max),
                     sum_sq: f(*sum_sq),
                 };
-                if first + bins.len() > HIST_BINS {
-                    return Err("statistics: histogram out of range".into());
+                if bins.len() % 2 != 0 {
+                    return Err(
+                        "statistics: a quantile sketch of (gap, count) pairs has an odd length".into()
+                    );
                 }
-                let mut h = LogHistogram::default();
-                h.counts[*first..first + bins.len()].copy_from_slice(bins);
+                let top = u64::from(sketch_key(f64::MAX));
+                let mut key = 0u64;
+                let mut h = QuantileSketch { bins: Vec::with_capacity(bins.len() / 2) };
+                for (i, pair) in bins.chunks(2).enumerate() {
+                    key += pair[0];
+                    if (i > 0 && pair[0] == 0) || key > top || pair[1] == 0 {
+                        return Err("statistics: quantile sketch out of order or out of range".into());
+                    }
+                    h.bins.push((key as u32, pair[1]));
+                }
+                if h.total() != *count {
+                    return Err(format!(
+                        "statistics: a quantile sketch counts {} values, its moments {count}",
+                        h.total()
+                    ));
+                }
                 m.hist = h;
             }
         }
@@ -227,19 +246,55 @@ pub(super) fn io(path: &Path) -> impl Fn(std::io::Error) -> JobError + '_ {
     move |e| JobError::Io(format!("{}: {e}", path.display()))
 }
 
-/// Write `value` as JSON to `path` atomically.
-pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), JobError> {
+/// How every state file begins: `{"digest":"` then 16 hex digits and `",`.
+const DIGEST_OPEN: &str = "{\"digest\":\"";
+/// Length of that opening with its digits, quote and comma.
+const DIGEST_LEN: usize = DIGEST_OPEN.len() + 16 + 2;
+
+/// FNV-1a (64 bits) of a state file's text without its digest field: a hand edit, a torn or
+/// damaged file changes it (a check of integrity, not of authorship).
+fn digest(body: &str) -> u64 {
+    body.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3))
+}
+
+/// Write a [`State`] (`state.json` or `campaign.json`) atomically, its digest first.
+pub fn write_state(path: &Path, st: &State) -> Result<(), JobError> {
+    let body = serde_json::to_string(st).map_err(|e| JobError::Io(format!("{}: {e}", path.display())))?;
     let mut f = AtomicFile::create(path).map_err(io(path))?;
-    serde_json::to_writer(f.writer(), value).map_err(|e| JobError::Io(format!("{}: {e}", path.display())))?;
+    let w = f.writer();
+    write!(w, "{DIGEST_OPEN}{:016x}\",{}", digest(&body), &body[1..]).map_err(io(path))?;
     f.commit().map_err(io(path))
 }
 
-/// Read a [`State`] from `path`.
+/// Read a [`State`] from `path`: its digest checked, then its format, then every field.
 pub fn read_state(path: &Path) -> Result<State, JobError> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| JobError::Input(format!("{}: cannot read: {e}", path.display())))?;
+    let sealed = text.starts_with(DIGEST_OPEN)
+        && text.len() > DIGEST_LEN
+        && text.as_bytes()[DIGEST_LEN - 2..DIGEST_LEN] == *b"\",";
+    if !sealed {
+        return Err(JobError::Input(format!(
+            "{}: not an attmc campaign state (it does not begin with its digest)",
+            path.display()
+        )));
+    }
+    let body = format!("{{{}", &text[DIGEST_LEN..]);
+    let stored = u64::from_str_radix(&text[DIGEST_OPEN.len()..DIGEST_LEN - 2], 16).ok();
+    if stored != Some(digest(&body)) {
+        return Err(JobError::Input(format!(
+            "{}: its digest does not match its contents: the file was changed after attmc wrote it \
+             (by hand, or damaged); an edited checkpoint cannot be trusted: run the campaign again",
+            path.display()
+        )));
+    }
+    parse_state(&body, path)
+}
+
+/// A state from its JSON (the digest removed), every field checked.
+fn parse_state(text: &str, path: &Path) -> Result<State, JobError> {
     // The format first: a state of another format may not parse as this one.
-    let format = serde_json::from_str::<serde_json::Value>(&text)
+    let format = serde_json::from_str::<serde_json::Value>(text)
         .ok()
         .and_then(|v| v.get("identity")?.get("format")?.as_u64());
     if let Some(f) = format.filter(|&f| f != u64::from(STATE_FORMAT)) {
@@ -248,7 +303,7 @@ pub fn read_state(path: &Path) -> Result<State, JobError> {
             path.display()
         )));
     }
-    let st: State = serde_json::from_str(&text)
+    let st: State = serde_json::from_str(text)
         .map_err(|e| JobError::Input(format!("{}: not an attmc campaign state: {e}", path.display())))?;
     if st.identity.format != STATE_FORMAT {
         return Err(JobError::Input(format!(
@@ -280,6 +335,9 @@ pub fn read_state(path: &Path) -> Result<State, JobError> {
     if let Some(r) = st.trace_runs.iter().flatten().find(|&&r| r >= id.runs) {
         return Err(bad("trace_runs", format!("names run {r}, not in 0..{}", id.runs)));
     }
+    if let Err(e) = st.stats.to_stats() {
+        return Err(bad("stats", e));
+    }
     let blocks = id.shard_range(st.shard).len().div_ceil(id.block_runs as usize);
     if st.blocks_done as usize > blocks {
         return Err(bad(
@@ -294,4 +352,72 @@ pub fn read_state(path: &Path) -> Result<State, JobError> {
 pub fn checkpoint(dir: &Path) -> Option<PathBuf> {
     let p = dir.join(PARTIAL_DIR).join("state.json");
     p.exists().then_some(p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state() -> State {
+        let s = Scenario::load("thesis-case1").unwrap();
+        let mut c = crate::Campaign::new(s, 6);
+        c.backend = Backend::Cpu;
+        let job = crate::Job::new(c, 6, Shard::WHOLE, 2, PathBuf::from("unused"));
+        let mut stats = EnsembleStats::new(vec![1.0, 2.0]);
+        stats.stats[0][0].push(3.5);
+        stats.stats[1][0].push(2.0e7);
+        State {
+            identity: job.identity,
+            shard: Shard::WHOLE,
+            blocks_done: 1,
+            runs_bytes: 10,
+            complete: false,
+            device: "reference".into(),
+            started: "2026-12-17T00:00:00Z".into(),
+            compute_s: 0.1 + 0.2,
+            overrides: vec![],
+            trace_runs: Some(vec![3]),
+            stats: (&stats).into(),
+        }
+    }
+
+    #[test]
+    fn a_state_reads_back_unchanged_and_an_edit_breaks_its_digest() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("state.json");
+        let st = state();
+        write_state(&p, &st).unwrap();
+        assert_eq!(read_state(&p).unwrap(), st);
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert!(text.starts_with(DIGEST_OPEN));
+        std::fs::write(&p, text.replace("\"blocks_done\":1", "\"blocks_done\":2")).unwrap();
+        assert!(read_state(&p).unwrap_err().to_string().contains("digest does not match"));
+    }
+
+    #[test]
+    fn behind_the_digest_every_field_is_checked() {
+        let body = serde_json::to_string(&state()).unwrap();
+        let p = Path::new("state.json");
+        assert!(parse_state(&body, p).is_ok());
+        for (from, to, field) in [
+            ("\"block_runs\":2", "\"block_runs\":0", "identity.block_runs"),
+            ("\"runs\":6", "\"runs\":0", "identity.runs"),
+            ("\"blocks_done\":1", "\"blocks_done\":9", "blocks_done"),
+            ("\"backend\":\"cpu\"", "\"backend\":\"tpu\"", "identity.backend"),
+            ("\"trace_runs\":[3]", "\"trace_runs\":[30]", "trace_runs"),
+            ("\"format\":3", "\"format\":2", "format 2"),
+        ] {
+            assert!(body.contains(from), "{from}");
+            let why = parse_state(&body.replace(from, to), p).unwrap_err().to_string();
+            assert!(why.contains(field), "{to}: {why}");
+        }
+        // A sketch whose counts disagree with its moments, or out of order.
+        let k = sketch_key(3.5);
+        let cell = format!(",[{k},1]]");
+        assert!(body.contains(&cell), "{cell}");
+        let why = parse_state(&body.replace(&cell, &format!(",[{k},2]]")), p).unwrap_err().to_string();
+        assert!(why.contains("counts 2 values, its moments 1"), "{why}");
+        let why = parse_state(&body.replace(&cell, &format!(",[{k},1,0,1]]")), p).unwrap_err().to_string();
+        assert!(why.contains("out of order"), "{why}");
+    }
 }

@@ -6,6 +6,9 @@ use crate::backend::{Backend, Workload};
 use crate::campaign::Campaign;
 use std::path::Path;
 
+/// Runs of a new campaign whose draws are checked before it starts.
+const PRE_DRAWN_RUNS: usize = 4096;
+
 pub(super) fn parse_trace_runs(text: &str, runs: u32) -> Result<Vec<u32>, CliError> {
     let mut v = Vec::new();
     for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
@@ -23,7 +26,7 @@ pub(super) fn parse_trace_runs(text: &str, runs: u32) -> Result<Vec<u32>, CliErr
     Ok(v)
 }
 
-fn print_headline(records: &[crate::campaign::RunRecord], set: attmc_reference::bank::EstimatorSet) {
+fn print_headline(headline: &[crate::campaign::Headline]) {
     eprintln!(
         "  {:<7} {:>8} {:>14} {:>14} {:>12} {:>12} {:>14} {:>14}",
         "",
@@ -35,7 +38,7 @@ fn print_headline(records: &[crate::campaign::RunRecord], set: attmc_reference::
         "thesis mis\"",
         "mekf mis\""
     );
-    for h in crate::campaign::headline(records, set) {
+    for h in headline {
         eprintln!(
             "  {:<7} {:>8} {:>14.3} {:>14.3} {:>12.1} {:>12.3} {:>14.3} {:>14.3}",
             h.estimator,
@@ -144,8 +147,19 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         )?;
         let seed = a.seed.unwrap_or(1);
         let trace_runs = parse_trace_runs(a.trace_runs.as_deref().unwrap_or("0"), runs)?;
-        // Every run's parameters must be drawable before any work starts.
-        for r in 0..runs {
+        let range = shard.range(runs);
+        if a.trace_runs.is_some()
+            && let Some(r) = trace_runs.iter().find(|r| !range.contains(r))
+        {
+            return Err(CliError::Input(format!(
+                "--trace-runs: run {r} is not in shard {}/{} (runs {}..{})",
+                shard.index, shard.count, range.start, range.end
+            )));
+        }
+        // The first runs' parameters must be drawable before any work starts (a draw that the
+        // scenario's checks let through but a run cannot use); the others are drawn, and so
+        // checked, with their block, so that a campaign of 2^32 − 1 runs starts at once.
+        for r in range.clone().take(PRE_DRAWN_RUNS) {
             scenario.instance(seed, r)?;
         }
         if crate::campaign::checkpoint(&dir).is_some() {
@@ -238,8 +252,9 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         scenario: &scenario,
         state: &fin.state,
         stats: &fin.stats,
-        records: &fin.records,
-        runs_file: Some(&fin.runs_file),
+        runs_files: std::slice::from_ref(&fin.runs_file),
+        n_runs: fin.n_runs,
+        headline: &fin.headline,
         traced: &traced,
         trace: &|r| Ok(engine.trace(&scenario, job.campaign.seed, r)?),
     })?;
@@ -250,30 +265,32 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
             manifest.instance_steps_per_s,
             scenario.estimator_set().names().join(", ")
         );
-        print_headline(&fin.records, scenario.estimator_set());
+        print_headline(&fin.headline);
         eprintln!("attmc: wrote {} in {}", manifest.files.join(", "), dir.display());
     }
     Ok(())
 }
 
 pub(super) fn merge(a: MergeArgs) -> Result<(), CliError> {
-    let (state, stats, records) = crate::campaign::merge(&a.dirs).map_err(input_err)?;
+    let m = crate::campaign::merge(&a.dirs).map_err(input_err)?;
+    let (state, stats) = (&m.state, &m.stats);
     let scenario = state.identity.scenario()?;
     let _lock = super::claim_out_dir(&a.out, a.force, |_| false)?;
     let manifest = crate::output::write_campaign_dir(&crate::output::CampaignDir {
         kind: "merge",
         dir: &a.out,
         scenario: &scenario,
-        state: &state,
-        stats: &stats,
-        records: &records,
-        runs_file: None,
+        state,
+        stats,
+        runs_files: &m.runs_files,
+        n_runs: m.n_runs,
+        headline: &m.headline,
         traced: &[],
         trace: &|_| Err(anyhow::anyhow!("a merge writes no traces")),
     })?;
     if !a.quiet {
-        eprintln!("attmc merge: {} shard(s), {} runs of {}", a.dirs.len(), records.len(), scenario.name);
-        print_headline(&records, scenario.estimator_set());
+        eprintln!("attmc merge: {} shard(s), {} runs of {}", a.dirs.len(), m.n_runs, scenario.name);
+        print_headline(&m.headline);
         eprintln!("attmc: wrote {} in {}", manifest.files.join(", "), a.out.display());
     }
     Ok(())

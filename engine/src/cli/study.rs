@@ -224,6 +224,16 @@ pub(super) fn sweep(a: SweepArgs) -> Result<(), CliError> {
         )));
     }
     let pts = sw::points(&params, a.lhs, a.seed).map_err(CliError::Input)?;
+    let sweep_runs = pts.len() as u64 * u64::from(a.runs);
+    if sweep_runs > sw::MAX_SWEEP_RUNS {
+        return Err(CliError::Input(format!(
+            "--runs {} × {} point(s) = {sweep_runs} runs, more than the {} a sweep holds in memory; \
+             use fewer runs or points, or a campaign per point (`attmc run --set PATH=VALUE`)",
+            a.runs,
+            pts.len(),
+            sw::MAX_SWEEP_RUNS
+        )));
+    }
     // Every point's scenario and every run's draws must be valid before any work starts.
     let plan = sw::Plan::new(scenario, params, pts, a.runs, a.seed)?;
     let _lock = super::claim_out_dir(&a.out, a.force, |_| false)?;

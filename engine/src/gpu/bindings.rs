@@ -60,7 +60,7 @@ stage_bindings! {
 
 stage_bindings! {
     /// `metrics.wgsl`.
-    metrics(attmc_shaders::METRICS) { r = 0, metrics = 1, excluded = 2, edges = 3, partials = 4, hist = 5 }
+    metrics(attmc_shaders::METRICS) { r = 0, metrics = 1, excluded = 2, windows = 3, partials = 4, hist = 5, octaves = 6 }
 }
 
 /// Every stage's table.

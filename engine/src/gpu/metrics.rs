@@ -1,18 +1,19 @@
 //! Host side of the `metrics` stage (`shaders/shader/metrics.wgsl`): a batch's logged metrics
-//! reduced on the device to Welford partials per block of [`REDUCE_BLOCK`] runs and u32
-//! histograms, merged on the host in f64 in block order (Chan's update).
+//! reduced on the device to Welford partials per block of [`REDUCE_BLOCK`] runs (phase 0),
+//! merged on the host in f64 in block order (Chan's update), then to quantile-sketch counts in
+//! a window per row sized from those partials' minimum and maximum (phase 1).
 
 use super::bindings;
 use super::campaign::GpuOptions;
 use super::real::real_pod;
 use super::{GpuContext, Real};
 use crate::campaign::stats::{CampaignError, EnsembleStats};
-use attmc_reference::metrics::{HIST_BINS, LogHistogram, Moments};
+use attmc_reference::metrics::{Moments, sketch_key, sketch_octaves};
 use bytemuck::{Pod, Zeroable};
 
 /// Runs per block of the `metrics` reduction (one invocation folds a block in run order):
-/// 64 values × a 9-step binary search stays far below llvmpipe's 65 535-iteration guard, and
-/// the partials read back are 6/64 of the metrics they summarise.
+/// 64 values stay far below llvmpipe's 65 535-iteration guard, and the partials read back are
+/// 6/64 of the metrics they summarise.
 pub const REDUCE_BLOCK: u32 = 64;
 
 #[repr(C)]
@@ -24,8 +25,8 @@ pub struct ReduceUniformGpu {
     pub block: u32,
     /// Blocks.
     pub n_blocks: u32,
-    /// Histogram bins.
-    pub hist_bins: u32,
+    /// 0: moments; 1: sketch counts.
+    pub phase: u32,
     /// Rows (logged samples × metrics) in this dispatch.
     pub n_rows: u32,
     /// First row of this dispatch.
@@ -57,8 +58,8 @@ pub struct MomentsGpu<R> {
 real_pod!(MomentsGpu);
 
 /// The `metrics` stage over a batch's metrics buffer (`rows` = logged samples × metrics, each
-/// `n` runs), in row ranges whose histograms fit one binding; partials merged into `stats` in
-/// block order.
+/// `n` runs): phase 0 in row ranges whose partials fit one binding, merged into `stats` in
+/// block order; then phase 1 in row ranges whose sketch windows fit one binding.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn reduce<R: Real>(
     gpu: &GpuContext,
@@ -72,29 +73,25 @@ pub(crate) fn reduce<R: Real>(
 ) -> Result<(), CampaignError> {
     let n_blocks = n.div_ceil(REDUCE_BLOCK as usize);
     let part_bytes = std::mem::size_of::<MomentsGpu<R>>();
-    let edges: Vec<R> = LogHistogram::lower_edges().iter().map(|&e| R::from_f64(e)).collect();
-    let edges = gpu.storage_init("metrics.edges", bytemuck::cast_slice(&edges));
     let mask = gpu.storage_init("metrics.excluded", bytemuck::cast_slice(excluded));
-    // Rows per dispatch: their histograms and partials within one binding (the whole metrics
-    // buffer fits one: `batch_size`).
-    let per_row = (HIST_BINS * 4).max(n_blocks * part_bytes) as u64;
-    let rows_per = (gpu.binding_limit() / per_row).clamp(1, rows as u64) as usize;
+    let octaves: Vec<R> = sketch_octaves().into_iter().map(R::from_f64).collect();
+    let octaves = gpu.storage_init("metrics.octaves", bytemuck::cast_slice(&octaves));
+    // Bound but unused in the other phase.
+    let no_windows = gpu.storage("metrics.windows", 16);
+    let no_partials = gpu.storage("metrics.partials", part_bytes as u64);
+    let no_hist = gpu.storage("metrics.hist", 4);
     let mut flat: Vec<_> = stats.stats.iter_mut().flat_map(|t| t.iter_mut()).collect();
-    let mut row0 = 0;
-    while row0 < rows {
-        let nr = rows_per.min(rows - row0);
+    let dispatch = |phase: u32, row0: usize, nr: usize, bufs: [&wgpu::Buffer; 3]| {
         let u = ReduceUniformGpu {
             count: n as u32,
             block: REDUCE_BLOCK,
             n_blocks: n_blocks as u32,
-            hist_bins: HIST_BINS as u32,
+            phase,
             n_rows: nr as u32,
             row0: row0 as u32,
             ..Default::default()
         };
         let ubuf = gpu.uniform("metrics.uniform", bytemuck::bytes_of(&u));
-        let partials = gpu.storage("metrics.partials", (nr * n_blocks * part_bytes) as u64);
-        let hist = gpu.storage("metrics.hist", (nr * HIST_BINS * 4) as u64);
         use bindings::metrics as b;
         let bind = gpu.bind(
             pipeline,
@@ -102,34 +99,120 @@ pub(crate) fn reduce<R: Real>(
                 (b::r, &ubuf),
                 (b::metrics, metrics),
                 (b::excluded, &mask),
-                (b::edges, &edges),
-                (b::partials, &partials),
-                (b::hist, &hist),
+                (b::windows, bufs[0]),
+                (b::partials, bufs[1]),
+                (b::hist, bufs[2]),
+                (b::octaves, &octaves),
             ],
         );
         gpu.dispatch_1d_wg(pipeline, &bind, (nr * n_blocks) as u32, o.workgroup_size);
+    };
+    // Phase 0: moments; this batch's values of each row, counted and bounded.
+    let mut batch = vec![Moments::default(); rows];
+    let rows_per = (gpu.binding_limit() / (n_blocks * part_bytes) as u64).clamp(1, rows as u64) as usize;
+    let mut row0 = 0;
+    while row0 < rows {
+        let nr = rows_per.min(rows - row0);
+        let partials = gpu.storage("metrics.partials", (nr * n_blocks * part_bytes) as u64);
+        dispatch(0, row0, nr, [&no_windows, &partials, &no_hist]);
         let parts: Vec<MomentsGpu<R>> =
             bytemuck::pod_collect_to_vec(&gpu.read(&partials, (nr * n_blocks * part_bytes) as u64)?);
-        let counts: Vec<u32> = bytemuck::pod_collect_to_vec(&gpu.read(&hist, (nr * HIST_BINS * 4) as u64)?);
         for r in 0..nr {
-            let ms = &mut flat[row0 + r];
             for g in &parts[r * n_blocks..(r + 1) * n_blocks] {
-                ms.moments.merge(&Moments {
+                let part = Moments {
                     count: g.count.to_f64() as u64,
                     mean: g.mean.to_f64(),
                     m2: g.m2.to_f64(),
                     min: g.min.to_f64(),
                     max: g.max.to_f64(),
                     sum_sq: g.sum_sq.to_f64(),
-                });
-            }
-            for (a, c) in ms.hist.counts.iter_mut().zip(&counts[r * HIST_BINS..(r + 1) * HIST_BINS]) {
-                *a += *c;
+                };
+                // Into the campaign's statistics block by block, whatever the batch size.
+                flat[row0 + r].moments.merge(&part);
+                batch[row0 + r].merge(&part);
             }
         }
         row0 += nr;
     }
+    // Each row's window: the keys from its smallest to its largest |x| (every key from 0 when
+    // the values change sign).
+    let windows: Vec<(u32, u32)> = batch
+        .iter()
+        .map(|m| {
+            if m.count == 0 {
+                return (0, 0);
+            }
+            let (lo, hi) = (m.min.abs().min(m.max.abs()), m.min.abs().max(m.max.abs()));
+            let lo = if m.min <= 0.0 && m.max >= 0.0 { 0 } else { sketch_key(lo) };
+            (lo, sketch_key(hi) - lo + 1)
+        })
+        .collect();
+    // Phase 1: sketch counts, rows grouped while their windows fit one binding.
+    let limit = (gpu.binding_limit() / 4) as usize;
+    let mut row0 = 0;
+    while row0 < rows {
+        let mut nr = 0;
+        let mut len = 0usize;
+        while row0 + nr < rows && (nr == 0 || len + windows[row0 + nr].1 as usize <= limit) {
+            len += windows[row0 + nr].1 as usize;
+            nr += 1;
+        }
+        if len == 0 {
+            row0 += nr;
+            continue;
+        }
+        let mut table = Vec::with_capacity(4 * nr);
+        let mut off = 0u32;
+        for &(base, width) in &windows[row0..row0 + nr] {
+            table.extend([off, base, width, 0]);
+            off += width;
+        }
+        let table = gpu.storage_init("metrics.windows", bytemuck::cast_slice(&table));
+        let hist = gpu.storage("metrics.hist", (len * 4) as u64);
+        dispatch(1, row0, nr, [&table, &no_partials, &hist]);
+        let counts: Vec<u32> = bytemuck::pod_collect_to_vec(&gpu.read(&hist, (len * 4) as u64)?);
+        let mut off = 0;
+        for (r, &(base, width)) in windows[row0..row0 + nr].iter().enumerate() {
+            let sketch = &mut flat[row0 + r].hist;
+            let mut counted = 0;
+            for (k, &c) in counts[off..off + width as usize].iter().enumerate() {
+                sketch.add(base + k as u32, u64::from(c));
+                counted += u64::from(c);
+            }
+            if counted != batch[row0 + r].count {
+                return Err(CampaignError::Gpu(super::GpuError::Readback(format!(
+                    "the metrics stage binned {counted} of row {}'s {} values",
+                    row0 + r,
+                    batch[row0 + r].count
+                ))));
+            }
+            off += width as usize;
+        }
+        row0 += nr;
+    }
     Ok(())
+}
+
+/// The `metrics` stage alone over `values` (`rows` × `n` runs, row-major, a row = one logged
+/// sample × metric column, none excluded), into statistics over `rows / N_METRICS` logged
+/// times: what the parity tests compare with [`EnsembleStats::add`]'s.
+pub fn reduce_values<R: Real>(
+    gpu: &GpuContext,
+    values: &[f64],
+    n: usize,
+) -> Result<EnsembleStats, CampaignError> {
+    use attmc_reference::run::N_METRICS;
+    let rows = values.len() / n.max(1);
+    assert!(
+        n > 0 && rows * n == values.len() && rows.is_multiple_of(N_METRICS),
+        "rows × n values, whole samples"
+    );
+    let reals: Vec<R> = values.iter().map(|&v| R::from_f64(v)).collect();
+    let metrics = gpu.storage_init("metrics.values", bytemuck::cast_slice(&reals));
+    let pipeline = gpu.pipeline(&attmc_shaders::METRICS, R::PRECISION)?;
+    let mut stats = EnsembleStats::new((0..rows / N_METRICS).map(|t| t as f64).collect());
+    reduce::<R>(gpu, &pipeline, &metrics, &vec![0; n], n, rows, &GpuOptions::default(), &mut stats)?;
+    Ok(stats)
 }
 
 #[cfg(test)]
@@ -144,7 +227,7 @@ mod tests {
                 ReduceUniformGpu,
                 "ReduceUniformGpu",
                 $p,
-                [count, block, n_blocks, hist_bins, n_rows, row0, pad1, pad2]
+                [count, block, n_blocks, phase, n_rows, row0, pad1, pad2]
             );
             check_layout!(METRICS, MomentsGpu<$r>, "MomentsGpu", $p, [count, mean, m2, min, max, sum_sq]);
         };

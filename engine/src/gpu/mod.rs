@@ -24,7 +24,7 @@ pub use context::{
     LLVMPIPE_PIPELINE_MAX_STEPS, PipelineRequest, list_adapters,
 };
 pub use dispatch::{Dispatch, NO_WINDOW, TruthStepUniform};
-pub use metrics::{MomentsGpu, REDUCE_BLOCK, ReduceUniformGpu};
+pub use metrics::{MomentsGpu, REDUCE_BLOCK, ReduceUniformGpu, reduce_values};
 pub use pipeline::{
     EstimatorParamsGpu, Filter7Gpu, MekfGpu, PIPELINE_TRACE_WIDTH, PipelineBatch, PipelineRun, SmoGpu,
     Variant, run_pipeline,

@@ -5,9 +5,9 @@ use super::html::write_report;
 use super::manifest::Manifest;
 use super::plots::campaign_plots;
 use super::{tables, trace, write_file, write_json_pretty};
-use crate::campaign::{CAMPAIGN_FILE, EnsembleStats, RunRecord, State, finish, headline, write_json};
+use crate::campaign::{CAMPAIGN_FILE, EnsembleStats, Headline, State, finish, write_state};
 use crate::scenario::Scenario;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// What a finished campaign (a run, a shard, or merged shards) leaves in its directory.
 pub struct CampaignDir<'a> {
@@ -21,11 +21,14 @@ pub struct CampaignDir<'a> {
     pub state: &'a State,
     /// Statistics.
     pub stats: &'a EnsembleStats,
-    /// Per-run records in run order.
-    pub records: &'a [RunRecord],
-    /// A runs file to copy into place as runs.csv (else runs.csv is written from `records`); it
-    /// stays where it is, so a write-out cut short can be done again from the checkpoint.
-    pub runs_file: Option<&'a Path>,
+    /// The runs files of the campaign's parts in run order (one for a run, one per shard for a
+    /// merge): runs.csv is the first whole and the others' rows. They stay where they are, so
+    /// a write-out cut short can be done again from the checkpoint.
+    pub runs_files: &'a [PathBuf],
+    /// Runs in those files.
+    pub n_runs: usize,
+    /// Headline figures over those runs.
+    pub headline: &'a [Headline],
     /// Runs whose full per-step traces go to timeseries.csv, each made by `trace` (on the
     /// backend the campaign ran on) while the file is written, one run at a time.
     pub traced: &'a [u32],
@@ -55,20 +58,16 @@ pub fn write_campaign_dir(o: &CampaignDir) -> anyhow::Result<Manifest> {
     }
     write_file(&dir.join("stats.csv"), |w| Ok(tables::write_stats(w, o.stats, o.scenario.estimator_set())?))?;
     let runs_path = dir.join("runs.csv");
-    match o.runs_file {
-        Some(src) => write_file(&runs_path, |w| {
-            let mut f = std::fs::File::open(src).map_err(|e| anyhow::anyhow!("{}: {e}", src.display()))?;
-            std::io::copy(&mut f, w)?;
-            Ok(())
-        })?,
-        None => write_file(&runs_path, |w| {
-            Ok(tables::write_runs(w, o.records, &o.scenario.dispersed_paths(), o.scenario.estimator_set())?)
-        })?,
-    }
+    let tmp = dir.join(format!(".runs.csv.tmp.{}", std::process::id()));
+    let _ = std::fs::remove_file(&tmp);
+    let joined = tables::join_runs_files(&tmp, o.runs_files).and_then(|()| std::fs::rename(&tmp, &runs_path));
+    // A resumed write-out may link the same file again: rename then leaves the link behind.
+    let _ = std::fs::remove_file(&tmp);
+    joined.map_err(|e| anyhow::anyhow!("{}: {e}", runs_path.display()))?;
     let id = &o.state.identity;
     let plots = campaign_plots(dir, o.stats, o.scenario.estimator_set())?;
     files.extend(plots.iter().cloned());
-    write_json(&dir.join(CAMPAIGN_FILE), o.state)?;
+    write_state(&dir.join(CAMPAIGN_FILE), o.state)?;
     files.extend([CAMPAIGN_FILE.into(), "report.html".into(), "manifest.json".into()]);
     let manifest = Manifest {
         seed: id.seed,
@@ -77,10 +76,10 @@ pub fn write_campaign_dir(o: &CampaignDir) -> anyhow::Result<Manifest> {
         adapter: o.state.device.clone(),
         precision: id.precision.clone(),
         start_time: o.state.started.clone(),
-        headline: headline(o.records, o.scenario.estimator_set()),
+        headline: o.headline.to_vec(),
         overrides: o.state.overrides.clone(),
         files,
-        ..Manifest::new(o.kind, o.scenario, o.records.len(), o.state.compute_s)
+        ..Manifest::new(o.kind, o.scenario, o.n_runs, o.state.compute_s)
     };
     write_report(dir, &manifest, &[], &plots)?;
     write_json_pretty(&dir.join("manifest.json"), &manifest)?;

@@ -16,7 +16,7 @@ pub mod trace;
 pub use campaign_dir::{CampaignDir, write_campaign_dir};
 pub use manifest::{GIT_REVISION, Manifest};
 pub use tables::{
-    STATS_HEADER, read_runs, runs_header, runs_row, write_runs, write_stats, write_stats_points,
+    STATS_HEADER, for_each_run, read_runs, runs_header, runs_row, write_runs, write_stats, write_stats_points,
 };
 
 use serde::Serialize;

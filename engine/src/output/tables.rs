@@ -225,22 +225,62 @@ pub fn write_runs<W: Write>(
 
 /// Read `runs.csv` back (exactly); the header must be the one this scenario writes.
 pub fn read_runs(path: &Path, draw_paths: &[String], set: EstimatorSet) -> Result<Vec<RunRecord>, String> {
+    let mut out = Vec::new();
+    for_each_run(path, draw_paths, set, |r| {
+        out.push(r);
+        Ok(())
+    })?;
+    Ok(out)
+}
+
+/// Hand every row of `runs.csv` to `each`, one record at a time (memory that does not grow
+/// with the runs); the header must be the one this scenario writes. Returns the rows read.
+pub fn for_each_run(
+    path: &Path,
+    draw_paths: &[String],
+    set: EstimatorSet,
+    mut each: impl FnMut(RunRecord) -> Result<(), String>,
+) -> Result<u64, String> {
     let mut rd = csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let header: Vec<String> =
         rd.headers().map_err(|e| format!("{}: {e}", path.display()))?.iter().map(String::from).collect();
     if header != runs_header(draw_paths, set) {
         return Err(format!("{}: the columns are not those of this campaign's scenario", path.display()));
     }
-    let mut out = Vec::new();
-    for (i, rec) in rd.records().enumerate() {
-        let rec = rec.map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut rec = csv::StringRecord::new();
+    let mut rows = 0u64;
+    while rd.read_record(&mut rec).map_err(|e| format!("{}: {e}", path.display()))? {
         let row: Option<Vec<f64>> = rec.iter().map(|f| f.parse::<f64>().ok()).collect();
         let r = row
             .and_then(|row| RunRecord::from_row(&row, draw_paths, set))
-            .ok_or_else(|| format!("{}: row {} is malformed", path.display(), i + 2))?;
-        out.push(r);
+            .ok_or_else(|| format!("{}: row {} is malformed", path.display(), rows + 2))?;
+        each(r)?;
+        rows += 1;
     }
-    Ok(out)
+    Ok(rows)
+}
+
+/// Write `runs.csv` from the runs files of a campaign's parts in run order: the first whole
+/// (hard-linked into place when it is the only one: a campaign of 10^7 runs is not copied),
+/// the others without their header line.
+pub fn join_runs_files(dest_tmp: &Path, files: &[std::path::PathBuf]) -> std::io::Result<()> {
+    use std::io::BufRead;
+    if let [only] = files
+        && std::fs::hard_link(only, dest_tmp).is_ok()
+    {
+        return Ok(());
+    }
+    let mut w = std::io::BufWriter::new(std::fs::File::create(dest_tmp)?);
+    for (i, f) in files.iter().enumerate() {
+        let mut r = std::io::BufReader::new(std::fs::File::open(f)?);
+        if i > 0 {
+            let mut header = String::new();
+            r.read_line(&mut header)?;
+        }
+        std::io::copy(&mut r, &mut w)?;
+    }
+    let f = w.into_inner().map_err(|e| e.into_error())?;
+    f.sync_all()
 }
 
 #[cfg(test)]

@@ -19,6 +19,31 @@ pub enum Axis {
     Values(Vec<f64>),
     /// A range [lo, hi] (a Latin-hypercube dimension; a grid needs a count of values).
     Range(f64, f64),
+    /// `LO:HI:N`: N values from lo to hi (a grid axis).
+    Steps(f64, f64, usize),
+}
+
+impl Axis {
+    /// A grid axis's values (`None` for a range).
+    pub fn values(&self) -> Option<Vec<f64>> {
+        match self {
+            Axis::Values(v) => Some(v.clone()),
+            Axis::Steps(lo, _, 1) => Some(vec![*lo]),
+            Axis::Steps(lo, hi, n) => {
+                Some((0..*n).map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64).collect())
+            }
+            Axis::Range(..) => None,
+        }
+    }
+
+    /// Values on a grid axis (0 for a range).
+    pub fn n_values(&self) -> usize {
+        match self {
+            Axis::Values(v) => v.len(),
+            Axis::Steps(.., n) => *n,
+            Axis::Range(..) => 0,
+        }
+    }
 }
 
 /// One swept parameter.
@@ -55,11 +80,7 @@ pub fn parse_param(scenario: &Scenario, text: &str) -> Result<SweptParam, String
                 if n == 0 {
                     return Err(format!("{what}: the count of values must be at least 1"));
                 }
-                if n == 1 {
-                    Axis::Values(vec![lo])
-                } else {
-                    Axis::Values((0..n).map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64).collect())
-                }
+                Axis::Steps(lo, hi, n)
             }
             _ => return Err(format!("{what}: expected LO:HI:N or LO:HI")),
         }
@@ -78,22 +99,43 @@ pub fn parse_param(scenario: &Scenario, text: &str) -> Result<SweptParam, String
     Ok(SweptParam { name: name.trim().to_string(), path, axis })
 }
 
+/// Most points of one sweep: each holds its statistics at every logged time (about 1 MB for
+/// an hour logged each second) and its runs' records in memory until the sweep is written.
+pub const MAX_SWEEP_POINTS: u64 = 100_000;
+/// Most runs (points × runs per point) of one sweep, whose instances and records are held in
+/// memory together until it is written: a run's record alone is about 2.75 kB, so 4·10^6 runs
+/// take some 11 GB; a larger study is a campaign per point (`attmc run --set`, sharded).
+pub const MAX_SWEEP_RUNS: u64 = 4_000_000;
+
+/// Points of the grid or the hypercube, counted without building them (saturating).
+pub fn point_count(params: &[SweptParam], lhs: Option<u32>) -> Result<u64, String> {
+    Ok(match lhs {
+        Some(n) => u64::from(n),
+        None => params.iter().fold(1u64, |c, p| c.saturating_mul(p.axis.n_values().max(1) as u64)),
+    })
+}
+
 /// The points: the grid (first parameter slowest) or, with `lhs = Some(n)`, a Latin hypercube
 /// of n points over the ranges (one point per stratum of every parameter), drawn from the
 /// campaign seed's Philox stream `STREAM_SWEEP_LHS` through rand (shuffle, uniform).
 pub fn points(params: &[SweptParam], lhs: Option<u32>, seed: u64) -> Result<Vec<Vec<f64>>, String> {
+    let count = point_count(params, lhs)?;
+    if count > MAX_SWEEP_POINTS {
+        return Err(format!(
+            "the sweep has {count} points, more than the {MAX_SWEEP_POINTS} a sweep holds in memory \
+             (every point's statistics and runs); sweep fewer values, or split the sweep"
+        ));
+    }
     match lhs {
         None => {
             let mut pts: Vec<Vec<f64>> = vec![vec![]];
             for p in params {
-                let vals = match &p.axis {
-                    Axis::Values(v) => v.clone(),
-                    Axis::Range(lo, hi) => {
-                        return Err(format!(
-                            "--param `{}`: LO:HI without N is a Latin-hypercube range; give N for a grid ({lo}:{hi}:N) or use --lhs",
-                            p.name
-                        ));
-                    }
+                let Some(vals) = p.axis.values() else {
+                    let Axis::Range(lo, hi) = p.axis else { unreachable!("a range has no values") };
+                    return Err(format!(
+                        "--param `{}`: LO:HI without N is a Latin-hypercube range; give N for a grid ({lo}:{hi}:N) or use --lhs",
+                        p.name
+                    ));
                 };
                 pts = pts
                     .into_iter()
@@ -117,11 +159,14 @@ pub fn points(params: &[SweptParam], lhs: Option<u32>, seed: u64) -> Result<Vec<
             for p in params {
                 let (lo, hi) = match &p.axis {
                     Axis::Range(lo, hi) => (*lo, *hi),
-                    Axis::Values(v) if v.len() >= 2 => (
-                        v.iter().copied().fold(f64::INFINITY, f64::min),
-                        v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-                    ),
-                    Axis::Values(v) => (v[0], v[0]),
+                    Axis::Values(v) if v.len() == 1 => (v[0], v[0]),
+                    _ => {
+                        return Err(format!(
+                            "--param `{}`: with --lhs a parameter takes a range LO:HI (or one fixed value); \
+                             LO:HI:N and V1,V2,... are grid axes, which a Latin hypercube does not use",
+                            p.name
+                        ));
+                    }
                 };
                 let mut strata: Vec<usize> = (0..n).collect();
                 strata.shuffle(&mut rng);
