@@ -27,7 +27,7 @@ spec:
             - name: ATTMC_OUT
               value: /data/campaign
             - name: ATTMC_ARGS
-              value: "--scenario thesis-case1 --seed 7 --backend gpu --precision f64 --trace-runs 0 --quiet"
+              value: "--scenario thesis-case1 --seed 7 --backend gpu --precision f64 --trace-runs= --quiet"
           # JOB_COMPLETION_INDEX is set by Kubernetes for Indexed Jobs.
           resources:
             limits:
