@@ -18,6 +18,7 @@ use attmc_reference::nalgebra::{Matrix3, Vector3};
 use attmc_reference::params::*;
 use attmc_reference::rng::StreamCtx;
 use attmc_reference::{Quat, control, lvlh};
+use serde::Deserialize;
 use std::fmt;
 
 /// A scenario problem: the field (dotted path) and the reason.
@@ -82,6 +83,46 @@ pub struct Timing {
 /// The values one run drew for each dispersed parameter: (path, value in the file's units).
 pub type Draws = Vec<(String, f64)>;
 
+/// A number for a message: as `{}` writes it for ordinary magnitudes, in exponent form when very
+/// large or small (`1e308`, `5e-324`, not 300 digits).
+fn num(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-5..1e16).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// Every array of the file (`input`) whose length differs from the same array in the parsed
+/// scenario (`parsed`, serialised back): fixed-length fields (`[f64; N]`) silently drop extra
+/// elements, unread and unchecked. Paths as serde_path_to_error writes them
+/// (`star_tracker.heads[0].bias_arcsec`); keys the parsed tree lacks (`three_sigma`, which
+/// parses to `std`) and values of another kind (`{ dist = "fixed", value = 1.0 }`, which
+/// parses to a number) are not compared.
+fn array_lengths(input: &toml::Value, parsed: &toml::Value, path: &str, out: &mut Vec<FieldError>) {
+    use toml::Value::{Array, Table};
+    match (input, parsed) {
+        (Table(a), Table(b)) => {
+            for (k, v) in a {
+                if let Some(w) = b.get(k) {
+                    let p = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                    array_lengths(v, w, &p, out);
+                }
+            }
+        }
+        (Array(a), Array(b)) if a.len() != b.len() => out.push(FieldError {
+            field: path.to_string(),
+            reason: format!("{} elements, expected {}", a.len(), b.len()),
+        }),
+        (Array(a), Array(b)) => {
+            for (i, (v, w)) in a.iter().zip(b).enumerate() {
+                array_lengths(v, w, &format!("{path}[{i}]"), out);
+            }
+        }
+        _ => {}
+    }
+}
+
 impl Scenario {
     /// Parse and validate a TOML scenario; `source_name` is used in error messages.
     pub fn from_toml_str(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
@@ -94,8 +135,27 @@ impl Scenario {
             let inner = e.into_inner();
             ScenarioError::one(source_name, field, inner.message().trim().to_string())
         })?;
+        // serde's `[T; N]` reads N elements and the TOML deserializer ignores the rest: compare
+        // every array's length in the file with the parsed scenario's.
+        let mut errors = Vec::new();
+        match toml::Deserializer::parse(text).and_then(toml::Table::deserialize) {
+            Ok(input) => {
+                if let Ok(parsed) = toml::Value::try_from(&s) {
+                    array_lengths(&toml::Value::Table(input), &parsed, "", &mut errors);
+                }
+            }
+            Err(e) => errors.push(FieldError {
+                field: String::new(),
+                reason: format!("TOML syntax: {}", e.to_string().trim()),
+            }),
+        }
         s.estimators.run.sort_by_key(|e| e.index());
-        s.validate(source_name)?;
+        let validated = s.validate(source_name);
+        if !errors.is_empty() {
+            errors.extend(validated.err().map(|e| e.errors).unwrap_or_default());
+            return Err(ScenarioError { source_name: source_name.to_string(), errors });
+        }
+        validated?;
         Ok(s)
     }
 
@@ -206,22 +266,41 @@ impl Scenario {
         };
 
         // Body.
-        let scale = sm.vec3("spacecraft.inertia_scale", &self.spacecraft.inertia_scale, 1.0);
+        let scales = &self.spacecraft.inertia_scale;
+        let scale = sm.vec3("spacecraft.inertia_scale", scales, 1.0);
+        let mut scale_ok = true;
         for i in 0..3 {
             if scale[i].is_nan() || scale[i] <= 0.0 {
-                sm.error(
-                    format!("spacecraft.inertia_scale[{i}]"),
-                    format!("drew {} (must be > 0)", scale[i]),
-                );
+                scale_ok = false;
+                if scales[i].check().is_none() {
+                    sm.error(
+                        format!("spacecraft.inertia_scale[{i}]"),
+                        format!("drew {} (must be > 0)", num(scale[i])),
+                    );
+                }
             }
         }
         let j0 = Matrix3::from_fn(|i, k| self.spacecraft.inertia_kg_m2[i][k]);
         let d = Matrix3::from_diagonal(&scale.map(f64::sqrt));
         let inertia = d * j0 * d;
-        let inertia_inv = inertia.try_inverse().unwrap_or_else(|| {
-            sm.error("spacecraft.inertia_kg_m2", "is singular");
-            Matrix3::identity()
-        });
+        // The scaled inertia must be a rigid body's as the file's must (validate::inertia_inverse).
+        let inertia_inv = match validate::inertia_inverse(&inertia) {
+            Ok(inv) => inv,
+            Err(why) => {
+                if let Err(own) = validate::inertia_inverse(&j0) {
+                    sm.error("spacecraft.inertia_kg_m2", own);
+                } else if scale_ok {
+                    let s = format!("[{}, {}, {}]", num(scale[0]), num(scale[1]), num(scale[2]));
+                    let reason = if scales.iter().any(Param::is_dispersed) {
+                        format!("drew {s}: the scaled inertia J' = D J D {why}")
+                    } else {
+                        format!("{s} scales spacecraft.inertia_kg_m2 to J' = D J D, which {why}")
+                    };
+                    sm.error("spacecraft.inertia_scale", reason);
+                }
+                Matrix3::identity()
+            }
+        };
         let body = BodyParams { inertia, inertia_inv };
 
         // Torques.
@@ -446,10 +525,12 @@ impl Sampler {
     }
 
     fn scalar(&mut self, path: &str, p: &Param) -> f64 {
+        let v = p.sample(&self.ctx, path);
         if let Some(reason) = p.check() {
             self.error(path, reason);
+        } else if !v.is_finite() {
+            self.error(path, format!("drew {v} (not finite)"));
         }
-        let v = p.sample(&self.ctx, path);
         if p.is_dispersed() {
             self.draws.push((path.to_string(), v));
         }
@@ -463,7 +544,7 @@ impl Sampler {
         }
         let v = self.scalar(path, p);
         if v < 0.0 {
-            self.error(path, format!("drew {v} (must be ≥ 0)"));
+            self.error(path, format!("drew {} (must be ≥ 0)", num(v)));
         }
         v
     }
@@ -479,7 +560,7 @@ impl Sampler {
         }
         let v = self.scalar(path, p);
         if !(lo..=hi).contains(&v) {
-            self.error(path, format!("drew {v} (must lie in [{lo}, {hi}])"));
+            self.error(path, format!("drew {} (must lie in [{lo}, {hi}])", num(v)));
         }
         v
     }
@@ -506,6 +587,9 @@ impl Sampler {
             self.error(path, reason);
         }
         let q = p.sample(&self.ctx, path);
+        if p.check().is_none() && q.0.iter().any(|c| !c.is_finite()) {
+            self.error(path, format!("drew the non-finite quaternion {:?}", q.0));
+        }
         if p.is_dispersed() {
             for i in 0..4 {
                 self.draws.push((format!("{path}[{i}]"), q.0[i]));

@@ -6,6 +6,7 @@
 //! quaternion `[q0, q1, q2, q3]`, `{ dist = "uniform_attitude" }` (uniform on SO(3)), or
 //! `{ dist = "perturbed", mean = [..], std_deg = [x, y, z] }` (a small rotation about the mean).
 
+use super::num;
 use attmc_reference::Quat;
 use attmc_reference::rng::StreamCtx;
 use serde::de::{self, MapAccess, Visitor};
@@ -83,18 +84,38 @@ impl Param {
         }
     }
 
-    /// Problems with the declaration itself (non-finite, negative std, min > max).
+    /// Problems with the declaration itself (non-finite, negative std, min > max, or so wide
+    /// that a draw would overflow: a normal whose mean ± 6σ, a uniform whose max − min is not
+    /// finite).
     pub fn check(&self) -> Option<String> {
         match *self {
             Param::Fixed(v) if !v.is_finite() => Some(format!("value {v} is not finite")),
             Param::Normal { mean, std } if !mean.is_finite() || !std.is_finite() => {
                 Some("normal mean and std must be finite".into())
             }
-            Param::Normal { std, .. } if std < 0.0 => Some(format!("normal std {std} is negative")),
+            Param::Normal { std, .. } if std < 0.0 => Some(format!("normal std {} is negative", num(std))),
+            // Draws are mean + std·n with |n| < 5.9 (Box–Muller from 24-bit uniforms).
+            Param::Normal { mean, std }
+                if !(mean - 6.0 * std).is_finite() || !(mean + 6.0 * std).is_finite() =>
+            {
+                Some(format!(
+                    "normal mean {} ± 6·std {} overflows (draws would be infinite)",
+                    num(mean),
+                    num(std)
+                ))
+            }
             Param::Uniform { min, max } if !min.is_finite() || !max.is_finite() => {
                 Some("uniform min and max must be finite".into())
             }
-            Param::Uniform { min, max } if min > max => Some(format!("uniform min {min} exceeds max {max}")),
+            Param::Uniform { min, max } if min > max => {
+                Some(format!("uniform min {} exceeds max {}", num(min), num(max)))
+            }
+            // Draws are min + (max − min)·u.
+            Param::Uniform { min, max } if !(max - min).is_finite() => Some(format!(
+                "uniform max − min overflows (min {}, max {}: draws would be infinite)",
+                num(min),
+                num(max)
+            )),
             _ => None,
         }
     }
@@ -232,6 +253,31 @@ impl Serialize for Param {
     }
 }
 
+/// Largest rotation, rad, that a perturbed attitude's 6σ draw may reach (6 × the Euclidean
+/// norm of `std_deg` in radians): the rotation's half angle goes through `mathfn::sincos`, which
+/// is accurate for |x| ≤ 200 rad; far beyond it its reduction fails (a rotation of 1e20 rad gave
+/// a quaternion of norm 3e42, of 1e50 rad infinities and NaN; std_deg = 1e308 overflows the
+/// angle and drew NaN). 400 rad is 64 turns: any spread that wide is a uniform attitude.
+pub const MAX_PERTURBATION_6SIGMA_RAD: f64 = 400.0;
+
+/// What makes `q` unusable as an attitude (None: it is one): a non-finite component, a squared
+/// norm that overflows (normalising [1e200; 4] gives zeros) or that is zero or subnormal.
+pub fn quaternion_problem(q: &[f64; 4]) -> Option<String> {
+    if q.iter().any(|c| !c.is_finite()) {
+        return Some(format!("quaternion {q:?} is not finite"));
+    }
+    let n2 = q.iter().map(|c| c * c).sum::<f64>();
+    if !n2.is_finite() {
+        return Some(format!(
+            "quaternion {q:?} is too large to normalise (its squared norm overflows); scale it down"
+        ));
+    }
+    if !n2.is_normal() || n2.sqrt() < 1e-9 {
+        return Some(format!("quaternion {q:?} is zero (no attitude)"));
+    }
+    None
+}
+
 /// An attitude parameter (SPEC §6: uniform on SO(3) for attitudes).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum AttitudeParam {
@@ -274,26 +320,26 @@ impl AttitudeParam {
         !matches!(self, AttitudeParam::Fixed(_))
     }
 
-    /// Problems with the declaration (zero or non-finite quaternion, negative std).
+    /// Problems with the declaration (zero, non-finite or overflowing quaternion; negative std,
+    /// or one so large that the perturbation is not computed: see [`MAX_PERTURBATION_6SIGMA_RAD`]).
     pub fn check(&self) -> Option<String> {
-        let bad_q = |q: &[f64; 4]| -> Option<String> {
-            if q.iter().any(|c| !c.is_finite()) {
-                return Some(format!("quaternion {q:?} is not finite"));
-            }
-            let n = q.iter().map(|c| c * c).sum::<f64>().sqrt();
-            if n < 1e-9 {
-                return Some(format!("quaternion {q:?} is zero (no attitude)"));
-            }
-            None
-        };
         match self {
-            AttitudeParam::Fixed(q) => bad_q(q),
+            AttitudeParam::Fixed(q) => quaternion_problem(q),
             AttitudeParam::Uniform => None,
-            AttitudeParam::Perturbed { mean, std_deg } => bad_q(mean).or_else(|| {
-                std_deg
-                    .iter()
-                    .any(|s| !s.is_finite() || *s < 0.0)
-                    .then(|| format!("std_deg {std_deg:?} must be finite and non-negative"))
+            AttitudeParam::Perturbed { mean, std_deg } => quaternion_problem(mean).or_else(|| {
+                if std_deg.iter().any(|s| !s.is_finite() || *s < 0.0) {
+                    return Some(format!("std_deg {std_deg:?} must be finite and non-negative"));
+                }
+                // A draw rotates by |n ∘ σ| with |n_i| < 6: at most 6·|σ| rad.
+                let six_sigma_rad = 6.0 * std_deg.iter().map(|s| s.to_radians().powi(2)).sum::<f64>().sqrt();
+                (six_sigma_rad.is_nan() || six_sigma_rad > MAX_PERTURBATION_6SIGMA_RAD).then(|| {
+                    format!(
+                        "std_deg {std_deg:?} is too large: a 6σ draw rotates by {} rad, more than the \
+                         {MAX_PERTURBATION_6SIGMA_RAD} rad a perturbation is computed for (for an \
+                         attitude spread over every orientation use {{ dist = \"uniform_attitude\" }})",
+                        num(six_sigma_rad)
+                    )
+                })
             }),
         }
     }

@@ -426,3 +426,307 @@ fn out_of_range_values_that_would_spoil_the_outputs_are_rejected() {
     with_line("reflectance = 0.6", "reflectance = 1.0").unwrap();
     with_line("log_interval_s = 1.0", "log_interval_s = 3600.0").unwrap();
 }
+
+/// Fuzzing found that `[f64; N]` and `[Param; N]` fields silently dropped extra elements,
+/// unread and unchecked (too-short arrays were rejected).
+#[test]
+fn extra_array_elements_are_rejected() {
+    let m = expect_field(
+        with_line(
+            "noise_rates_deg_s = [0.1, 0.5, 1.0, 4.0]",
+            "noise_rates_deg_s = [0.1, 0.5, 1.0, 4.0, \"x\", nan, [1]]",
+        ),
+        "star_tracker.noise_rates_deg_s",
+    );
+    assert!(m.contains("7 elements, expected 4"), "{m}");
+    let j = "inertia_kg_m2 = [[3000.0, 0.0, 0.0], [0.0, 21000.0, 0.0], [0.0, 0.0, 20000.0]]";
+    let e = with_line(
+        j,
+        "inertia_kg_m2 = [[3000.0, 0.0, 0.0, 1.0], [0.0, 21000.0, 0.0, 1.0], [0.0, 0.0, 20000.0, 1.0]]",
+    )
+    .unwrap_err();
+    for row in 0..3 {
+        assert!(e.names(&format!("spacecraft.inertia_kg_m2[{row}]")), "{e}");
+    }
+    assert!(e.to_string().contains("4 elements, expected 3"), "{e}");
+    let m = expect_field(
+        with_line(
+            j,
+            "inertia_kg_m2 = [[3000.0, 0.0, 0.0], [0.0, 21000.0, 0.0], [0.0, 0.0, 20000.0], [1.0, 1.0, 1.0]]",
+        ),
+        "spacecraft.inertia_kg_m2",
+    );
+    assert!(m.contains("4 elements, expected 3"), "{m}");
+    // Inside an array of tables, and an extra dispersion table.
+    let m = expect_field(
+        with_line(
+            "mount_q_sensor_body = [0.2501, -0.25, 0.067, 0.933]",
+            "mount_q_sensor_body = [0.2501, -0.25, 0.067, 0.933, 0.0]",
+        ),
+        "star_tracker.heads[0].mount_q_sensor_body",
+    );
+    assert!(m.contains("5 elements, expected 4"), "{m}");
+    expect_field(
+        with_line(
+            "    { dist = \"normal\", mean = 0.0, std = 0.1 },\n]",
+            "    { dist = \"normal\", mean = 0.0, std = 0.1 },\n    { dist = \"gamma\" },\n]",
+        ),
+        "gyro.initial_bias_deg_h",
+    );
+    // Too short stays an error, and so does a wrong type among the N read.
+    expect_field(
+        with_line("noise_rates_deg_s = [0.1, 0.5, 1.0, 4.0]", "noise_rates_deg_s = [0.1, 0.5, 1.0]"),
+        "star_tracker.noise_rates_deg_s",
+    );
+}
+
+/// Every fixed-length array of the schema (the optional ones and the perturbed attitude's
+/// `mean` and `std_deg` included) rejects one more element, naming the array; the same file
+/// without it loads.
+#[test]
+fn every_fixed_length_array_rejects_an_extra_element() {
+    fn arrays(v: &toml::Value, path: &str, out: &mut Vec<String>) {
+        match v {
+            toml::Value::Table(t) => {
+                for (k, child) in t {
+                    let p = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                    arrays(child, &p, out);
+                }
+            }
+            toml::Value::Array(a) => {
+                // Variable-length lists are not fixed arrays.
+                if path != "estimators.run" && path != "star_tracker.heads" {
+                    out.push(path.to_string());
+                }
+                for (i, child) in a.iter().enumerate() {
+                    arrays(child, &format!("{path}[{i}]"), out);
+                }
+            }
+            _ => {}
+        }
+    }
+    fn node<'a>(mut v: &'a mut toml::Value, path: &str) -> &'a mut toml::Value {
+        for seg in path.split('.') {
+            let (key, rest) = seg.split_once('[').unwrap_or((seg, ""));
+            v = &mut v[key];
+            for i in rest.split('[').filter(|s| !s.is_empty()) {
+                v = &mut v[i.trim_end_matches(']').parse::<usize>().unwrap()];
+            }
+        }
+        v
+    }
+    let mut checked = 0;
+    for perturbed in [false, true] {
+        let mut s = Scenario::load("thesis-case1").unwrap();
+        s.control.kp_n_m = Some([1.0; 3]);
+        s.control.kd_n_m_s = Some([1.0; 3]);
+        s.control.saturation_n_m = Some([1.0; 3]);
+        if perturbed {
+            s.initial.q_body_lvlh =
+                AttitudeParam::Perturbed { mean: [1.0, 0.0, 0.0, 0.0], std_deg: [1.0; 3] };
+        }
+        let tree = toml::Value::try_from(&s).unwrap();
+        assert_eq!(Scenario::from_toml_str(&toml::to_string(&tree).unwrap(), "filled").unwrap(), s);
+        let mut paths = Vec::new();
+        arrays(&tree, "", &mut paths);
+        for path in paths {
+            let mut t = tree.clone();
+            let a = node(&mut t, &path).as_array_mut().unwrap();
+            let n = a.len();
+            a.push(a[0].clone());
+            let e = Scenario::from_toml_str(&toml::to_string(&t).unwrap(), "longer")
+                .expect_err(&format!("`{path}` with {} elements accepted", n + 1));
+            // An attitude's arrays are read through an untagged enum, whose error names the field.
+            let attitude = path.starts_with("initial.q_body_lvlh");
+            let field = if attitude { "initial.q_body_lvlh" } else { &path };
+            assert!(e.names(field), "`{path}` + 1 element: {e}");
+            if !attitude {
+                let want = format!("{} elements, expected {n}", n + 1);
+                assert!(e.to_string().contains(&want), "`{path}`: {e}");
+            }
+            checked += 1;
+        }
+    }
+    // 36 arrays in the preset with its optional ones (the inertia counts 1 + 3 rows, each head 5),
+    // 37 with the perturbed attitude's `mean` and `std_deg` instead of a quaternion.
+    assert!(checked >= 36 + 37, "only {checked} arrays: is the walk broken?");
+}
+
+/// What has no extra element still loads: dispersion tables (`three_sigma`, `fixed`), integers
+/// for floats, omitted defaults and optional fields given.
+#[test]
+fn arrays_of_the_right_length_in_any_form_still_load() {
+    let t = case1()
+        .replacen(
+            "inertia_scale = [1.0, 1.0, 1.0]",
+            "inertia_scale = [1, { dist = \"fixed\", value = 1.0 }, { dist = \"normal\", mean = 1.0, three_sigma = 0.03 }]",
+            1,
+        )
+        .replacen(
+            "q_body_lvlh = [0.2, 0.3, 0.6, 0.8]",
+            "q_body_lvlh = { dist = \"perturbed\", mean = [1, 0, 0, 0], std_deg = [1, 2, 3] }",
+            1,
+        )
+        .replacen("feedback = \"truth\"", "feedback = \"truth\"\nkp_n_m = [1, 2, 3]\nsaturation_n_m = [0.1, 0.1, 0.1]", 1)
+        .replacen("initial_covariance = 1e-6", "initial_covariance = 1e-6\nrun = [\"smo\", \"kf\"]", 1);
+    let t: String = t.lines().filter(|l| !l.starts_with("description")).collect::<Vec<_>>().join("\n");
+    let s = Scenario::from_toml_str(&t, "forms").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.control.kp_n_m, Some([1.0, 2.0, 3.0]));
+    assert_eq!(s.estimators.run, vec![EstimatorName::Kf, EstimatorName::Smo]);
+    assert_eq!(Scenario::from_toml_str(&s.to_toml(), "rt").unwrap(), s);
+}
+
+/// Components so large that the squared norm overflows passed "finite, not zero" and normalised
+/// to zeros (`--set 'initial.q_body_lvlh=[1e200, 1e200, 1e200, 1e200]'` ran all non-finite).
+#[test]
+fn quaternions_too_large_to_normalise_are_rejected() {
+    let huge = "[1e200, 1e200, 1e200, 1e200]";
+    for (line, field) in [
+        ("q_body_lvlh = [0.2, 0.3, 0.6, 0.8]", "initial.q_body_lvlh"),
+        ("q_lvlh_eci_initial = [1.0, 0.0, 0.0, 0.0]", "orbit.q_lvlh_eci_initial"),
+        ("initial_q_body_lvlh = [1.0, 0.0, 0.0, 0.0]", "estimators.initial_q_body_lvlh"),
+        ("mount_q_sensor_body = [0.2501, -0.25, 0.067, 0.933]", "star_tracker.heads[0].mount_q_sensor_body"),
+        (
+            "mount_q_sensor_body = [-0.2271, -0.2708, 0.0146, 0.9353]",
+            "star_tracker.heads[1].mount_q_sensor_body",
+        ),
+        ("q_desired_lvlh = [1.0, 0.0, 0.0, 0.0]", "control.q_desired_lvlh"),
+    ] {
+        let key = line.split(" = ").next().unwrap();
+        let m = expect_field(with_line(line, &format!("{key} = {huge}")), field);
+        assert!(m.contains("too large to normalise"), "{m}");
+    }
+    let m = expect_field(
+        with_line(
+            "q_body_lvlh = [0.2, 0.3, 0.6, 0.8]",
+            &format!("q_body_lvlh = {{ dist = \"perturbed\", mean = {huge}, std_deg = [1.0, 1.0, 1.0] }}"),
+        ),
+        "initial.q_body_lvlh",
+    );
+    assert!(m.contains("too large to normalise"), "{m}");
+    let m = expect_field(
+        with_line("sun_direction_eci = [1.0, 0.0, 0.0]", "sun_direction_eci = [1e200, 0.0, 0.0]"),
+        "torques.solar_pressure.sun_direction_eci",
+    );
+    assert!(m.contains("too large to normalise"), "{m}");
+    // Large but normalisable stays valid.
+    let s =
+        with_line("q_body_lvlh = [0.2, 0.3, 0.6, 0.8]", "q_body_lvlh = [1e150, 0.0, 0.0, 1e150]").unwrap();
+    let (p, _) = s.instance(1, 0).unwrap();
+    assert!((p.initial.q_bl.norm() - 1.0).abs() < 1e-15);
+}
+
+/// Dispersions whose draws overflow: uniform with max − min infinite drew inf, a perturbed
+/// attitude with a huge std drew NaN (tests/fuzz/scenarios/098-attitude-perturbed-std-huge).
+#[test]
+fn dispersions_whose_draws_overflow_are_rejected() {
+    let rate = "rate_body_lvlh_rad_s = [0.02, 0.02, 0.02]";
+    let m = expect_field(
+        with_line(
+            rate,
+            "rate_body_lvlh_rad_s = [{ dist = \"uniform\", min = -1e308, max = 1e308 }, 0.02, 0.02]",
+        ),
+        "initial.rate_body_lvlh_rad_s[0]",
+    );
+    assert!(m.contains("max − min overflows") && m.contains("1e308") && m.len() < 400, "{m}");
+    let m = expect_field(
+        with_line(
+            rate,
+            "rate_body_lvlh_rad_s = [0.02, { dist = \"normal\", mean = 0.0, std = 1e308 }, 0.02]",
+        ),
+        "initial.rate_body_lvlh_rad_s[1]",
+    );
+    assert!(m.contains("6·std") && m.contains("overflows"), "{m}");
+    let q = "q_body_lvlh = [0.2, 0.3, 0.6, 0.8]";
+    let perturbed = |std: &str| {
+        format!("q_body_lvlh = {{ dist = \"perturbed\", mean = [1.0, 0.0, 0.0, 0.0], std_deg = {std} }}")
+    };
+    let m = expect_field(with_line(q, &perturbed("[1e+308, 1e+308, 1e+308]")), "initial.q_body_lvlh");
+    assert!(m.contains("too large"), "{m}");
+    // Finite angle, but far beyond what the rotation's sine and cosine are computed for.
+    expect_field(with_line(q, &perturbed("[1e20, 0.0, 0.0]")), "initial.q_body_lvlh");
+    expect_field(with_line(q, &perturbed("[3820.0, 0.0, 0.0]")), "initial.q_body_lvlh");
+    // The edges stay valid: wide normals and uniforms, a 3800° perturbation.
+    with_line(rate, "rate_body_lvlh_rad_s = [{ dist = \"uniform\", min = -1e307, max = 1e307 }, 0.02, 0.02]")
+        .unwrap();
+    with_line(rate, "rate_body_lvlh_rad_s = [{ dist = \"normal\", mean = 0.0, std = 1e306 }, 0.02, 0.02]")
+        .unwrap();
+    let s = with_line(q, &perturbed("[3800.0, 0.0, 0.0]")).unwrap();
+    for run in 0..64 {
+        let (p, _) = s.instance(5, run).unwrap();
+        assert!((p.initial.q_bl.norm() - 1.0).abs() < 1e-12, "run {run}: {:?}", p.initial.q_bl);
+    }
+    // A scenario built in code, unvalidated: the run's draw is refused, naming field and run.
+    let mut s = Scenario::load("thesis-case1").unwrap();
+    s.initial.rate_body_lvlh_rad_s[0] = Param::Uniform { min: -1e308, max: 1e308 };
+    let e = s.instance(1, 5).unwrap_err();
+    assert!(e.names("initial.rate_body_lvlh_rad_s[0]") && e.source_name.contains("run 5"), "{e}");
+    s.initial.rate_body_lvlh_rad_s[0] = 0.02.into();
+    s.initial.q_body_lvlh = AttitudeParam::Perturbed { mean: [1.0, 0.0, 0.0, 0.0], std_deg: [1e308; 3] };
+    let e = s.instance(1, 5).unwrap_err();
+    assert!(e.names("initial.q_body_lvlh") && e.source_name.contains("run 5"), "{e}");
+}
+
+/// The scaled inertia J' = D J D gets the checks `inertia_kg_m2` gets: a scale of 5e-324 made it
+/// singular, 1e308 infinite, [1, 3, 1] broke the triangle inequality.
+#[test]
+fn scaled_inertia_must_be_a_rigid_bodys() {
+    let line = "inertia_scale = [1.0, 1.0, 1.0]";
+    let m = expect_field(with_line(line, "inertia_scale = [1.0, 3.0, 1.0]"), "spacecraft.inertia_scale");
+    assert!(m.contains("triangle") && m.contains("63000"), "{m}");
+    let m = expect_field(with_line(line, "inertia_scale = [1.0, 1.0, 5e-324]"), "spacecraft.inertia_scale");
+    assert!(m.contains("no finite inverse"), "{m}");
+    let m = expect_field(with_line(line, "inertia_scale = [1e308, 1.0, 1.0]"), "spacecraft.inertia_scale");
+    assert!(m.contains("non-finite"), "{m}");
+    // The file's own inertia too large to invert.
+    let j = "inertia_kg_m2 = [[3000.0, 0.0, 0.0], [0.0, 21000.0, 0.0], [0.0, 0.0, 20000.0]]";
+    let m = expect_field(
+        with_line(j, "inertia_kg_m2 = [[1e308, 0.0, 0.0], [0.0, 1e308, 0.0], [0.0, 0.0, 1e308]]"),
+        "spacecraft.inertia_kg_m2",
+    );
+    assert!(m.contains("no finite inverse"), "{m}");
+    // Within the triangle inequality (axis 2 in [0.9, 1.2]) stays valid.
+    with_line(line, "inertia_scale = [1.0, 1.0, 1.15]").unwrap();
+    // Drawn scales: every run's draw is checked, and a bad one names the field and the run.
+    let mut s = Scenario::load("thesis-case1").unwrap();
+    s.spacecraft.inertia_scale[2] = normal(1.0, 0.2);
+    let mut bad = 0;
+    for run in 0..64 {
+        match s.instance(9, run) {
+            Ok((p, d)) => {
+                let s2 = d.iter().find(|(k, _)| k == "spacecraft.inertia_scale[2]").unwrap().1;
+                assert!((0.9..=1.2).contains(&s2), "run {run} drew {s2}");
+                assert!(p.body.inertia_inv.iter().all(|v| v.is_finite()));
+            }
+            Err(e) => {
+                assert!(
+                    e.names("spacecraft.inertia_scale") && e.source_name.contains(&format!("(run {run})")),
+                    "{e}"
+                );
+                assert!(e.to_string().contains("drew"), "{e}");
+                bad += 1;
+            }
+        }
+    }
+    assert!((5..60).contains(&bad), "{bad} of 64 runs refused");
+}
+
+/// `gyro.rate_hz = 5e-324` passed (its period 1/rate is infinite), and a rate of 1e308 printed its
+/// period as a 300-digit decimal.
+#[test]
+fn sample_periods_must_be_finite_whole_steps_and_print_short() {
+    let gyro = "rate_hz = 10.0\narw";
+    let st = "rate_hz = 10.0\n# The thesis";
+    let m = expect_field(with_line(gyro, "rate_hz = 5e-324\narw"), "gyro.rate_hz");
+    assert!(m.contains("more than 2^32 − 2"), "{m}");
+    expect_field(with_line(st, "rate_hz = 5e-324\n# The thesis"), "star_tracker.rate_hz");
+    // Finite but longer than a step count holds.
+    expect_field(with_line(gyro, "rate_hz = 1e-300\narw"), "gyro.rate_hz");
+    let m = expect_field(with_line(st, "rate_hz = 1e308\n# The thesis"), "star_tracker.rate_hz");
+    assert!(m.contains("1e-308 s") && m.len() < 300, "{m}");
+    let m = expect_field(with_line("altitude_km = 400.0", "altitude_km = -1e308"), "orbit.altitude_km");
+    assert!(m.contains("-1e308 must be > 0") && m.len() < 200, "{m}");
+    // A slow sensor is fine: 0.001 Hz is 10000 steps.
+    let s = with_line(gyro, "rate_hz = 0.001\narw").unwrap();
+    assert_eq!(s.timing().gyro_period_steps, 10_000);
+}

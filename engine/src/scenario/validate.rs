@@ -1,8 +1,51 @@
 //! Scenario validation: every rule names the field and says why (never a panic).
 
-use super::{FieldError, Sampler, Scenario, ScenarioError};
+use super::param::quaternion_problem;
+use super::{FieldError, Sampler, Scenario, ScenarioError, num};
 use attmc_reference::constants::MAX_HEADS;
 use attmc_reference::nalgebra::Matrix3;
+
+/// Most steps an interval may span (a step count is a u32; `duration_s` has the same limit).
+const MAX_STEPS: f64 = (u32::MAX - 1) as f64;
+
+/// The inverse of `m` if it is a rigid body's inertia: finite, symmetric (to 1e-9 of its
+/// largest entry), positive definite, with a finite inverse, its principal moments obeying the
+/// triangle inequality. Else what is wrong, as a predicate ("is not positive definite").
+pub(super) fn inertia_inverse(m: &Matrix3<f64>) -> Result<Matrix3<f64>, String> {
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err("has a non-finite entry".into());
+    }
+    let asym = (m - m.transpose()).abs().max();
+    if asym > 1e-9 * m.abs().max() {
+        return Err(format!("is not symmetric (largest |J − Jᵀ| entry {})", num(asym)));
+    }
+    if m.cholesky().is_none() {
+        return Err("is not positive definite".into());
+    }
+    // nalgebra inverts a 3×3 through its determinant: entries of 1e-150 give none, of 1e103
+    // an infinite one and NaN entries.
+    let inv = match m.try_inverse() {
+        Some(inv) if inv.iter().all(|v| v.is_finite()) => inv,
+        _ => {
+            return Err(format!(
+                "has no finite inverse in double precision (determinant {}): its entries are too small or too large",
+                num(m.determinant())
+            ));
+        }
+    };
+    // A rigid body's principal moments obey the triangle inequality.
+    let e = m.symmetric_eigenvalues();
+    let (a, b, d) = (e[0], e[1], e[2]);
+    if a + b < d || a + d < b || b + d < a {
+        return Err(format!(
+            "has principal moments [{}, {}, {}] violating the triangle inequality (no rigid body has them)",
+            num(a),
+            num(b),
+            num(d)
+        ));
+    }
+    Ok(inv)
+}
 
 /// Largest star-tracker noise accepted, arcsec 3σ: half a turn. Beyond it a sample
 /// carries no attitude information, and values far beyond it overflow the statistics (a 1e30″
@@ -33,40 +76,59 @@ impl Checker {
 
     fn positive(&mut self, field: &str, v: f64) {
         if self.finite(field, v) && v <= 0.0 {
-            self.err(field, format!("{v} must be > 0"));
+            self.err(field, format!("{} must be > 0", num(v)));
         }
     }
 
     fn nonneg(&mut self, field: &str, v: f64) {
         if self.finite(field, v) && v < 0.0 {
-            self.err(field, format!("{v} must be ≥ 0"));
+            self.err(field, format!("{} must be ≥ 0", num(v)));
         }
     }
 
     fn quaternion(&mut self, field: &str, q: &[f64; 4]) {
-        if q.iter().any(|c| !c.is_finite()) {
-            self.err(field, format!("quaternion {q:?} is not finite"));
-        } else if q.iter().map(|c| c * c).sum::<f64>().sqrt() < 1e-9 {
-            self.err(field, format!("quaternion {q:?} is zero (no attitude)"));
+        if let Some(reason) = quaternion_problem(q) {
+            self.err(field, reason);
         }
     }
 
     fn direction(&mut self, field: &str, v: &[f64; 3]) {
+        let n2 = v.iter().map(|c| c * c).sum::<f64>();
         if v.iter().any(|c| !c.is_finite()) {
             self.err(field, format!("{v:?} is not finite"));
-        } else if v.iter().map(|c| c * c).sum::<f64>().sqrt() < 1e-12 {
+        } else if !n2.is_finite() {
+            self.err(
+                field,
+                format!("{v:?} is too large to normalise (its squared norm overflows); scale it down"),
+            );
+        } else if n2.sqrt() < 1e-12 {
             self.err(field, format!("{v:?} is a zero vector, not a direction"));
         }
     }
 
-    /// `interval_s / dt` must be a whole number ≥ 1 of steps.
+    /// `interval_s / dt` must be a whole number ≥ 1 of steps, at most [`MAX_STEPS`].
     fn whole_steps(&mut self, field: &str, interval_s: f64, dt: f64, what: &str) {
         let n = interval_s / dt;
         let k = n.round();
-        if k < 1.0 || (n - k).abs() > WHOLE_STEPS_REL * n.max(1.0) {
+        if n.is_nan() || n > MAX_STEPS {
             self.err(
                 field,
-                format!("{what} {interval_s} s is not a whole number of steps of dt = {dt} s ({n} steps)"),
+                format!(
+                    "{what} {} s is {} steps of dt = {} s, more than 2^32 − 2",
+                    num(interval_s),
+                    num(n),
+                    num(dt)
+                ),
+            );
+        } else if k < 1.0 || (n - k).abs() > WHOLE_STEPS_REL * n.max(1.0) {
+            self.err(
+                field,
+                format!(
+                    "{what} {} s is not a whole number of steps of dt = {} s ({} steps)",
+                    num(interval_s),
+                    num(dt),
+                    num(n)
+                ),
             );
         }
     }
@@ -83,7 +145,10 @@ impl Scenario {
         let dt_ok = self.dt_s.is_finite() && self.dt_s > 0.0;
         if c.finite("duration_s", self.duration_s) && dt_ok {
             if self.duration_s < self.dt_s {
-                c.err("duration_s", format!("{} s is shorter than dt = {} s", self.duration_s, self.dt_s));
+                c.err(
+                    "duration_s",
+                    format!("{} s is shorter than dt = {} s", num(self.duration_s), num(self.dt_s)),
+                );
             } else if self.duration_s / self.dt_s > f64::from(u32::MAX - 1) {
                 c.err("duration_s", "more than 2^32 − 2 steps");
             } else {
@@ -100,7 +165,8 @@ impl Scenario {
                     "log_interval_s",
                     format!(
                         "{} s is longer than duration_s = {} s: no sample would be logged",
-                        self.log_interval_s, self.duration_s
+                        num(self.log_interval_s),
+                        num(self.duration_s)
                     ),
                 );
             }
@@ -132,32 +198,11 @@ impl Scenario {
         c.quaternion("orbit.q_lvlh_eci_initial", &o.q_lvlh_eci_initial);
 
         let j = &self.spacecraft.inertia_kg_m2;
-        if j.iter().flatten().any(|v| !v.is_finite()) {
-            c.err("spacecraft.inertia_kg_m2", "has a non-finite entry");
-        } else {
-            let m = Matrix3::from_fn(|i, k| j[i][k]);
-            let asym = (m - m.transpose()).abs().max();
-            if asym > 1e-9 * m.abs().max() {
-                c.err(
-                    "spacecraft.inertia_kg_m2",
-                    format!("is not symmetric (largest |J − Jᵀ| entry {asym})"),
-                );
-            } else if m.cholesky().is_none() {
-                c.err("spacecraft.inertia_kg_m2", "is not positive definite");
-            } else {
-                // A rigid body's principal moments obey the triangle inequality.
-                let e = m.symmetric_eigenvalues();
-                let (a, b, d) = (e[0], e[1], e[2]);
-                if a + b < d || a + d < b || b + d < a {
-                    c.err(
-                        "spacecraft.inertia_kg_m2",
-                        format!(
-                            "principal moments {e:?} violate the triangle inequality (no rigid body has them)"
-                        ),
-                    );
-                }
-            }
+        if let Err(why) = inertia_inverse(&Matrix3::from_fn(|i, k| j[i][k])) {
+            c.err("spacecraft.inertia_kg_m2", why);
         }
+        // The scaled inertia (fixed scales here, every run's draw in `Scenario::instance`) is
+        // checked by the walk below.
 
         let ctl = &self.control;
         c.nonneg("control.natural_frequency_rad_s", ctl.natural_frequency_rad_s);
@@ -188,7 +233,12 @@ impl Scenario {
         let g = &self.gyro;
         c.positive("gyro.rate_hz", g.rate_hz);
         if g.rate_hz.is_finite() && g.rate_hz > 0.0 && dt_ok {
-            c.whole_steps("gyro.rate_hz", 1.0 / g.rate_hz, self.dt_s, "gyro sample period");
+            c.whole_steps(
+                "gyro.rate_hz",
+                1.0 / g.rate_hz,
+                self.dt_s,
+                &format!("gyro sample period 1/({} Hz) =", num(g.rate_hz)),
+            );
         }
         c.nonneg("gyro.arw_rad_per_sqrt_s", g.arw_rad_per_sqrt_s);
         c.nonneg("gyro.rrw_rad_per_s_3_2", g.rrw_rad_per_s_3_2);
@@ -196,7 +246,12 @@ impl Scenario {
         let st = &self.star_tracker;
         c.positive("star_tracker.rate_hz", st.rate_hz);
         if st.rate_hz.is_finite() && st.rate_hz > 0.0 && dt_ok {
-            c.whole_steps("star_tracker.rate_hz", 1.0 / st.rate_hz, self.dt_s, "star-tracker sample period");
+            c.whole_steps(
+                "star_tracker.rate_hz",
+                1.0 / st.rate_hz,
+                self.dt_s,
+                &format!("star-tracker sample period 1/({} Hz) =", num(st.rate_hz)),
+            );
         }
         if let Some(m) = st.max_rate_deg_s {
             c.positive("star_tracker.max_rate_deg_s", m);
