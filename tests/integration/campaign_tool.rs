@@ -48,8 +48,11 @@ fn a_3x3_smo_sweep_picks_the_same_best_points_on_gpu_and_reference() {
     assert_eq!(pts.len(), 9);
     let runs = 4;
     let plan = || sweep::Plan::new(s.clone(), params.clone(), pts.clone(), runs, 3).unwrap();
-    let cpu = plan().run(&attmc::backend::CpuEngine, |_| {}).unwrap();
-    let g = plan().run(&attmc::backend::GpuEngine::<f64>::new(gpu, Default::default()), |_| {}).unwrap();
+    let scratch = tempfile::tempdir().unwrap();
+    let cpu = plan().run(&attmc::backend::CpuEngine, scratch.path(), |_| {}).unwrap();
+    let g = plan()
+        .run(&attmc::backend::GpuEngine::<f64>::new(gpu, Default::default()), scratch.path(), |_| {})
+        .unwrap();
     let smo = attmc_reference::bank::SMO;
     // The sweep is not degenerate: points differ in error and in chattering.
     let errs: Vec<f64> = cpu.results.iter().map(|r| r.criteria(smo)[0]).collect();
@@ -65,6 +68,19 @@ fn a_3x3_smo_sweep_picks_the_same_best_points_on_gpu_and_reference() {
         );
     }
     assert_eq!(sweep::pareto(&g.results, smo), sweep::pareto(&cpu.results, smo));
+    // Run in blocks of 4 instances (points end mid-block, blocks end mid-point): the same
+    // figures and the same runs.csv as in one block.
+    let mut small = plan();
+    small.block = 4;
+    let blocks = small.run(&attmc::backend::CpuEngine, scratch.path(), |_| {}).unwrap();
+    for (a, b) in blocks.results.iter().zip(&cpu.results) {
+        assert_eq!(a.values, b.values);
+        for e in 0..attmc_reference::bank::SLOTS {
+            assert_eq!(a.criteria(e).map(f64::to_bits), b.criteria(e).map(f64::to_bits));
+        }
+    }
+    assert_eq!(blocks.results.len(), cpu.results.len());
+    assert_eq!(std::fs::read(&blocks.runs_file).unwrap(), std::fs::read(&cpu.runs_file).unwrap());
     for (a, b) in g.results.iter().zip(&cpu.results) {
         for (x, y) in a.criteria(smo).iter().zip(b.criteria(smo)) {
             assert!(rel(*x, y) <= SWEEP_CRITERIA_REL, "{x} vs {y}");
@@ -358,7 +374,7 @@ fn shards_merge_into_the_single_machine_campaign() {
     check_report(&m);
 }
 
-fn attmc_binary() -> PathBuf {
+pub(crate) fn attmc_binary() -> PathBuf {
     // target/<profile>/deps/integration-<hash> → target/<profile>/attmc
     let exe = std::env::current_exe().unwrap();
     let bin = exe.parent().unwrap().parent().unwrap().join(format!("attmc{}", std::env::consts::EXE_SUFFIX));
@@ -755,4 +771,85 @@ fn kill_9_after_the_final_runs_csv_is_resumed() {
         break;
     }
     assert!(cut, "no kill landed inside the write-out in 5 tries");
+}
+
+/// Resident memory of process `pid`, bytes (Linux).
+fn rss_bytes(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    let kb = status.lines().find_map(|l| l.strip_prefix("VmRSS:")).unwrap();
+    kb.trim().trim_end_matches("kB").trim().parse::<u64>().unwrap() * 1024
+}
+
+/// Most resident memory a campaign of 2^32 − 1 runs or a sweep of 2 × (2^32 − 1) runs may take
+/// once it computes: measured 47 MB for the run (10^5 runs × 1 s end to end: 20 MB), so 10×.
+const HUGE_CAMPAIGN_RSS_BYTES: u64 = 500 << 20;
+
+/// `attmc run --runs 4294967295` and `attmc sweep --runs 4294967295` start computing at once
+/// (they planned every run up front, ~10 h, and the sweep aborted allocating them) in memory
+/// that does not grow with the runs; sweeps too large to rank and a bad `--lhs` or
+/// `--trace-runs` are exit 2.
+#[test]
+fn huge_campaigns_and_sweeps_start_at_once_in_bounded_memory() {
+    let dir = tempfile::tempdir().unwrap();
+    let bin = attmc_binary();
+    let max = u32::MAX.to_string();
+    let run_out = dir.path().join("run");
+    let sweep_out = dir.path().join("sweep");
+    let common = ["--runs", &max, "--duration", "5", "--backend", "cpu", "--quiet"];
+    let mut run = std::process::Command::new(&bin)
+        .arg("run")
+        .args(common)
+        .args(["--trace-runs=", "--out"])
+        .arg(&run_out)
+        .spawn()
+        .unwrap();
+    let blocks = wait_for_blocks(&run_out, 2);
+    let rss = rss_bytes(run.id());
+    run.kill().unwrap();
+    run.wait().unwrap();
+    assert!(rss < HUGE_CAMPAIGN_RSS_BYTES, "run: {rss} bytes after {blocks} blocks");
+    let mut sw = std::process::Command::new(&bin)
+        .arg("sweep")
+        .args(common)
+        .args(["--param", "smo.switching_gain=1,2", "--out"])
+        .arg(&sweep_out)
+        .spawn()
+        .unwrap();
+    // Computing: its runs file has rows.
+    let t0 = std::time::Instant::now();
+    let rows = loop {
+        let file = std::fs::read_dir(&sweep_out)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .find(|e| e.file_name().to_string_lossy().starts_with(".sweep-runs.csv."));
+        if let Some(f) = file
+            && f.metadata().unwrap().len() > 100_000
+        {
+            break f.metadata().unwrap().len();
+        }
+        assert!(t0.elapsed().as_secs() < 120, "the sweep computed nothing in 120 s");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    let rss = rss_bytes(sw.id());
+    sw.kill().unwrap();
+    sw.wait().unwrap();
+    assert!(rss < HUGE_CAMPAIGN_RSS_BYTES, "sweep: {rss} bytes with {rows} bytes of runs written");
+    // Refused before anything is allocated or written.
+    let o = dir.path().join("refused");
+    let os = o.to_str().unwrap();
+    let sweep = |extra: &[&str]| {
+        let mut a = vec!["sweep", "--runs", "1", "--duration", "5", "--backend", "cpu", "--out", os];
+        a.extend_from_slice(extra);
+        attmc(&a)
+    };
+    assert_eq!(
+        sweep(&["--param", "smo.switching_gain=1:2:3000", "--param", "smo.boundary_layer=0.001:0.01:3000"]),
+        2,
+        "9e6 grid points"
+    );
+    assert_eq!(sweep(&["--param", "smo.switching_gain=1:2", "--lhs", "100000000"]), 2, "1e8 LHS points");
+    assert_eq!(sweep(&["--param", "smo.switching_gain=1:2:5", "--lhs", "4"]), 2, "a grid axis in an LHS");
+    assert_eq!(attmc(&["run", "--runs", "8", "--shard", "1/2", "--trace-runs", "0", "--out", os]), 2);
+    assert!(!o.exists(), "nothing written");
 }

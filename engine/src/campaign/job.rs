@@ -109,11 +109,17 @@ impl Job {
         Ok((job, st))
     }
 
-    /// Blocks of the shard's runs.
-    fn blocks(&self) -> Vec<std::ops::Range<u32>> {
+    /// Blocks of the shard's runs (computed, not listed: a shard may have 2^32 − 1 runs).
+    fn n_blocks(&self) -> u32 {
+        self.campaign.runs.len().div_ceil(self.identity.block_runs as usize) as u32
+    }
+
+    /// Block k of the shard's runs.
+    fn block(&self, k: u32) -> std::ops::Range<u32> {
         let r = &self.campaign.runs;
-        let b = self.identity.block_runs;
-        (r.start..r.end).step_by(b as usize).map(|s| s..(s + b).min(r.end)).collect()
+        let b = u64::from(self.identity.block_runs);
+        let start = u64::from(r.start) + u64::from(k) * b;
+        start as u32..(start + b).min(u64::from(r.end)) as u32
     }
 
     /// Run the blocks not yet done (all of them unless `resume_from` is the checkpoint),
@@ -128,7 +134,7 @@ impl Job {
         let state_path = partial.join("state.json");
         let runs_path = partial.join("runs.csv");
         let draw_paths = self.campaign.scenario.dispersed_paths();
-        let blocks = self.blocks();
+        let blocks = self.n_blocks();
         let (mut st, mut stats) = match resume_from {
             Some(st) => {
                 if st.identity != self.identity || st.shard != self.shard {
@@ -144,7 +150,7 @@ impl Job {
                     "resuming {}: {} of {} blocks done",
                     self.dir.display(),
                     st.blocks_done,
-                    blocks.len()
+                    blocks
                 );
                 (st, stats)
             }
@@ -179,8 +185,9 @@ impl Job {
             }
         };
         let shard_start = self.campaign.runs.start;
-        let interrupted = |blocks_done| JobError::Interrupted { blocks_done, blocks: blocks.len() as u32 };
-        for block in blocks.iter().skip(st.blocks_done as usize) {
+        let interrupted = |blocks_done| JobError::Interrupted { blocks_done, blocks };
+        for k in st.blocks_done..blocks {
+            let block = self.block(k);
             let t0 = std::time::Instant::now();
             let mut c = self.campaign.clone();
             c.runs = block.clone();
@@ -208,8 +215,8 @@ impl Job {
             st.compute_s += t0.elapsed().as_secs_f64();
             st.stats = (&stats).into();
             write_state(&state_path, &st)?;
-            log::info!("block {}/{} (runs {block:?}) checkpointed", st.blocks_done, blocks.len());
-            if crate::campaign::stop_requested() && (st.blocks_done as usize) < blocks.len() {
+            log::info!("block {}/{blocks} (runs {block:?}) checkpointed", st.blocks_done);
+            if crate::campaign::stop_requested() && st.blocks_done < blocks {
                 return Err(interrupted(st.blocks_done));
             }
         }

@@ -138,6 +138,9 @@ pub enum CampaignError {
     /// One instance does not fit the device's buffer limits.
     #[error("{0}")]
     TooLarge(String),
+    /// Writing a result file failed.
+    #[error("{0}")]
+    Io(String),
     /// A stop was requested ([`request_stop`]: SIGINT or SIGTERM in the CLI) and the work
     /// ended early; nothing of the unfinished part was kept.
     #[error("interrupted")]

@@ -224,22 +224,14 @@ pub(super) fn sweep(a: SweepArgs) -> Result<(), CliError> {
         )));
     }
     let pts = sw::points(&params, a.lhs, a.seed).map_err(CliError::Input)?;
-    let sweep_runs = pts.len() as u64 * u64::from(a.runs);
-    if sweep_runs > sw::MAX_SWEEP_RUNS {
-        return Err(CliError::Input(format!(
-            "--runs {} × {} point(s) = {sweep_runs} runs, more than the {} a sweep holds in memory; \
-             use fewer runs or points, or a campaign per point (`attmc run --set PATH=VALUE`)",
-            a.runs,
-            pts.len(),
-            sw::MAX_SWEEP_RUNS
-        )));
-    }
-    // Every point's scenario and every run's draws must be valid before any work starts.
-    let plan = sw::Plan::new(scenario, params, pts, a.runs, a.seed)?;
+    // Every point's scenario and its first run's draws must be valid before any work starts.
+    let mut plan = sw::Plan::new(scenario, params, pts, a.runs, a.seed)?;
     let _lock = super::claim_out_dir(&a.out, a.force, |_| false)?;
     let instance_runs = u64::from(plan.runs) * plan.points.len() as u64;
     let resolved =
         super::resolve(a.backend, &Workload::of(&plan.base, instance_runs, a.precision.precision()))?;
+    // Blocks of work as a run's checkpointed blocks (about 10 s of work on the CPU).
+    plan.block = u64::from(crate::campaign::default_block_runs(resolved.backend, plan.base.timing().steps));
     let engine = crate::backend::engine(
         resolved.backend,
         a.precision.precision(),
@@ -259,7 +251,7 @@ pub(super) fn sweep(a: SweepArgs) -> Result<(), CliError> {
     }
     let total = plan.points.len() as u64 * u64::from(a.runs);
     let mut progress = Progress::new(total, 0, plan.base.timing().steps, a.quiet);
-    let mut out = plan.run(engine.as_ref(), |d| progress.set(u64::from(d)))?;
+    let mut out = plan.run(engine.as_ref(), &a.out, |d| progress.set(u64::from(d)))?;
     out.overrides = super::overrides(&a.set, estimators.as_deref());
     progress.finish();
     let rank = out.write(&a.out, e).map_err(CliError::Other)?;

@@ -40,7 +40,7 @@ pub fn holds(dir: &Path) -> Result<Holds, String> {
     for e in read {
         let name = e.map_err(|e| format!("{}: {e}", dir.display()))?.file_name();
         let name = name.to_string_lossy().into_owned();
-        if name != LOCK_FILE && !name.starts_with(".attmc-write-test.") {
+        if name != LOCK_FILE && !name.starts_with(".attmc-write-test.") && stale_writer(&name).is_none() {
             entries.push(name);
         }
     }
@@ -115,6 +115,22 @@ impl Drop for DirLock {
     }
 }
 
+/// The pid of a dead attmc that left `name` half-written: a file being written
+/// (`.NAME.tmp.PID`, `AtomicFile`) or a sweep's rows (`.sweep-stats.csv.PID.N`,
+/// `.sweep-runs.csv.PID.N`) whose writer is gone.
+fn stale_writer(name: &str) -> Option<u32> {
+    let pid = if let Some(rest) =
+        name.strip_prefix(".sweep-stats.csv.").or(name.strip_prefix(".sweep-runs.csv."))
+    {
+        rest.split('.').next()?.parse().ok()?
+    } else if name.starts_with('.') {
+        name.rsplit_once(".tmp.")?.1.parse().ok()?
+    } else {
+        return None;
+    };
+    (!alive(pid)).then_some(pid)
+}
+
 /// Whether process `pid` is alive (Linux's /proc; elsewhere a lock is taken as live).
 fn alive(pid: u32) -> bool {
     if !Path::new("/proc/self").exists() {
@@ -133,6 +149,12 @@ pub fn lock(dir: &Path) -> Result<DirLock, String> {
             Ok(mut f) => {
                 use std::io::Write;
                 write!(f, "{me}").map_err(|e| format!("{}: {e}", path.display()))?;
+                // What killed writers left half-written goes, now that the directory is ours.
+                for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+                    if stale_writer(&e.file_name().to_string_lossy()).is_some() {
+                        let _ = std::fs::remove_file(e.path());
+                    }
+                }
                 return Ok(DirLock { path });
             }
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
@@ -199,6 +221,28 @@ mod tests {
             .collect();
         left.sort();
         assert_eq!(left, [LOCK_FILE, "mine.txt"], "only the result's files went");
+    }
+
+    #[test]
+    fn files_a_killed_writer_left_half_written_do_not_count_and_go_with_the_lock() {
+        let t = tempfile::tempdir().unwrap();
+        let d = t.path();
+        let dead = u32::MAX - 1;
+        for f in [format!(".stats.csv.tmp.{dead}"), format!(".sweep-runs.csv.{dead}.0")] {
+            std::fs::write(d.join(f), "half").unwrap();
+        }
+        assert_eq!(holds(d).unwrap(), Holds::Nothing);
+        let live = d.join(format!(".runs.csv.tmp.{}", std::process::id()));
+        std::fs::write(&live, "being written").unwrap();
+        assert_eq!(holds(d).unwrap(), Holds::Foreign(live.clone()), "a live writer's file counts");
+        std::fs::remove_file(&live).unwrap();
+        let l = lock(d).unwrap();
+        let left: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(left, [LOCK_FILE]);
+        drop(l);
     }
 
     #[test]

@@ -15,9 +15,7 @@ pub mod trace;
 
 pub use campaign_dir::{CampaignDir, write_campaign_dir};
 pub use manifest::{GIT_REVISION, Manifest};
-pub use tables::{
-    STATS_HEADER, for_each_run, read_runs, runs_header, runs_row, write_runs, write_stats, write_stats_points,
-};
+pub use tables::{STATS_HEADER, for_each_run, read_runs, runs_header, runs_row, write_runs, write_stats};
 
 use serde::Serialize;
 use std::io::Write;

@@ -74,19 +74,6 @@ pub fn write_stats<W: Write>(w: W, st: &EnsembleStats, set: EstimatorSet) -> csv
     Ok(())
 }
 
-/// Write a sweep's `stats.csv`: a leading `point` column, then the rows of each point.
-pub fn write_stats_points<W: Write>(w: W, points: &[EnsembleStats], set: EstimatorSet) -> csv::Result<()> {
-    let mut w = csv::Writer::from_writer(w);
-    w.write_record(std::iter::once("point").chain(STATS_HEADER))?;
-    for (i, st) in points.iter().enumerate() {
-        for r in stats_rows(st, set) {
-            w.write_record(std::iter::once(i.to_string()).chain(r))?;
-        }
-    }
-    w.flush()?;
-    Ok(())
-}
-
 /// Per-estimator columns of `runs.csv` (after the estimator's name and `_`).
 const RUN_SUMMARY_COLUMNS: [&str; 5] =
     ["att_rms_arcsec", "att_max_arcsec", "convergence_s", "diverged", "chatter_arcsec"];

@@ -8,9 +8,9 @@
 mod write;
 
 use crate::backend::Engine;
-use crate::campaign::{EnsembleStats, Headline, Instance, RunRecord, headline};
+use crate::campaign::{EnsembleStats, Headline, Instance};
 use crate::scenario::{ParamPath, Scenario, ScenarioError};
-use attmc_reference::bank::EstimatorSet;
+use std::path::Path;
 
 /// How one swept parameter takes its values.
 #[derive(Clone, Debug, PartialEq)]
@@ -99,13 +99,10 @@ pub fn parse_param(scenario: &Scenario, text: &str) -> Result<SweptParam, String
     Ok(SweptParam { name: name.trim().to_string(), path, axis })
 }
 
-/// Most points of one sweep: each holds its statistics at every logged time (about 1 MB for
-/// an hour logged each second) and its runs' records in memory until the sweep is written.
-pub const MAX_SWEEP_POINTS: u64 = 100_000;
-/// Most runs (points × runs per point) of one sweep, whose instances and records are held in
-/// memory together until it is written: a run's record alone is about 2.75 kB, so 4·10^6 runs
-/// take some 11 GB; a larger study is a campaign per point (`attmc run --set`, sharded).
-pub const MAX_SWEEP_RUNS: u64 = 4_000_000;
+/// Most points of one sweep: the Pareto front compares every pair of points (10^8 pairs at
+/// this size, a few seconds) and the report plots every point. A sweep's runs stream, so its
+/// runs per point are not limited.
+pub const MAX_SWEEP_POINTS: u64 = 10_000;
 
 /// Points of the grid or the hypercube, counted without building them (saturating).
 pub fn point_count(params: &[SweptParam], lhs: Option<u32>) -> Result<u64, String> {
@@ -122,8 +119,8 @@ pub fn points(params: &[SweptParam], lhs: Option<u32>, seed: u64) -> Result<Vec<
     let count = point_count(params, lhs)?;
     if count > MAX_SWEEP_POINTS {
         return Err(format!(
-            "the sweep has {count} points, more than the {MAX_SWEEP_POINTS} a sweep holds in memory \
-             (every point's statistics and runs); sweep fewer values, or split the sweep"
+            "the sweep has {count} points, more than the {MAX_SWEEP_POINTS} a sweep ranks and plots; \
+             sweep fewer values, or split the sweep"
         ));
     }
     match lhs {
@@ -182,8 +179,11 @@ pub fn points(params: &[SweptParam], lhs: Option<u32>, seed: u64) -> Result<Vec<
     }
 }
 
-/// A sweep ready to run: every point's scenario built and validated and every instance drawn,
-/// before any work starts. Point p's run m (group p) has run index m.
+/// A sweep ready to run: every point's scenario built and validated and its first run drawn
+/// before any work starts. Point p's run m (group p) has run index m. It runs in blocks of
+/// instances, and each point's statistics and runs go to files as soon as the point is done,
+/// so the memory a sweep needs grows with neither its runs nor its points (but for each
+/// point's headline figures, a few hundred bytes).
 pub struct Plan {
     /// The scenario the points edit.
     pub base: Scenario,
@@ -195,11 +195,24 @@ pub struct Plan {
     pub runs: u32,
     /// Campaign seed.
     pub seed: u64,
-    instances: Vec<Instance>,
+    /// Instances per block of work ([`SWEEP_BLOCK`] unless changed).
+    pub block: u64,
 }
 
+fn io_err(p: &Path) -> impl Fn(std::io::Error) -> crate::campaign::CampaignError + '_ {
+    move |e| crate::campaign::CampaignError::Io(format!("{}: {e}", p.display()))
+}
+
+fn csv_err(p: &Path) -> impl Fn(csv::Error) -> crate::campaign::CampaignError + '_ {
+    move |e| crate::campaign::CampaignError::Io(format!("{}: {e}", p.display()))
+}
+
+/// Instances per block of a sweep's work: a GPU batch's worth.
+pub const SWEEP_BLOCK: u64 = 1 << 16;
+
 impl Plan {
-    /// Build every point's scenario and draw every instance (errors name the field and point).
+    /// Build and check every point's scenario and its first run's draws (errors name the field
+    /// and the point); the other runs are drawn, and so checked, with their block.
     pub fn new(
         base: Scenario,
         params: Vec<SweptParam>,
@@ -207,36 +220,114 @@ impl Plan {
         runs: u32,
         seed: u64,
     ) -> Result<Plan, ScenarioError> {
-        let mut instances = Vec::with_capacity(points.len() * runs as usize);
-        for (g, pt) in points.iter().enumerate() {
-            let mut s = base.clone();
-            for (p, v) in params.iter().zip(pt) {
-                s = s.with_param(&p.path, *v)?;
-            }
-            for m in 0..runs {
-                let (params, draws) = s.instance(seed, m)?;
-                instances.push(Instance { run: m, group: g, params, draws });
-            }
+        let plan = Plan { base, params, points, runs, seed, block: SWEEP_BLOCK };
+        for p in 0..plan.points.len() {
+            plan.point_scenario(p)?.instance(seed, 0)?;
         }
-        Ok(Plan { base, params, points, runs, seed, instances })
+        Ok(plan)
     }
 
-    /// Run every point × its runs in one campaign on `engine`.
+    /// Point p's scenario.
+    fn point_scenario(&self, p: usize) -> Result<Scenario, ScenarioError> {
+        let mut s = self.base.clone();
+        for (param, v) in self.params.iter().zip(&self.points[p]) {
+            s = s.with_param(&param.path, *v)?;
+        }
+        Ok(s)
+    }
+
+    /// Run every point × its runs on `engine`, in blocks of `block` instances; each
+    /// point's stats.csv and runs.csv rows go to files in `scratch` (which [`SweepOutput::write`]
+    /// moves into place) once its runs are done.
     pub fn run(
         self,
         engine: &dyn Engine,
+        scratch: &Path,
         mut progress: impl FnMut(u32),
     ) -> Result<SweepOutput, crate::campaign::CampaignError> {
-        let Plan { base, params, points, runs, seed, instances } = self;
+        use crate::campaign::HeadlineAcc;
+        use crate::output;
         let started = jiff::Timestamp::now().to_string();
         let t0 = std::time::Instant::now();
-        let (stats, records) = engine.run(&base, seed, instances, points.len(), &mut progress)?;
-        let results = results(&points, &records, runs, base.estimator_set());
+        let set = self.base.estimator_set();
+        let names: Vec<String> = self.params.iter().map(|p| p.path.to_string()).collect();
+        let draw_paths = self.base.dispersed_paths();
+        // Names of this process and this sweep (a process may run several).
+        static SWEEPS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let tag =
+            format!("{}.{}", std::process::id(), SWEEPS.fetch_add(1, std::sync::atomic::Ordering::Relaxed));
+        let stats_file = scratch.join(format!(".sweep-stats.csv.{tag}"));
+        let runs_file = scratch.join(format!(".sweep-runs.csv.{tag}"));
+        let mut stats_w = csv::Writer::from_path(&stats_file).map_err(csv_err(&stats_file))?;
+        stats_w
+            .write_record(std::iter::once("point").chain(output::STATS_HEADER))
+            .map_err(csv_err(&stats_file))?;
+        let mut runs_w = csv::Writer::from_path(&runs_file).map_err(csv_err(&runs_file))?;
+        let mut h = vec!["point".to_string()];
+        h.extend(names.iter().cloned());
+        h.extend(output::runs_header(&draw_paths, set));
+        runs_w.write_record(&h).map_err(csv_err(&runs_file))?;
+        let total = self.points.len() as u64 * u64::from(self.runs);
+        let times = crate::campaign::log_times(&self.base, &crate::campaign::settings(&self.base));
+        // The points in progress: statistics and headline so far (at most a block's worth).
+        let mut open: std::collections::BTreeMap<usize, (EnsembleStats, HeadlineAcc)> = Default::default();
+        let mut results = Vec::with_capacity(self.points.len());
+        let mut cached: Option<(usize, Scenario)> = None;
+        let mut k0 = 0u64;
+        while k0 < total {
+            let k1 = (k0 + self.block.max(1)).min(total);
+            let p0 = (k0 / u64::from(self.runs)) as usize;
+            let mut instances = Vec::with_capacity((k1 - k0) as usize);
+            for k in k0..k1 {
+                let (p, m) = ((k / u64::from(self.runs)) as usize, (k % u64::from(self.runs)) as u32);
+                if cached.as_ref().is_none_or(|(c, _)| *c != p) {
+                    cached = Some((p, self.point_scenario(p)?));
+                }
+                let (params, draws) = cached.as_ref().expect("just set").1.instance(self.seed, m)?;
+                instances.push(Instance { run: m, group: p - p0, params, draws });
+            }
+            let groups = instances.last().map_or(0, |i| i.group + 1);
+            let (stats, records) = engine.run(&self.base, self.seed, instances, groups, &mut |d| {
+                progress((k0 + u64::from(d)).min(u64::from(u32::MAX)) as u32)
+            })?;
+            for (g, st) in stats.into_iter().enumerate() {
+                let e = open
+                    .entry(p0 + g)
+                    .or_insert_with(|| (EnsembleStats::new(times.clone()), HeadlineAcc::new(set)));
+                e.0.merge(&st);
+            }
+            for (i, r) in records.iter().enumerate() {
+                let p = ((k0 + i as u64) / u64::from(self.runs)) as usize;
+                open.get_mut(&p).expect("opened above").1.add(r);
+                let mut row = vec![p.to_string()];
+                row.extend(self.points[p].iter().map(|v| format!("{v:e}")));
+                row.extend(output::runs_row(r, &draw_paths, set));
+                runs_w.write_record(&row).map_err(csv_err(&runs_file))?;
+            }
+            // Points whose every run is done.
+            let done_below = (k1 / u64::from(self.runs)) as usize;
+            while let Some(entry) = open.first_entry() {
+                if *entry.key() >= done_below {
+                    break;
+                }
+                let (p, (st, acc)) = entry.remove_entry();
+                for row in output::tables::stats_rows(&st, set) {
+                    stats_w
+                        .write_record(std::iter::once(p.to_string()).chain(row))
+                        .map_err(csv_err(&stats_file))?;
+                }
+                results.push(PointResult { values: self.points[p].clone(), headline: acc.finish() });
+            }
+            k0 = k1;
+        }
+        stats_w.flush().map_err(io_err(&stats_file))?;
+        runs_w.flush().map_err(io_err(&runs_file))?;
         Ok(SweepOutput {
-            plan: Plan { base, params, points, runs, seed, instances: Vec::new() },
-            stats,
-            records,
+            plan: self,
             results,
+            n_runs: total,
+            stats_file,
+            runs_file,
             backend: engine.backend().to_string(),
             device: engine.device(),
             precision: engine.precision().to_string(),
@@ -284,14 +375,6 @@ impl PointResult {
     }
 }
 
-/// Per-point figures from the sweep's records (in instance order, `runs` per point).
-pub fn results(pts: &[Vec<f64>], records: &[RunRecord], runs: u32, set: EstimatorSet) -> Vec<PointResult> {
-    pts.iter()
-        .zip(records.chunks(runs as usize))
-        .map(|(v, recs)| PointResult { values: v.clone(), headline: headline(recs, set) })
-        .collect()
-}
-
 /// Index of the best point by criterion `c` for estimator `e` (first of equals).
 pub fn best(res: &[PointResult], e: usize, c: usize) -> usize {
     let mut b = 0;
@@ -319,14 +402,16 @@ pub fn pareto(res: &[PointResult], e: usize) -> Vec<usize> {
 
 /// Everything a sweep produced.
 pub struct SweepOutput {
-    /// What was swept (its instances spent).
+    /// What was swept.
     pub plan: Plan,
-    /// Statistics per point.
-    pub stats: Vec<EnsembleStats>,
-    /// Records in point order.
-    pub records: Vec<RunRecord>,
     /// Per-point figures.
     pub results: Vec<PointResult>,
+    /// Runs over all points.
+    pub n_runs: u64,
+    /// stats.csv (with its point column) as written while the points finished.
+    pub stats_file: std::path::PathBuf,
+    /// runs.csv (with its point and parameter columns), likewise.
+    pub runs_file: std::path::PathBuf,
     /// `gpu` or `cpu`.
     pub backend: String,
     /// Where it ran.
@@ -339,6 +424,14 @@ pub struct SweepOutput {
     pub compute_s: f64,
     /// The `--set` overrides the base scenario was made with (recorded in manifest.json).
     pub overrides: Vec<String>,
+}
+
+impl Drop for SweepOutput {
+    /// The scratch files of a sweep that was never written.
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.stats_file);
+        let _ = std::fs::remove_file(&self.runs_file);
+    }
 }
 
 /// The best points and the Pareto front of a written sweep, for the caller to print.

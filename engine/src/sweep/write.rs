@@ -26,7 +26,7 @@ impl SweepOutput {
     /// report.html and last manifest.json. Points are ranked by estimator `e`.
     pub fn write(&self, dir: &Path, e: usize) -> anyhow::Result<Ranking> {
         use crate::output::html::esc;
-        use crate::output::{self, write_file};
+        use crate::output::write_file;
         let names = self.names();
         let est = NAMES[e];
         let set = self.plan.base.estimator_set();
@@ -53,23 +53,15 @@ impl SweepOutput {
             }
             Ok(w.flush()?)
         })?;
-        write_file(&dir.join("stats.csv"), |w| Ok(output::write_stats_points(w, &self.stats, set)?))?;
-        write_file(&dir.join("runs.csv"), |f| {
-            let draw_paths = self.plan.base.dispersed_paths();
-            let mut w = csv::Writer::from_writer(f);
-            let mut h = vec!["point".to_string()];
-            h.extend(names.iter().cloned());
-            h.extend(output::runs_header(&draw_paths, set));
-            w.write_record(&h)?;
-            for (k, r) in self.records.iter().enumerate() {
-                let p = k / self.plan.runs as usize;
-                let mut row = vec![p.to_string()];
-                row.extend(self.results[p].values.iter().map(|v| format!("{v:e}")));
-                row.extend(output::runs_row(r, &draw_paths, set));
-                w.write_record(&row)?;
+        for (from, name) in [(&self.stats_file, "stats.csv"), (&self.runs_file, "runs.csv")] {
+            let to = dir.join(name);
+            if std::fs::rename(from, &to).is_err() {
+                write_file(&to, |w| {
+                    std::io::copy(&mut std::fs::File::open(from)?, w)?;
+                    Ok(())
+                })?;
             }
-            Ok(w.flush()?)
-        })?;
+        }
         // One plot per criterion but the divergence rate.
         let mut plots = Vec::new();
         for (c, crit) in CRITERIA.iter().enumerate().take(4) {
@@ -122,7 +114,7 @@ impl SweepOutput {
             start_time: self.started.clone(),
             headline: self.results[best[0]].headline.clone(),
             files,
-            ..crate::output::Manifest::new("sweep", &self.plan.base, self.records.len(), self.compute_s)
+            ..crate::output::Manifest::new("sweep", &self.plan.base, self.n_runs as usize, self.compute_s)
         };
         let sections = vec![
             (
