@@ -6,6 +6,8 @@ mod campaign_tool;
 mod cli;
 /// The reference estimators (SPEC §4–§5).
 mod estimators;
+/// The scenario loader against the mutated-scenario corpus of tests/fuzz.
+mod fuzz;
 /// GPU campaigns against the reference campaign: statistics, summaries, invariance, batching.
 mod gpu_campaign;
 /// Truth, sensors and the four estimators on the GPU against the reference bank.
