@@ -146,12 +146,7 @@ impl Job {
                     .stats
                     .to_stats()
                     .map_err(|e| JobError::Input(format!("{}: {e}", state_path.display())))?;
-                log::info!(
-                    "resuming {}: {} of {} blocks done",
-                    self.dir.display(),
-                    st.blocks_done,
-                    blocks
-                );
+                log::info!("resuming {}: {} of {} blocks done", self.dir.display(), st.blocks_done, blocks);
                 (st, stats)
             }
             None => {
