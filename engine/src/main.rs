@@ -2,6 +2,33 @@
 //! signal, 1 other failure.
 
 fn main() {
+    private_runtime_dir();
     attmc::cli::install_signal_handlers();
     std::process::exit(attmc::cli::main_with_args(std::env::args_os()));
+}
+
+/// Mesa's Vulkan drivers print "error: XDG_RUNTIME_DIR is invalid or not set in the
+/// environment" on every run without a usable runtime directory (containers, CI, ssh sessions),
+/// and users read "error" on runs that succeed: such a process gets a private one,
+/// `$TMPDIR/attmc-runtime-<uid>` (mode 700), before any Vulkan instance exists.
+fn private_runtime_dir() {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
+        let usable = std::env::var_os("XDG_RUNTIME_DIR")
+            .map(std::path::PathBuf::from)
+            .is_some_and(|d| d.is_absolute() && d.is_dir());
+        if usable {
+            return;
+        }
+        let uid = std::fs::metadata("/proc/self").map(|m| m.uid()).unwrap_or(0);
+        let dir = std::env::temp_dir().join(format!("attmc-runtime-{uid}"));
+        let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+        let ours = std::fs::metadata(&dir)
+            .is_ok_and(|m| m.is_dir() && m.uid() == uid && m.permissions().mode() & 0o077 == 0);
+        if ours {
+            // SAFETY: the first thing `main` does, before any other thread exists.
+            unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
+        }
+    }
 }

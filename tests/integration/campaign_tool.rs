@@ -222,7 +222,20 @@ fn run_directory_files_exist_and_parse_and_replay_matches() {
     let out = dir.path().join("run");
     let o = out.to_str().unwrap();
     assert_eq!(
-        attmc(&["run", "--runs", "3", "--duration", "30", "--backend", "cpu", "--quiet", "--out", o]),
+        attmc(&[
+            "run",
+            "--runs",
+            "3",
+            "--duration",
+            "30",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--trace-runs",
+            "0",
+            "--out",
+            o
+        ]),
         0
     );
     check_report(&out);
@@ -262,7 +275,7 @@ fn run_directory_files_exist_and_parse_and_replay_matches() {
             .map(|v| v.to_bits())
             .collect::<Vec<_>>()
     );
-    // Run 0 is traced in timeseries.csv (the default --trace-runs); on the reference its
+    // Run 0 is traced in timeseries.csv (--trace-runs 0); on the reference its
     // recorded attitude errors are the replay's exactly, and run 1 is not in the file.
     let set = attmc::campaign::settings(&s);
     let (p0, _) = s.instance(st.identity.seed, 0).unwrap();
@@ -556,6 +569,7 @@ fn resume_keeps_trace_runs_and_refuses_a_malformed_checkpoint() {
     c.seed = 5;
     let mut job = attmc::Job::new(c, 6, attmc::Shard::WHOLE, 2, d.clone());
     job.trace_runs = Some(vec![3]);
+    job.trace_every = 10;
     // Interrupted inside its second block: the first is checkpointed.
     let stop = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         job.run(&attmc::backend::CpuEngine, None, |done| assert!(done <= 2, "interrupted"))
@@ -586,10 +600,14 @@ fn resume_keeps_trace_runs_and_refuses_a_malformed_checkpoint() {
     }
     std::fs::write(&state, &good).unwrap();
     assert_eq!(attmc(&["run", "--resume", ds, "--trace-runs", "1", "--quiet"]), 2);
+    assert_eq!(attmc(&["run", "--resume", ds, "--trace-every", "2", "--quiet"]), 2, "not as started");
     assert_eq!(attmc(&["run", "--resume", ds, "--quiet"]), 0);
     let mut ts = csv::Reader::from_path(d.join("timeseries.csv")).unwrap();
-    let runs: std::collections::BTreeSet<String> = ts.records().map(|r| r.unwrap()[0].to_string()).collect();
+    let rows: Vec<csv::StringRecord> = ts.records().map(Result::unwrap).collect();
+    let runs: std::collections::BTreeSet<&str> = rows.iter().map(|r| &r[0]).collect();
     assert_eq!(runs.into_iter().collect::<Vec<_>>(), ["3"], "the runs the campaign was started with");
+    let steps: Vec<u32> = rows.iter().map(|r| r[1].parse().unwrap()).collect();
+    assert_eq!(steps, (1..=20).map(|k| 10 * k).collect::<Vec<_>>(), "every 10th step, as started");
 }
 
 /// Ctrl-C (SIGINT) and SIGTERM mid-campaign: the finished blocks are checkpointed, stderr says

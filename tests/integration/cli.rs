@@ -77,12 +77,72 @@ fn run_writes_stats_runs_and_timeseries() {
     // A run's rows do not depend on how many runs ran with it.
     let out1 = dir.path().join("one");
     assert_eq!(
-        attmc(&["run", "--runs", "1", "--duration", "20", "--seed", "9", "--out", out1.to_str().unwrap()]),
+        attmc(&[
+            "run",
+            "--runs",
+            "1",
+            "--duration",
+            "20",
+            "--seed",
+            "9",
+            "--trace-runs",
+            "0",
+            "--out",
+            out1.to_str().unwrap()
+        ]),
         0
     );
     let alone: Vec<csv::StringRecord> =
         csv::Reader::from_path(out1.join("timeseries.csv")).unwrap().records().map(Result::unwrap).collect();
     assert_eq!(alone, rows[..200].to_vec());
+    // --trace-every 10: the rows of every 10th step (one a second), the same values.
+    let tenth = dir.path().join("tenth");
+    let t = tenth.to_str().unwrap();
+    let args =
+        ["run", "--runs", "1", "--duration", "20", "--seed", "9", "--trace-runs", "0", "--trace-every", "10"];
+    assert_eq!(attmc(&[&args[..], &["--out", t]].concat()), 0);
+    let every: Vec<csv::StringRecord> =
+        csv::Reader::from_path(tenth.join("timeseries.csv")).unwrap().records().map(Result::unwrap).collect();
+    let want: Vec<csv::StringRecord> = rows[..200].iter().skip(9).step_by(10).cloned().collect();
+    assert_eq!(every.len(), 20);
+    assert_eq!(every, want);
+    assert_eq!(
+        attmc(
+            &[&args[..9], &["--trace-every", "0", "--out", dir.path().join("z").to_str().unwrap()]].concat()
+        ),
+        2
+    );
+}
+
+/// Quiet means quiet: without XDG_RUNTIME_DIR, Mesa's Vulkan driver printed "error:
+/// XDG_RUNTIME_DIR is invalid or not set in the environment." twice on runs that succeed; the
+/// binary gives itself a private runtime directory, so a `--quiet` GPU run prints nothing.
+#[test]
+fn a_quiet_gpu_run_prints_nothing_without_a_runtime_directory() {
+    if attmc_tests::gpu_or_skip("a_quiet_gpu_run_prints_nothing_without_a_runtime_directory").is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(crate::campaign_tool::attmc_binary())
+        .env_remove("XDG_RUNTIME_DIR")
+        .args([
+            "run",
+            "--backend",
+            "gpu",
+            "--runs",
+            "2",
+            "--duration",
+            "2",
+            "--estimators",
+            "smo",
+            "--quiet",
+            "--out",
+        ])
+        .arg(dir.path().join("o"))
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert_eq!(String::from_utf8_lossy(&out.stderr), "", "stderr of a quiet run");
 }
 
 #[test]
@@ -91,9 +151,10 @@ fn run_defaults_are_the_embedded_default_scenario() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("attmc-out");
     assert_eq!(attmc(&["run", "--duration", "5", "--quiet", "--out", out.to_str().unwrap()]), 0);
-    for f in ["stats.csv", "runs.csv", "timeseries.csv"] {
+    for f in ["stats.csv", "runs.csv"] {
         assert!(out.join(f).exists(), "{f}");
     }
+    assert!(!out.join("timeseries.csv").exists(), "no trace unless asked for (--trace-runs)");
     assert_eq!(PRESETS[0].name, "thesis-case1");
 }
 
@@ -158,7 +219,20 @@ fn gpu_run_and_validate() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     let o = out.to_str().unwrap();
-    let code = attmc(&["run", "--backend", "gpu", "--runs", "2", "--duration", "20", "--out", o, "--quiet"]);
+    let code = attmc(&[
+        "run",
+        "--backend",
+        "gpu",
+        "--runs",
+        "2",
+        "--duration",
+        "20",
+        "--trace-runs",
+        "0",
+        "--out",
+        o,
+        "--quiet",
+    ]);
     assert_eq!(code, 0);
     assert_eq!(
         files_in(&out),

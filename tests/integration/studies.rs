@@ -80,7 +80,19 @@ fn the_outputs_hold_only_the_chosen_estimators() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o");
     let o = out.to_str().unwrap();
-    let args = ["run", "--backend", "cpu", "--runs", "2", "--duration", "20", "--estimators", "smo,ekf"];
+    let args = [
+        "run",
+        "--backend",
+        "cpu",
+        "--runs",
+        "2",
+        "--duration",
+        "20",
+        "--estimators",
+        "smo,ekf",
+        "--trace-runs",
+        "0",
+    ];
     assert_eq!(attmc(&[&args[..], &["--out", o]].concat()), 0);
     let stats = std::fs::read_to_string(out.join("stats.csv")).unwrap();
     let mut est: Vec<&str> = stats.lines().skip(1).map(|l| l.split(',').nth(1).unwrap()).collect();

@@ -42,6 +42,8 @@ pub struct Job {
     /// The runs whose traces the caller writes to timeseries.csv, recorded in the checkpoint
     /// so a resumed run writes the same ones (`None`: not recorded).
     pub trace_runs: Option<Vec<u32>>,
+    /// Every how many steps the traced runs' rows are written (recorded likewise).
+    pub trace_every: u32,
 }
 
 /// What a finished job hands to the output writers.
@@ -78,7 +80,7 @@ impl Job {
             block_runs: block_runs.max(1),
         };
         campaign.runs = identity.shard_range(shard);
-        Job { campaign, identity, shard, dir, overrides: Vec::new(), trace_runs: None }
+        Job { campaign, identity, shard, dir, overrides: Vec::new(), trace_runs: None, trace_every: 1 }
     }
 
     /// The job of the checkpoint in `dir`.
@@ -105,6 +107,7 @@ impl Job {
             dir: dir.to_path_buf(),
             overrides: st.overrides.clone(),
             trace_runs: st.trace_runs.clone(),
+            trace_every: st.trace_every,
         };
         Ok((job, st))
     }
@@ -173,6 +176,7 @@ impl Job {
                     compute_s: 0.0,
                     overrides: self.overrides.clone(),
                     trace_runs: self.trace_runs.clone(),
+                    trace_every: self.trace_every,
                     stats: (&stats).into(),
                 };
                 write_state(&state_path, &st)?;
@@ -380,6 +384,7 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Merged, JobError> {
         compute_s,
         overrides: first.overrides.clone(),
         trace_runs: first.trace_runs.clone(),
+        trace_every: first.trace_every,
         stats: (&stats).into(),
     };
     Ok(Merged { state, stats, headline: acc.finish(), n_runs, runs_files })

@@ -216,6 +216,9 @@ pub struct State {
     /// written before they were recorded).
     #[serde(default)]
     pub trace_runs: Option<Vec<u32>>,
+    /// Every how many steps a traced run's rows are written (`--trace-every`; 1: every step).
+    #[serde(default = "every_step")]
+    pub trace_every: u32,
     /// The statistics of the finished blocks.
     pub stats: StoredStats,
 }
@@ -244,6 +247,10 @@ pub enum JobError {
 
 pub(super) fn io(path: &Path) -> impl Fn(std::io::Error) -> JobError + '_ {
     move |e| JobError::Io(format!("{}: {e}", path.display()))
+}
+
+fn every_step() -> u32 {
+    1
 }
 
 /// How every state file begins: `{"digest":"` then 16 hex digits and `",`.
@@ -332,6 +339,9 @@ fn parse_state(text: &str, path: &Path) -> Result<State, JobError> {
     if !["f32", "f64"].contains(&id.precision.as_str()) {
         return Err(bad("identity.precision", format!("`{}` is not `f32` or `f64`", id.precision)));
     }
+    if st.trace_every == 0 {
+        return Err(bad("trace_every", "is 0; a trace keeps every step (1) or every n-th".into()));
+    }
     if let Some(r) = st.trace_runs.iter().flatten().find(|&&r| r >= id.runs) {
         return Err(bad("trace_runs", format!("names run {r}, not in 0..{}", id.runs)));
     }
@@ -377,6 +387,7 @@ mod tests {
             compute_s: 0.1 + 0.2,
             overrides: vec![],
             trace_runs: Some(vec![3]),
+            trace_every: 10,
             stats: (&stats).into(),
         }
     }
@@ -405,6 +416,7 @@ mod tests {
             ("\"blocks_done\":1", "\"blocks_done\":9", "blocks_done"),
             ("\"backend\":\"cpu\"", "\"backend\":\"tpu\"", "identity.backend"),
             ("\"trace_runs\":[3]", "\"trace_runs\":[30]", "trace_runs"),
+            ("\"trace_every\":10", "\"trace_every\":0", "trace_every"),
             ("\"format\":3", "\"format\":2", "format 2"),
         ] {
             assert!(body.contains(from), "{from}");

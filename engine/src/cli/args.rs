@@ -85,9 +85,14 @@ pub(super) struct RunArgs {
     pub(super) precision: Option<PrecisionArg>,
     /// Runs whose full per-step traces (truth, sensor outputs, control, every estimator's
     /// estimate) are written to timeseries.csv, computed on the backend the campaign runs on
-    /// (comma-separated indices; empty for none) [default: 0; on --resume, the checkpoint's].
+    /// (comma-separated indices, e.g. 0,3; a trace of an hour at 10 Hz is 54 MB a run)
+    /// [default: none; on --resume, the checkpoint's].
     #[arg(long)]
     pub(super) trace_runs: Option<String>,
+    /// Write every N-th step of the traced runs (10 with dt 0.1 s: one row per second)
+    /// [default: 1, every step; on --resume, the checkpoint's].
+    #[arg(long, value_name = "N")]
+    pub(super) trace_every: Option<u32>,
     /// Run only shard i of n (0-based): runs [i N / n, (i + 1) N / n); `attmc merge` combines
     /// the shards' directories.
     #[arg(long, value_name = "I/N")]

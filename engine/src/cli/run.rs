@@ -6,6 +6,15 @@ use crate::backend::{Backend, Workload};
 use crate::campaign::Campaign;
 use std::path::Path;
 
+/// `--trace-every`: at least 1 (every step).
+fn trace_every(given: Option<u32>) -> Result<u32, CliError> {
+    match given {
+        Some(0) => Err(CliError::Input("--trace-every must be at least 1 (1: every step)".into())),
+        Some(n) => Ok(n),
+        None => Ok(1),
+    }
+}
+
 /// Runs of a new campaign whose draws are checked before it starts.
 const PRE_DRAWN_RUNS: usize = 4096;
 
@@ -116,6 +125,9 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         if stored_backend == Backend::Gpu {
             agree("--precision", a.precision.map(|p| p.precision().to_string()), id.precision.clone(), rdir)?;
         }
+        if a.trace_every.is_some() {
+            agree("--trace-every", Some(trace_every(a.trace_every)?), job.trace_every, rdir)?;
+        }
         if let Some(t) = &a.trace_runs {
             let given = parse_trace_runs(t, id.runs)?;
             if let Some(stored) = &job.trace_runs {
@@ -146,7 +158,7 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
             a.estimators.as_deref(),
         )?;
         let seed = a.seed.unwrap_or(1);
-        let trace_runs = parse_trace_runs(a.trace_runs.as_deref().unwrap_or("0"), runs)?;
+        let trace_runs = parse_trace_runs(a.trace_runs.as_deref().unwrap_or(""), runs)?;
         let range = shard.range(runs);
         if a.trace_runs.is_some()
             && let Some(r) = trace_runs.iter().find(|r| !range.contains(r))
@@ -182,6 +194,7 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         let mut job = crate::campaign::Job::new(campaign, runs, shard, block, dir.clone());
         job.overrides = super::overrides(&a.set, a.estimators.as_deref());
         job.trace_runs = Some(trace_runs);
+        job.trace_every = trace_every(a.trace_every)?;
         (job, None, resolved)
     };
     // The directory: locked for the whole run; a fresh run may replace an earlier result only
@@ -196,15 +209,9 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
     };
     let scenario = job.campaign.scenario.clone();
     let shard_runs = job.campaign.runs.clone();
-    // The runs to trace: as given, else the checkpoint's (a checkpoint from before they were
-    // recorded: the default, run 0).
-    let traced: Vec<u32> = job
-        .trace_runs
-        .clone()
-        .unwrap_or_else(|| vec![0])
-        .into_iter()
-        .filter(|r| shard_runs.contains(r))
-        .collect();
+    // The runs to trace: as given, else the checkpoint's.
+    let traced: Vec<u32> =
+        job.trace_runs.clone().unwrap_or_default().into_iter().filter(|r| shard_runs.contains(r)).collect();
     let c = &job.campaign;
     let engine = crate::backend::engine(resolved.backend, c.precision, c.gpu_options, resolved.gpu.as_ref())?;
     if !a.quiet {
@@ -256,6 +263,7 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         n_runs: fin.n_runs,
         headline: &fin.headline,
         traced: &traced,
+        trace_every: job.trace_every,
         trace: &|r| Ok(engine.trace(&scenario, job.campaign.seed, r)?),
     })?;
     if !a.quiet {
@@ -286,6 +294,7 @@ pub(super) fn merge(a: MergeArgs) -> Result<(), CliError> {
         n_runs: m.n_runs,
         headline: &m.headline,
         traced: &[],
+        trace_every: 1,
         trace: &|_| Err(anyhow::anyhow!("a merge writes no traces")),
     })?;
     if !a.quiet {

@@ -32,6 +32,8 @@ pub struct CampaignDir<'a> {
     /// Runs whose full per-step traces go to timeseries.csv, each made by `trace` (on the
     /// backend the campaign ran on) while the file is written, one run at a time.
     pub traced: &'a [u32],
+    /// Every how many steps their rows are written (1: every step).
+    pub trace_every: u32,
     /// Makes run r's trace.
     pub trace: &'a dyn Fn(u32) -> anyhow::Result<trace::RunTrace>,
 }
@@ -50,7 +52,13 @@ pub fn write_campaign_dir(o: &CampaignDir) -> anyhow::Result<Manifest> {
             let mut w = csv::Writer::from_writer(f);
             w.write_record(trace::header(n_heads, o.scenario.estimator_set()))?;
             for &r in o.traced {
-                trace::write_rows(&mut w, &(o.trace)(r)?, n_heads, o.scenario.estimator_set())?;
+                trace::write_rows(
+                    &mut w,
+                    &(o.trace)(r)?,
+                    n_heads,
+                    o.scenario.estimator_set(),
+                    o.trace_every,
+                )?;
             }
             Ok(w.flush()?)
         })?;

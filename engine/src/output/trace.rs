@@ -262,8 +262,9 @@ pub fn write_rows<W: std::io::Write>(
     t: &RunTrace,
     n_heads: usize,
     set: EstimatorSet,
+    every: u32,
 ) -> csv::Result<()> {
-    for s in &t.steps {
+    for s in t.steps.iter().filter(|s| s.step % every.max(1) == 0) {
         w.write_record(row(t.run, s, n_heads, t.precision, set))?;
     }
     Ok(())
