@@ -214,13 +214,19 @@ impl MetricStats {
         self.hist.merge(&o.hist);
     }
 
-    /// Quantile from the sketch (within [`SKETCH_QUANTILE_REL`]), clamped to the exact
-    /// [min, max] so that p = 0 and p = 1 are exact.
+    /// Quantile p by nearest rank: the smallest and the largest value exactly (the moments
+    /// hold them), any other rank from the sketch (within [`SKETCH_QUANTILE_REL`]) clamped to
+    /// [min, max].
     pub fn quantile(&self, p: f64) -> f64 {
-        if self.moments.count == 0 {
+        let n = self.moments.count;
+        if n == 0 {
             return f64::NAN;
         }
-        self.hist.quantile(p).clamp(self.moments.min, self.moments.max)
+        match ((p * n as f64).ceil() as u64).clamp(1, n) {
+            1 => self.moments.min,
+            r if r == n => self.moments.max,
+            r => self.hist.at_rank(r).clamp(self.moments.min, self.moments.max),
+        }
     }
 }
 
@@ -283,11 +289,15 @@ mod tests {
                 assert!((q / want - 1.0).abs() <= SKETCH_QUANTILE_REL + ROUNDING, "p{p}: {q} vs {want}");
             }
         }
-        // Zero and values below the sketch's range: the zero bucket, reported as 0 (or the min).
+        // Zero and values below the sketch's range: the zero bucket, reported as 0; the
+        // extremes exactly, also inside one bucket.
         let mut m = MetricStats::default();
         [0.0, 1e-40, 1e-39, 3.0].iter().for_each(|&x| m.push(x));
         assert_eq!(m.quantile(0.5), 0.0);
         assert_eq!(m.quantile(1.0), 3.0);
+        let mut m = MetricStats::default();
+        [1.0, 1.005, 1.01].iter().for_each(|&x| m.push(x));
+        assert_eq!((m.quantile(0.0), m.quantile(0.99), m.quantile(1.0)), (1.0, 1.01, 1.01));
     }
 
     #[test]

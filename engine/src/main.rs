@@ -21,10 +21,12 @@ fn private_runtime_dir() {
         if usable {
             return;
         }
-        let uid = std::fs::metadata("/proc/self").map(|m| m.uid()).unwrap_or(0);
+        // Our uid: the owner of /proc/self (Linux; elsewhere the variable is left alone).
+        let Ok(uid) = std::fs::metadata("/proc/self").map(|m| m.uid()) else { return };
         let dir = std::env::temp_dir().join(format!("attmc-runtime-{uid}"));
         let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
-        let ours = std::fs::metadata(&dir)
+        // A directory of ours, not a link another user planted to one.
+        let ours = std::fs::symlink_metadata(&dir)
             .is_ok_and(|m| m.is_dir() && m.uid() == uid && m.permissions().mode() & 0o077 == 0);
         if ours {
             // SAFETY: the first thing `main` does, before any other thread exists.

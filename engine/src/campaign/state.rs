@@ -166,19 +166,26 @@ impl StoredStats {
                 }
                 let top = u64::from(sketch_key(f64::MAX));
                 let mut key = 0u64;
+                let mut total = 0u64;
                 let mut h = QuantileSketch { bins: Vec::with_capacity(bins.len() / 2) };
+                let bad = || "statistics: quantile sketch out of order or out of range".to_string();
                 for (i, pair) in bins.chunks(2).enumerate() {
-                    key += pair[0];
+                    key = key.checked_add(pair[0]).ok_or_else(bad)?;
+                    total = total.checked_add(pair[1]).ok_or_else(bad)?;
                     if (i > 0 && pair[0] == 0) || key > top || pair[1] == 0 {
-                        return Err("statistics: quantile sketch out of order or out of range".into());
+                        return Err(bad());
                     }
                     h.bins.push((key as u32, pair[1]));
                 }
-                if h.total() != *count {
+                if total != *count {
                     return Err(format!(
-                        "statistics: a quantile sketch counts {} values, its moments {count}",
-                        h.total()
+                        "statistics: a quantile sketch counts {total} values, its moments {count}"
                     ));
+                }
+                if *count > 0
+                    && (m.moments.min.is_nan() || m.moments.max.is_nan() || m.moments.min > m.moments.max)
+                {
+                    return Err("statistics: a minimum above its maximum, or not a number".into());
                 }
                 m.hist = h;
             }
@@ -212,12 +219,9 @@ pub struct State {
     /// scenario already holds them; kept for the manifest).
     #[serde(default)]
     pub overrides: Vec<String>,
-    /// The runs whose traces go to timeseries.csv (`--trace-runs`; `None` in a checkpoint
-    /// written before they were recorded).
-    #[serde(default)]
+    /// The runs whose traces go to timeseries.csv (`--trace-runs`; `None`: none given).
     pub trace_runs: Option<Vec<u32>>,
     /// Every how many steps a traced run's rows are written (`--trace-every`; 1: every step).
-    #[serde(default = "every_step")]
     pub trace_every: u32,
     /// The statistics of the finished blocks.
     pub stats: StoredStats,
@@ -249,10 +253,6 @@ pub(super) fn io(path: &Path) -> impl Fn(std::io::Error) -> JobError + '_ {
     move |e| JobError::Io(format!("{}: {e}", path.display()))
 }
 
-fn every_step() -> u32 {
-    1
-}
-
 /// How every state file begins: `{"digest":"` then 16 hex digits and `",`.
 const DIGEST_OPEN: &str = "{\"digest\":\"";
 /// Length of that opening with its digits, quote and comma.
@@ -281,6 +281,8 @@ pub fn read_state(path: &Path) -> Result<State, JobError> {
         && text.len() > DIGEST_LEN
         && text.as_bytes()[DIGEST_LEN - 2..DIGEST_LEN] == *b"\",";
     if !sealed {
+        // A state of an earlier format has no digest: say which format it is.
+        parse_state(&text, path)?;
         return Err(JobError::Input(format!(
             "{}: not an attmc campaign state (it does not begin with its digest)",
             path.display()
@@ -403,6 +405,17 @@ mod tests {
         assert!(text.starts_with(DIGEST_OPEN));
         std::fs::write(&p, text.replace("\"blocks_done\":1", "\"blocks_done\":2")).unwrap();
         assert!(read_state(&p).unwrap_err().to_string().contains("digest does not match"));
+    }
+
+    #[test]
+    fn a_state_without_a_digest_is_refused_saying_its_format() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("state.json");
+        let body = serde_json::to_string(&state()).unwrap();
+        std::fs::write(&p, body.replace("\"format\":3", "\"format\":2")).unwrap();
+        assert!(read_state(&p).unwrap_err().to_string().contains("format 2 (this attmc reads format 3"));
+        std::fs::write(&p, &body).unwrap();
+        assert!(read_state(&p).unwrap_err().to_string().contains("does not begin with its digest"));
     }
 
     #[test]

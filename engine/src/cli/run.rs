@@ -6,6 +6,21 @@ use crate::backend::{Backend, Workload};
 use crate::campaign::Campaign;
 use std::path::Path;
 
+/// `--trace-runs` must name runs of the shard.
+fn in_shard(
+    runs: &[u32],
+    shard: crate::campaign::Shard,
+    range: std::ops::Range<u32>,
+) -> Result<(), CliError> {
+    match runs.iter().find(|r| !range.contains(r)) {
+        Some(r) => Err(CliError::Input(format!(
+            "--trace-runs: run {r} is not in shard {}/{} (runs {}..{})",
+            shard.index, shard.count, range.start, range.end
+        ))),
+        None => Ok(()),
+    }
+}
+
 /// `--trace-every`: at least 1 (every step).
 fn trace_every(given: Option<u32>) -> Result<u32, CliError> {
     match given {
@@ -130,6 +145,7 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         }
         if let Some(t) = &a.trace_runs {
             let given = parse_trace_runs(t, id.runs)?;
+            in_shard(&given, st.shard, id.shard_range(st.shard))?;
             if let Some(stored) = &job.trace_runs {
                 agree("--trace-runs", Some(given.clone()), stored.clone(), rdir)?;
             }
@@ -160,14 +176,7 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         let seed = a.seed.unwrap_or(1);
         let trace_runs = parse_trace_runs(a.trace_runs.as_deref().unwrap_or(""), runs)?;
         let range = shard.range(runs);
-        if a.trace_runs.is_some()
-            && let Some(r) = trace_runs.iter().find(|r| !range.contains(r))
-        {
-            return Err(CliError::Input(format!(
-                "--trace-runs: run {r} is not in shard {}/{} (runs {}..{})",
-                shard.index, shard.count, range.start, range.end
-            )));
-        }
+        in_shard(&trace_runs, shard, range.clone())?;
         // The first runs' parameters must be drawable before any work starts (a draw that the
         // scenario's checks let through but a run cannot use); the others are drawn, and so
         // checked, with their block, so that a campaign of 2^32 − 1 runs starts at once.

@@ -115,18 +115,31 @@ impl Drop for DirLock {
     }
 }
 
-/// The pid of a dead attmc that left `name` half-written: a file being written
-/// (`.NAME.tmp.PID`, `AtomicFile`) or a sweep's rows (`.sweep-stats.csv.PID.N`,
-/// `.sweep-runs.csv.PID.N`) whose writer is gone.
+/// The files of a result directory's top level that attmc writes through a temporary name.
+const WRITTEN: [&str; 7] = [
+    "stats.csv",
+    "runs.csv",
+    "timeseries.csv",
+    "points.csv",
+    "campaign.json",
+    "report.html",
+    "manifest.json",
+];
+
+/// The pid of a dead attmc that left `name` half-written: one of its files being written
+/// (`.stats.csv.tmp.PID`, `AtomicFile`) or a sweep's rows (`.sweep-stats.csv.PID.N`,
+/// `.sweep-runs.csv.PID.N`), whose writer is gone. Any other name is not attmc's.
 fn stale_writer(name: &str) -> Option<u32> {
     let pid = if let Some(rest) =
         name.strip_prefix(".sweep-stats.csv.").or(name.strip_prefix(".sweep-runs.csv."))
     {
         rest.split('.').next()?.parse().ok()?
-    } else if name.starts_with('.') {
-        name.rsplit_once(".tmp.")?.1.parse().ok()?
     } else {
-        return None;
+        let (file, pid) = name.strip_prefix('.')?.rsplit_once(".tmp.")?;
+        if !WRITTEN.contains(&file) {
+            return None;
+        }
+        pid.parse().ok()?
     };
     (!alive(pid)).then_some(pid)
 }
@@ -236,6 +249,10 @@ mod tests {
         std::fs::write(&live, "being written").unwrap();
         assert_eq!(holds(d).unwrap(), Holds::Foreign(live.clone()), "a live writer's file counts");
         std::fs::remove_file(&live).unwrap();
+        let users = d.join(format!(".notes.tmp.{dead}"));
+        std::fs::write(&users, "mine").unwrap();
+        assert_eq!(holds(d).unwrap(), Holds::Foreign(users.clone()), "not a name attmc writes");
+        std::fs::remove_file(&users).unwrap();
         let l = lock(d).unwrap();
         let left: Vec<String> = std::fs::read_dir(d)
             .unwrap()

@@ -138,16 +138,11 @@ impl Scenario {
         // serde's `[T; N]` reads N elements and the TOML deserializer ignores the rest: compare
         // every array's length in the file with the parsed scenario's.
         let mut errors = Vec::new();
-        match toml::Deserializer::parse(text).and_then(toml::Table::deserialize) {
-            Ok(input) => {
-                if let Ok(parsed) = toml::Value::try_from(&s) {
-                    array_lengths(&toml::Value::Table(input), &parsed, "", &mut errors);
-                }
-            }
-            Err(e) => errors.push(FieldError {
-                field: String::new(),
-                reason: format!("TOML syntax: {}", e.to_string().trim()),
-            }),
+        // The text parsed above, so it parses as a table too.
+        if let (Ok(input), Ok(parsed)) =
+            (toml::Deserializer::parse(text).and_then(toml::Table::deserialize), toml::Value::try_from(&s))
+        {
+            array_lengths(&toml::Value::Table(input), &parsed, "", &mut errors);
         }
         s.estimators.run.sort_by_key(|e| e.index());
         let validated = s.validate(source_name);

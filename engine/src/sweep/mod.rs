@@ -105,18 +105,18 @@ pub fn parse_param(scenario: &Scenario, text: &str) -> Result<SweptParam, String
 pub const MAX_SWEEP_POINTS: u64 = 10_000;
 
 /// Points of the grid or the hypercube, counted without building them (saturating).
-pub fn point_count(params: &[SweptParam], lhs: Option<u32>) -> Result<u64, String> {
-    Ok(match lhs {
+pub fn point_count(params: &[SweptParam], lhs: Option<u32>) -> u64 {
+    match lhs {
         Some(n) => u64::from(n),
         None => params.iter().fold(1u64, |c, p| c.saturating_mul(p.axis.n_values().max(1) as u64)),
-    })
+    }
 }
 
 /// The points: the grid (first parameter slowest) or, with `lhs = Some(n)`, a Latin hypercube
 /// of n points over the ranges (one point per stratum of every parameter), drawn from the
 /// campaign seed's Philox stream `STREAM_SWEEP_LHS` through rand (shuffle, uniform).
 pub fn points(params: &[SweptParam], lhs: Option<u32>, seed: u64) -> Result<Vec<Vec<f64>>, String> {
-    let count = point_count(params, lhs)?;
+    let count = point_count(params, lhs);
     if count > MAX_SWEEP_POINTS {
         return Err(format!(
             "the sweep has {count} points, more than the {MAX_SWEEP_POINTS} a sweep ranks and plots; \
@@ -181,9 +181,9 @@ pub fn points(params: &[SweptParam], lhs: Option<u32>, seed: u64) -> Result<Vec<
 
 /// A sweep ready to run: every point's scenario built and validated and its first run drawn
 /// before any work starts. Point p's run m (group p) has run index m. It runs in blocks of
-/// instances, and each point's statistics and runs go to files as soon as the point is done,
-/// so the memory a sweep needs grows with neither its runs nor its points (but for each
-/// point's headline figures, a few hundred bytes).
+/// instances; each block's runs.csv rows are written at once and each point's stats.csv rows
+/// when its runs are done, so the memory a sweep needs grows with neither its runs nor its
+/// points (but for each point's headline figures, a few hundred bytes).
 pub struct Plan {
     /// The scenario the points edit.
     pub base: Scenario,
@@ -207,7 +207,8 @@ fn csv_err(p: &Path) -> impl Fn(csv::Error) -> crate::campaign::CampaignError + 
     move |e| crate::campaign::CampaignError::Io(format!("{}: {e}", p.display()))
 }
 
-/// Instances per block of a sweep's work: a GPU batch's worth.
+/// Instances per block of a sweep's work unless the caller says (`attmc sweep` takes a run's
+/// block size, `campaign::default_block_runs`): a GPU batch's worth.
 pub const SWEEP_BLOCK: u64 = 1 << 16;
 
 impl Plan {
@@ -236,13 +237,35 @@ impl Plan {
         Ok(s)
     }
 
-    /// Run every point × its runs on `engine`, in blocks of `block` instances; each
-    /// point's stats.csv and runs.csv rows go to files in `scratch` (which [`SweepOutput::write`]
-    /// moves into place) once its runs are done.
+    /// Run every point × its runs on `engine`, in blocks of `block` instances, their
+    /// runs.csv rows and (once a point's runs are done) its stats.csv rows written to files in
+    /// `scratch`, which [`SweepOutput::write`] moves into place; on an error (an interruption
+    /// included) they are removed.
     pub fn run(
         self,
         engine: &dyn Engine,
         scratch: &Path,
+        progress: impl FnMut(u32),
+    ) -> Result<SweepOutput, crate::campaign::CampaignError> {
+        // Names of this process and this sweep (a process may run several).
+        static SWEEPS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let tag =
+            format!("{}.{}", std::process::id(), SWEEPS.fetch_add(1, std::sync::atomic::Ordering::Relaxed));
+        let stats_file = scratch.join(format!(".sweep-stats.csv.{tag}"));
+        let runs_file = scratch.join(format!(".sweep-runs.csv.{tag}"));
+        let out = self.run_into(engine, &stats_file, &runs_file, progress);
+        if out.is_err() {
+            let _ = std::fs::remove_file(&stats_file);
+            let _ = std::fs::remove_file(&runs_file);
+        }
+        out
+    }
+
+    fn run_into(
+        self,
+        engine: &dyn Engine,
+        stats_file: &Path,
+        runs_file: &Path,
         mut progress: impl FnMut(u32),
     ) -> Result<SweepOutput, crate::campaign::CampaignError> {
         use crate::campaign::HeadlineAcc;
@@ -252,12 +275,7 @@ impl Plan {
         let set = self.base.estimator_set();
         let names: Vec<String> = self.params.iter().map(|p| p.path.to_string()).collect();
         let draw_paths = self.base.dispersed_paths();
-        // Names of this process and this sweep (a process may run several).
-        static SWEEPS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-        let tag =
-            format!("{}.{}", std::process::id(), SWEEPS.fetch_add(1, std::sync::atomic::Ordering::Relaxed));
-        let stats_file = scratch.join(format!(".sweep-stats.csv.{tag}"));
-        let runs_file = scratch.join(format!(".sweep-runs.csv.{tag}"));
+        let (stats_file, runs_file) = (stats_file.to_path_buf(), runs_file.to_path_buf());
         let mut stats_w = csv::Writer::from_path(&stats_file).map_err(csv_err(&stats_file))?;
         stats_w
             .write_record(std::iter::once("point").chain(output::STATS_HEADER))
@@ -320,8 +338,10 @@ impl Plan {
             }
             k0 = k1;
         }
-        stats_w.flush().map_err(io_err(&stats_file))?;
-        runs_w.flush().map_err(io_err(&runs_file))?;
+        for (w, path) in [(stats_w, &stats_file), (runs_w, &runs_file)] {
+            let f = w.into_inner().map_err(|e| io_err(path)(e.into_error()))?;
+            f.sync_all().map_err(io_err(path))?;
+        }
         Ok(SweepOutput {
             plan: self,
             results,
