@@ -105,6 +105,11 @@ pub fn sketch_value(key: u32) -> f64 {
     (1.0 + (sub + 0.5) / f64::from(1u32 << SKETCH_SUB_BITS)) * 2f64.powi(octave)
 }
 
+/// The 1-based rank of quantile p of n values by nearest rank: ⌈p n⌉, at least 1.
+fn nearest_rank(p: f64, n: u64) -> u64 {
+    ((p * n as f64).ceil() as u64).clamp(1, n)
+}
+
 /// Log-bucketed counts of |x| (metrics are magnitudes) for quantiles of any finite value
 /// within [`SKETCH_QUANTILE_REL`]: the occupied buckets only, sorted by key. Merging adds the
 /// counts of equal keys, so parts of a campaign merge exactly, in any order.
@@ -173,7 +178,7 @@ impl QuantileSketch {
         if total == 0 {
             return f64::NAN;
         }
-        self.at_rank(((p * total as f64).ceil() as u64).clamp(1, total))
+        self.at_rank(nearest_rank(p, total))
     }
 
     /// The value of 1-based rank `rank` in ascending order (its bucket's midpoint; NaN past
@@ -222,7 +227,7 @@ impl MetricStats {
         if n == 0 {
             return f64::NAN;
         }
-        match ((p * n as f64).ceil() as u64).clamp(1, n) {
+        match nearest_rank(p, n) {
             1 => self.moments.min,
             r if r == n => self.moments.max,
             r => self.hist.at_rank(r).clamp(self.moments.min, self.moments.max),

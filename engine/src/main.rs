@@ -8,8 +8,8 @@ fn main() {
 }
 
 /// Mesa's Vulkan drivers print "error: XDG_RUNTIME_DIR is invalid or not set in the
-/// environment" on every run without a usable runtime directory (containers, CI, ssh sessions),
-/// and users read "error" on runs that succeed: such a process gets a private one,
+/// environment" wherever that directory is missing (containers, CI, ssh sessions), which reads
+/// as a failure of a run that succeeds: a process without a usable one gets a private one,
 /// `$TMPDIR/attmc-runtime-<uid>` (mode 700), before any Vulkan instance exists.
 fn private_runtime_dir() {
     #[cfg(unix)]

@@ -71,7 +71,7 @@ fn a_3x3_smo_sweep_picks_the_same_best_points_on_gpu_and_reference() {
     // Run in blocks of 4 instances (points end mid-block, blocks end mid-point): the same
     // figures and the same runs.csv as in one block.
     let mut small = plan();
-    small.block = 4;
+    small.block = Some(4);
     let blocks = small.run(&attmc::backend::CpuEngine, scratch.path(), |_| {}).unwrap();
     for (a, b) in blocks.results.iter().zip(&cpu.results) {
         assert_eq!(a.values, b.values);
@@ -803,7 +803,7 @@ fn rss_bytes(pid: u32) -> u64 {
 const HUGE_CAMPAIGN_RSS_BYTES: u64 = 500 << 20;
 
 /// `attmc run --runs 4294967295` and `attmc sweep --runs 4294967295` start computing at once
-/// (they planned every run up front, ~10 h, and the sweep aborted allocating them) in memory
+/// (only the first runs are drawn before work starts, the rest with their block) in memory
 /// that does not grow with the runs; sweeps too large to rank and a bad `--lhs` or
 /// `--trace-runs` are exit 2.
 #[test]

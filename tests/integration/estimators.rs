@@ -73,7 +73,7 @@ fn each_estimator_converges_on_a_noise_free_run() {
 }
 
 /// The SMO propagates q_BL with the rate relative to LVLH (SPEC §4). With small gains the
-/// injection no longer hides a model error: propagated with the inertial rate, the estimate of a
+/// injection hides no model error: propagated with the inertial rate, the estimate of a
 /// nadir hold lags the orbital rotation by e with ω0/2 = (H + K/φ) e, 680″ at K = 1e-3,
 /// H = 1e-2, φ = 0.003; with the relative rate a noise-free, torque-free run converges to the
 /// truth.

@@ -207,8 +207,7 @@ fn gpu_auto_takes_a_software_adapter_only_for_a_large_f32_campaign() {
 }
 
 /// The `metrics` stage's quantile sketch equals the reference's for the same values, bucket
-/// for bucket, over the whole range of each precision (the fixed histogram it replaced had
-/// every value above 1e6 in one overflow bin): values from 1e-37 (f32) or 1e-300 (f64) to
+/// for bucket, over the whole range of each precision: values from 1e-37 (f32) or 1e-300 (f64) to
 /// 1e38 or 1e300, zeros, a sign change in one row, NaN and ±∞ left out, 200 runs (4 blocks).
 #[test]
 fn the_metrics_stage_sketches_every_finite_value_as_the_reference_does() {

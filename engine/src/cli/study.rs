@@ -225,13 +225,11 @@ pub(super) fn sweep(a: SweepArgs) -> Result<(), CliError> {
     }
     let pts = sw::points(&params, a.lhs, a.seed).map_err(CliError::Input)?;
     // Every point's scenario and its first run's draws must be valid before any work starts.
-    let mut plan = sw::Plan::new(scenario, params, pts, a.runs, a.seed)?;
+    let plan = sw::Plan::new(scenario, params, pts, a.runs, a.seed)?;
     let _lock = super::claim_out_dir(&a.out, a.force, |_| false)?;
     let instance_runs = u64::from(plan.runs) * plan.points.len() as u64;
     let resolved =
         super::resolve(a.backend, &Workload::of(&plan.base, instance_runs, a.precision.precision()))?;
-    // Blocks of work as a run's checkpointed blocks (about 10 s of work on the CPU).
-    plan.block = u64::from(crate::campaign::default_block_runs(resolved.backend, plan.base.timing().steps));
     let engine = crate::backend::engine(
         resolved.backend,
         a.precision.precision(),

@@ -397,7 +397,7 @@ fn docs_scenarios_md_names_every_field_and_no_other() {
     }
 }
 
-/// Values that used to pass the checks and give empty or non-finite outputs.
+/// Values that would give empty or non-finite outputs are rejected, naming the field.
 #[test]
 fn out_of_range_values_that_would_spoil_the_outputs_are_rejected() {
     let e = expect_field(with_line("log_interval_s = 1.0", "log_interval_s = 7200.0"), "log_interval_s");
@@ -427,8 +427,8 @@ fn out_of_range_values_that_would_spoil_the_outputs_are_rejected() {
     with_line("log_interval_s = 1.0", "log_interval_s = 3600.0").unwrap();
 }
 
-/// Fuzzing found that `[f64; N]` and `[Param; N]` fields silently dropped extra elements,
-/// unread and unchecked (too-short arrays were rejected).
+/// A fixed-length array (`[f64; N]`, `[Param; N]`) with extra elements is an error naming the
+/// array and both counts: serde's array impl reads N elements and would drop the rest unread.
 #[test]
 fn extra_array_elements_are_rejected() {
     let m = expect_field(

@@ -195,8 +195,9 @@ pub struct Plan {
     pub runs: u32,
     /// Campaign seed.
     pub seed: u64,
-    /// Instances per block of work ([`SWEEP_BLOCK`] unless changed).
-    pub block: u64,
+    /// Instances per block of work; `None`: a run's checkpoint block on the engine's backend
+    /// (`campaign::default_block_runs`: about 10 s of work on the CPU, a GPU batch).
+    pub block: Option<u64>,
 }
 
 fn io_err(p: &Path) -> impl Fn(std::io::Error) -> crate::campaign::CampaignError + '_ {
@@ -206,10 +207,6 @@ fn io_err(p: &Path) -> impl Fn(std::io::Error) -> crate::campaign::CampaignError
 fn csv_err(p: &Path) -> impl Fn(csv::Error) -> crate::campaign::CampaignError + '_ {
     move |e| crate::campaign::CampaignError::Io(format!("{}: {e}", p.display()))
 }
-
-/// Instances per block of a sweep's work unless the caller says (`attmc sweep` takes a run's
-/// block size, `campaign::default_block_runs`): a GPU batch's worth.
-pub const SWEEP_BLOCK: u64 = 1 << 16;
 
 impl Plan {
     /// Build and check every point's scenario and its first run's draws (errors name the field
@@ -221,7 +218,7 @@ impl Plan {
         runs: u32,
         seed: u64,
     ) -> Result<Plan, ScenarioError> {
-        let plan = Plan { base, params, points, runs, seed, block: SWEEP_BLOCK };
+        let plan = Plan { base, params, points, runs, seed, block: None };
         for p in 0..plan.points.len() {
             plan.point_scenario(p)?.instance(seed, 0)?;
         }
@@ -291,9 +288,13 @@ impl Plan {
         let mut open: std::collections::BTreeMap<usize, (EnsembleStats, HeadlineAcc)> = Default::default();
         let mut results = Vec::with_capacity(self.points.len());
         let mut cached: Option<(usize, Scenario)> = None;
+        let block = self.block.unwrap_or_else(|| {
+            u64::from(crate::campaign::default_block_runs(engine.backend(), self.base.timing().steps))
+        });
+        let block = block.max(1);
         let mut k0 = 0u64;
         while k0 < total {
-            let k1 = (k0 + self.block.max(1)).min(total);
+            let k1 = (k0 + block).min(total);
             let p0 = (k0 / u64::from(self.runs)) as usize;
             let mut instances = Vec::with_capacity((k1 - k0) as usize);
             for k in k0..k1 {
