@@ -846,6 +846,7 @@ fn write_outputs(a: &Args, o: &Out) -> anyhow::Result<()> {
         log_x: true,
         log_y: true,
         series,
+        note: String::new(),
     }];
     let disp: Vec<Series> = ["f32", "f64"]
         .iter()
@@ -872,6 +873,7 @@ fn write_outputs(a: &Args, o: &Out) -> anyhow::Result<()> {
             log_x: true,
             log_y: false,
             series: disp,
+            note: String::new(),
         });
     }
     let cols = panels.len();

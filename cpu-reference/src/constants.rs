@@ -223,9 +223,17 @@ shared_constants! {
     /// Offset of the solution in the NEES workspace (after the error vector).
     u32 RUN_WORK_X = RUN_WORK_E + MEKF_N;
     /// Metric columns per logged sample (run.rs `N_METRICS`): attitude error, rate error and
-    /// NEES of each estimator, then the MEKF's bias, scale-factor and misalignment errors and
-    /// attitude NEES, then the controller's true pointing error.
-    u32 RUN_N_METRICS = 18;
+    /// NEES of each estimator, the MEKF's bias, scale-factor and misalignment errors and
+    /// attitude NEES, the per-axis blocks of [`RUN_COL_AXES`] and [`RUN_COL_CAL`], then the
+    /// controller's true pointing error.
+    u32 RUN_N_METRICS = RUN_COL_CAL + 24 + 1;
+    /// First per-axis column (run.rs `axis_column`): per estimator (bank order) six columns,
+    /// its signed attitude error about body x, y, z, then its own 1σ about them.
+    u32 RUN_COL_AXES = 17;
+    /// First column of the MEKF's calibration states per axis (run.rs `cal_column`): for the
+    /// gyro bias, the scale factor and each calibrated head's misalignment, six columns, the
+    /// signed error (estimate − truth) per axis, then the filter's 1σ.
+    u32 RUN_COL_CAL = RUN_COL_AXES + 24;
 
     // ---- Quantile sketch of the ensemble statistics (metrics.rs `QuantileSketch`) ----
     /// Mantissa bits a bucket keeps: 2^6 = 64 buckets per octave, so every value of a bucket
@@ -233,6 +241,10 @@ shared_constants! {
     u32 SKETCH_SUB_BITS = 6;
     /// |x| < 2^-SKETCH_OCTAVE0 (1.2e-38, f32's smallest normal number) falls in the zero bucket.
     u32 SKETCH_OCTAVE0 = 126;
+    /// Key of the zero bucket: a value's key is this plus its magnitude's bucket, minus it for
+    /// a negative value, so that keys ascend with the values. The magnitude's buckets reach
+    /// (1023 + SKETCH_OCTAVE0) · 2^SKETCH_SUB_BITS + 2^SKETCH_SUB_BITS (f64's largest octave).
+    u32 SKETCH_ZERO_KEY = (1024 + SKETCH_OCTAVE0) << SKETCH_SUB_BITS;
 
     // ---- Units of the metrics (SPEC §5) ----
     /// Arcseconds per radian.

@@ -67,17 +67,23 @@ impl Moments {
     }
 }
 
-use crate::constants::{SKETCH_OCTAVE0, SKETCH_SUB_BITS};
+use crate::constants::{SKETCH_OCTAVE0, SKETCH_SUB_BITS, SKETCH_ZERO_KEY};
 
 /// Largest relative error of a quantile read from a [`QuantileSketch`]: a bucket's midpoint is
 /// within 2^-(SKETCH_SUB_BITS + 1) = 1/128 of every value in the bucket.
 pub const SKETCH_QUANTILE_REL: f64 = 1.0 / (2u32 << SKETCH_SUB_BITS) as f64;
 
+/// Bucket of x: [`SKETCH_ZERO_KEY`] plus the bucket of |x| ([`magnitude_key`]), minus it for
+/// x < 0, so that the keys ascend with the values (metrics may be signed per-axis errors).
+pub fn sketch_key(x: f64) -> u32 {
+    if x < 0.0 { SKETCH_ZERO_KEY - magnitude_key(x) } else { SKETCH_ZERO_KEY + magnitude_key(x) }
+}
+
 /// Bucket of |x|: 0 for |x| < 2^-SKETCH_OCTAVE0 (zero included) and for NaN, else
 /// (octave + SKETCH_OCTAVE0) · 2^SKETCH_SUB_BITS + (the mantissa's first SKETCH_SUB_BITS bits) + 1,
 /// with |x| = 1.m · 2^octave. Read from the bits of the f64; the `metrics` shader computes the
-/// same key from `frexp` of an f32 or f64, which has the same octave and leading mantissa bits.
-pub fn sketch_key(x: f64) -> u32 {
+/// same key by comparisons, which give the same octave and leading mantissa bits.
+pub fn magnitude_key(x: f64) -> u32 {
     let a = x.abs();
     if a.is_nan() || a < f64::from_bits(((1023 - SKETCH_OCTAVE0) as u64) << 52) {
         return 0;
@@ -94,8 +100,17 @@ pub fn sketch_octaves() -> Vec<f64> {
     (0..=(1023 + SKETCH_OCTAVE0) as i32).map(|k| 2f64.powi(k - SKETCH_OCTAVE0 as i32)).collect()
 }
 
-/// The value a bucket stands for: its midpoint (0 for the zero bucket).
+/// The value a bucket stands for: its midpoint (0 for the zero bucket), signed.
 pub fn sketch_value(key: u32) -> f64 {
+    if key < SKETCH_ZERO_KEY {
+        -magnitude_value(SKETCH_ZERO_KEY - key)
+    } else {
+        magnitude_value(key - SKETCH_ZERO_KEY)
+    }
+}
+
+/// The magnitude a bucket of [`magnitude_key`] stands for: its midpoint (0 for bucket 0).
+fn magnitude_value(key: u32) -> f64 {
     if key == 0 {
         return 0.0;
     }
@@ -110,7 +125,7 @@ fn nearest_rank(p: f64, n: u64) -> u64 {
     ((p * n as f64).ceil() as u64).clamp(1, n)
 }
 
-/// Log-bucketed counts of |x| (metrics are magnitudes) for quantiles of any finite value
+/// Log-bucketed counts of signed values for quantiles of any finite value
 /// within [`SKETCH_QUANTILE_REL`]: the occupied buckets only, sorted by key. Merging adds the
 /// counts of equal keys, so parts of a campaign merge exactly, in any order.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -307,23 +322,43 @@ mod tests {
 
     #[test]
     fn sketch_keys_are_monotone_and_their_values_within_the_bound() {
-        let mut last = 0;
+        let mut last = SKETCH_ZERO_KEY;
         let mut x = f64::from_bits(((1023 - SKETCH_OCTAVE0) as u64) << 52);
         while x < 1e307 {
             let k = sketch_key(x);
             assert!(k >= last, "{x}: key {k} < {last}");
             assert!((sketch_value(k) / x - 1.0).abs() <= SKETCH_QUANTILE_REL + ROUNDING, "{x}");
+            // A negative value mirrors its magnitude below the zero bucket.
+            assert_eq!(sketch_key(-x), 2 * SKETCH_ZERO_KEY - k, "{x}");
+            assert_eq!(sketch_value(sketch_key(-x)), -sketch_value(k), "{x}");
             last = k;
             x *= 1.003;
         }
-        assert_eq!(sketch_key(0.0), 0);
-        assert_eq!(sketch_key(f64::NAN), 0);
-        assert_eq!(sketch_key(-2.5), sketch_key(2.5));
+        assert_eq!((sketch_key(-f64::MAX), sketch_key(f64::MAX)), (0, 2 * SKETCH_ZERO_KEY));
+        assert_eq!(sketch_key(0.0), SKETCH_ZERO_KEY);
+        assert_eq!(sketch_key(-0.0), SKETCH_ZERO_KEY);
+        assert_eq!(sketch_key(-1e-40), SKETCH_ZERO_KEY);
+        assert!(sketch_key(-2.5) < sketch_key(-2.4) && sketch_key(-2.4) < sketch_key(2.5));
         // The same key for an f32 value widened to f64 (the GPU's f32 path bins f32 values).
         for v in [1.0f32, 1.015_625, 3.7e-38, 2.0864e7, 3.4e38] {
             let b = v.to_bits();
             let want = if b >> 23 == 0 { 0 } else { ((b >> 23) - 1) * 64 + ((b >> 17) & 63) + 1 };
-            assert_eq!(sketch_key(f64::from(v)), want, "{v}");
+            assert_eq!(sketch_key(f64::from(v)), SKETCH_ZERO_KEY + want, "{v}");
+        }
+    }
+
+    #[test]
+    fn quantiles_of_signed_values_are_within_the_bound() {
+        let xs: Vec<f64> =
+            (0..2001).map(|i| (f64::from(i) * 0.61).sin() * 10f64.powf(f64::from(i % 7) - 3.0)).collect();
+        let mut m = MetricStats::default();
+        xs.iter().for_each(|&x| m.push(x));
+        let mut sorted = xs.clone();
+        sorted.sort_by(f64::total_cmp);
+        for p in [0.01, 0.05, 0.25, 0.5, 0.75, 0.95, 0.99] {
+            let want = sorted[nearest_rank(p, xs.len() as u64) as usize - 1];
+            let q = m.quantile(p);
+            assert!((q - want).abs() <= want.abs() * (SKETCH_QUANTILE_REL + ROUNDING), "p{p}: {q} vs {want}");
         }
     }
 

@@ -21,35 +21,124 @@ pub const MEKF_EXTRA: [&str; 5] =
     ["bias_err_deg_h", "scale_err_ppm", "mis1_err_arcsec", "mis2_err_arcsec", "nees_att"];
 /// The controller's metric: the true pointing error, angle of q_des⁻¹ ⊗ q_BL, arcsec.
 pub const POINTING: &str = "pointing_err_arcsec";
+/// Per-axis columns of each estimator (from [`axis_column`]): the signed attitude error, the
+/// small-angle vector of q̂ ⊗ q⁻¹ in body axes (estimate relative to truth), then the filter's
+/// own 1σ about the same axes (never defined for the SMO, which has no covariance), arcsec.
+pub const AXIS_METRICS: [&str; 6] = [
+    "att_err_x_arcsec",
+    "att_err_y_arcsec",
+    "att_err_z_arcsec",
+    "att_sigma_x_arcsec",
+    "att_sigma_y_arcsec",
+    "att_sigma_z_arcsec",
+];
+/// The MEKF's calibration states per axis (from [`cal_column`]): gyro bias (body axes), scale
+/// factor, the calibrated heads' misalignments (sensor axes); each the signed error,
+/// estimate − truth, then the filter's 1σ.
+pub const CAL_METRICS: [[&str; 6]; 4] = [
+    [
+        "bias_err_x_deg_h",
+        "bias_err_y_deg_h",
+        "bias_err_z_deg_h",
+        "bias_sigma_x_deg_h",
+        "bias_sigma_y_deg_h",
+        "bias_sigma_z_deg_h",
+    ],
+    [
+        "scale_err_x_ppm",
+        "scale_err_y_ppm",
+        "scale_err_z_ppm",
+        "scale_sigma_x_ppm",
+        "scale_sigma_y_ppm",
+        "scale_sigma_z_ppm",
+    ],
+    [
+        "mis1_err_x_arcsec",
+        "mis1_err_y_arcsec",
+        "mis1_err_z_arcsec",
+        "mis1_sigma_x_arcsec",
+        "mis1_sigma_y_arcsec",
+        "mis1_sigma_z_arcsec",
+    ],
+    [
+        "mis2_err_x_arcsec",
+        "mis2_err_y_arcsec",
+        "mis2_err_z_arcsec",
+        "mis2_sigma_x_arcsec",
+        "mis2_sigma_y_arcsec",
+        "mis2_sigma_z_arcsec",
+    ],
+];
 /// Number of metrics per logged time.
 pub const N_METRICS: usize = crate::constants::RUN_N_METRICS as usize;
-const _: () =
-    assert!(N_METRICS == 4 * PER_ESTIMATOR.len() + MEKF_EXTRA.len() + 1, "one name per metric column");
+const AXES0: usize = crate::constants::RUN_COL_AXES as usize;
+const CAL0: usize = crate::constants::RUN_COL_CAL as usize;
+const _: () = assert!(
+    AXES0 == 4 * PER_ESTIMATOR.len() + MEKF_EXTRA.len()
+        && CAL0 == AXES0 + 4 * AXIS_METRICS.len()
+        && N_METRICS == CAL0 + 6 * CAL_METRICS.len() + 1
+        && CAL_METRICS.len() == 2 + CALIBRATED_HEADS,
+    "one name per metric column"
+);
 /// Column of the pointing error (the last).
 pub const POINTING_COLUMN: usize = N_METRICS - 1;
+
+/// The gyro bias's group of [`CAL_METRICS`].
+pub const CAL_BIAS: usize = 0;
+/// The scale factor's group.
+pub const CAL_SCALE: usize = 1;
+/// Head 0's misalignment group (head h: `CAL_MIS0 + h`).
+pub const CAL_MIS0: usize = 2;
 
 /// (slot name, metric) of metric column i.
 pub fn metric_name(i: usize) -> (&'static str, &'static str) {
     let n = PER_ESTIMATOR.len();
     if i < 4 * n {
         (bank::NAMES[i / n], PER_ESTIMATOR[i % n])
-    } else if i == POINTING_COLUMN {
-        (bank::SLOT_NAMES[CONTROL], POINTING)
-    } else {
+    } else if i < AXES0 {
         ("mekf", MEKF_EXTRA[i - 4 * n])
+    } else if i < CAL0 {
+        (bank::NAMES[(i - AXES0) / 6], AXIS_METRICS[(i - AXES0) % 6])
+    } else if i < POINTING_COLUMN {
+        ("mekf", CAL_METRICS[(i - CAL0) / 6][(i - CAL0) % 6])
+    } else {
+        (bank::SLOT_NAMES[CONTROL], POINTING)
     }
 }
 
-/// Summary slot (estimator index, or [`CONTROL`]) of metric column i.
+/// Summary slot (estimator index, or [`CONTROL`]) of metric column i. Twin: `run_metric_slot`
+/// in run_acc.wgsl.
 pub fn metric_estimator(i: usize) -> usize {
     let n = PER_ESTIMATOR.len();
     if i < 4 * n {
         i / n
-    } else if i == POINTING_COLUMN {
-        CONTROL
-    } else {
+    } else if i < AXES0 {
         MEKF
+    } else if i < CAL0 {
+        (i - AXES0) / 6
+    } else if i < POINTING_COLUMN {
+        MEKF
+    } else {
+        CONTROL
     }
+}
+
+/// Whether metric column i is a signed per-axis error (its ensemble mean may sit near zero;
+/// every other metric is a magnitude, a standard deviation or a NEES, never negative).
+pub fn metric_is_signed(i: usize) -> bool {
+    let block = |from: usize, to: usize| (from..to).contains(&i) && (i - from) % 6 < 3;
+    block(AXES0, CAL0) || block(CAL0, POINTING_COLUMN)
+}
+
+/// Column of estimator `est`'s attitude error (`sigma` false) or 1σ about body `axis`.
+pub fn axis_column(est: usize, sigma: bool, axis: usize) -> usize {
+    AXES0 + 6 * est + 3 * usize::from(sigma) + axis
+}
+
+/// Column of the MEKF's calibration group `group` (`CAL_*`): its error (`sigma` false) or 1σ
+/// about `axis`.
+pub fn cal_column(group: usize, sigma: bool, axis: usize) -> usize {
+    CAL0 + 6 * group + 3 * usize::from(sigma) + axis
 }
 
 /// The column whose value a slot's convergence, RMS and divergence are judged on: an
@@ -149,16 +238,39 @@ pub fn metrics_at(p: &InstanceParams, s: &TruthState, b: &Bank, set: EstimatorSe
     let (q_bl, _) = truth::relative_to_lvlh(p, s);
     let to_deg_h = DEG_PER_RAD * 3600.0;
     m[POINTING_COLUMN] = pointing_error_arcsec(p, &q_bl);
+    // Per-axis values of a group: the error, then the 1σ from the variances (NaN where a
+    // variance is negative: an indefinite covariance has no standard deviation).
+    let put =
+        |m: &mut [f64; N_METRICS], c0: usize, err: &Vector3<f64>, var: Option<Vector3<f64>>, unit: f64| {
+            for a in 0..3 {
+                m[c0 + a] = err[a] * unit;
+                if let Some(v) = var {
+                    m[c0 + 3 + a] = v[a].sqrt() * unit;
+                }
+            }
+        };
     for (i, f) in [(KF, &b.kf), (EKF, &b.ekf)] {
         if set.has(i) {
-            m[metric_index(i, 0)] = f.q().normalized().angle_to(&q_bl) * ARCSEC_PER_RAD;
+            let q_hat = f.q().normalized();
+            m[metric_index(i, 0)] = q_hat.angle_to(&q_bl) * ARCSEC_PER_RAD;
             m[metric_index(i, 1)] = (f.w() - s.w_bi).norm() * to_deg_h;
             m[metric_index(i, 2)] = nees7(f, &q_bl, &s.w_bi);
+            let err = relative_rotation(&q_hat, &ZERO, &q_bl, &ZERO).to_rotvec();
+            let c = f.angle_rate_covariance();
+            put(
+                &mut m,
+                axis_column(i, false, 0),
+                &err,
+                Some(c.diagonal().fixed_rows::<3>(0).into()),
+                ARCSEC_PER_RAD,
+            );
         }
     }
     if set.has(SMO) {
         m[metric_index(SMO, 0)] = b.smo.q.angle_to(&q_bl) * ARCSEC_PER_RAD;
         m[metric_index(SMO, 1)] = (b.smo.w - s.w_bi).norm() * to_deg_h;
+        let err = relative_rotation(&b.smo.q, &ZERO, &q_bl, &ZERO).to_rotvec();
+        put(&mut m, axis_column(SMO, false, 0), &err, None, ARCSEC_PER_RAD);
     }
     let k = &b.mekf;
     if set.has(MEKF) && k.initialised {
@@ -191,6 +303,15 @@ pub fn metrics_at(p: &InstanceParams, s: &TruthState, b: &Bank, set: EstimatorSe
             }
         }
         m[metric_index(MEKF, 2)] = k.p.try_inverse().map_or(f64::NAN, |pi| (e.transpose() * pi * e)[0]);
+        // Per axis, estimate − truth = −e, with the diagonal of P.
+        let var = |at: usize| Vector3::new(k.p[(at, at)], k.p[(at + 1, at + 1)], k.p[(at + 2, at + 2)]);
+        put(&mut m, axis_column(MEKF, false, 0), &-dth, Some(var(0)), ARCSEC_PER_RAD);
+        put(&mut m, cal_column(CAL_BIAS, false, 0), &-db, Some(var(3)), to_deg_h);
+        put(&mut m, cal_column(CAL_SCALE, false, 0), &-dk, Some(var(6)), 1e6);
+        for h in 0..CALIBRATED_HEADS.min(p.star_tracker.n_heads as usize) {
+            let dm = Vector3::new(e[9 + 3 * h], e[10 + 3 * h], e[11 + 3 * h]);
+            put(&mut m, cal_column(CAL_MIS0 + h, false, 0), &-dm, Some(var(9 + 3 * h)), ARCSEC_PER_RAD);
+        }
         let base = 4 * PER_ESTIMATOR.len();
         m[base] = db.norm() * to_deg_h;
         m[base + 1] = dk.norm() * 1e6;

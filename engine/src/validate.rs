@@ -39,6 +39,14 @@ pub const RATE_REL_F32: f64 = 5e-3;
 /// f32, the MEKF's attitude, bias, scale-factor and misalignment errors and its attitude NEES:
 /// measured ≤ 5.1e-3.
 pub const MEKF_REL_F32: f64 = 1.5e-2;
+/// f32, every signed per-axis error (attitude of every estimator; the MEKF's bias, scale
+/// factor and misalignment), its mean over the RMS: measured ≤ 1.43e-2 (the MEKF's y scale
+/// factor in cases 2 and 3: the mean of a nearly zero-mean error, 128 runs × 300 s).
+pub const SIGNED_REL_F32: f64 = 4.5e-2;
+/// f32, every filter's own σ per axis (mean; spread over the RMS): measured ≤ 5.1e-4 (the
+/// MEKF's attitude σ in case 1; 128 runs × 300 s of cases 1–3). After an hour the f32 MEKF's
+/// P is not reproduced (see [`MEKF_NEES_REL_F32`]) and neither are its σ.
+pub const SIGMA_REL_F32: f64 = 1.5e-3;
 /// f32, the MEKF's 27-state NEES: measured ≤ 7.3e-3 in runs up to 300 s. After an hour it is
 /// not reproduced (4e-2 in cases 2 and 3, and indefinite covariances in case 1): P held in f32
 /// accumulates rounding (~190 ulps over 36 000 steps) in the common misalignment direction,
@@ -53,9 +61,11 @@ pub struct Agreement {
     pub estimator: &'static str,
     /// Metric.
     pub metric: &'static str,
-    /// Largest relative difference of the mean over logged times.
+    /// Largest relative difference of the mean over logged times (of a signed per-axis
+    /// error: the difference over the larger RMS).
     pub mean_rel: f64,
-    /// Largest relative difference of the standard deviation.
+    /// Largest relative difference of the standard deviation (of a filter's σ: the difference
+    /// over the larger RMS).
     pub std_rel: f64,
     /// Whether the value counts per logged time are equal.
     pub counts_equal: bool,
@@ -77,6 +87,14 @@ fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs().max(a.abs()).max(f64::MIN_POSITIVE)
 }
 
+/// |a − b| on the scale `scale` (0 when equal).
+fn rel_to(a: f64, b: f64, scale: f64) -> f64 {
+    if a == b {
+        return 0.0;
+    }
+    (a - b).abs() / scale.max(f64::MIN_POSITIVE)
+}
+
 /// Compare `gpu` against `reference` column by column, with the tolerances of `precision`; the
 /// controller's pointing error gets the attitude tolerance of what it is fed (`feedback`, the
 /// estimator in the loop, or `None` for the truth): the truth then follows that estimator.
@@ -93,7 +111,14 @@ pub fn compare(
             // The controller's pointing error is an attitude error of the truth itself, which
             // follows the estimator in the loop.
             let pointing = metric == run::POINTING;
-            let att = metric == run::PER_ESTIMATOR[0] || pointing;
+            let att = metric == run::PER_ESTIMATOR[0] || metric.starts_with("att_err_") || pointing;
+            // A signed per-axis error's mean is compared on the scale of its RMS: it may sit
+            // near zero, where a relative difference of the mean says nothing.
+            let signed = run::metric_is_signed(k);
+            // A filter's σ is nearly the same in every run (the KF's exactly: its covariance
+            // does not depend on the data), so its spread over runs is a difference of nearly
+            // equal values; that is compared on the scale of the σ itself, its RMS.
+            let sigma = metric.contains("_sigma_");
             let judged_as = match (pointing, feedback) {
                 (true, Some(f)) => attmc_reference::bank::NAMES[f],
                 (true, None) => "truth",
@@ -102,6 +127,8 @@ pub fn compare(
             let tolerance = match precision {
                 Precision::F64 if att => ATT_REL_F64,
                 Precision::F64 => OTHER_REL_F64,
+                Precision::F32 if signed => SIGNED_REL_F32,
+                Precision::F32 if sigma => SIGMA_REL_F32,
                 Precision::F32 => f32_tolerance(judged_as, metric, att),
             };
             let mut a =
@@ -112,8 +139,16 @@ pub fn compare(
                 if x.count == 0 || y.count == 0 {
                     continue;
                 }
-                a.mean_rel = a.mean_rel.max(rel(x.mean, y.mean));
-                a.std_rel = a.std_rel.max(rel(x.std(), y.std()));
+                a.mean_rel = a.mean_rel.max(if signed {
+                    rel_to(x.mean, y.mean, x.rms().max(y.rms()))
+                } else {
+                    rel(x.mean, y.mean)
+                });
+                a.std_rel = a.std_rel.max(if sigma {
+                    rel_to(x.std(), y.std(), x.rms().max(y.rms()))
+                } else {
+                    rel(x.std(), y.std())
+                });
             }
             a.counts_equal &= gpu.stats.len() == reference.stats.len();
             a

@@ -39,8 +39,8 @@ struct MomentsGpu {
 @group(0) @binding(0) var<uniform> r: ReduceUniformGpu;
 /// The `run` stage's metrics: [(sample · RUN_N_METRICS + metric) · count + instance].
 @group(0) @binding(1) var<storage, read> metrics: array<real>;
-/// Per instance, bit k set: metric column k is left out (its estimator diverged in that run;
-/// the host's run.rs `metric_estimator` and `EstimatorSummary::diverged`).
+/// Per instance, bit s set: the metric columns of summary slot s are left out (that estimator
+/// diverged in that run; run.rs `metric_estimator`, `EstimatorSummary::diverged`).
 @group(0) @binding(2) var<storage, read> excluded: array<u32>;
 /// Phase 1, per row of this dispatch: (first element in `hist`, the sketch key it counts,
 /// number of keys, unused); keys outside are not counted (the host checks every value was).
@@ -56,13 +56,19 @@ struct MomentsGpu {
 /// Invocations per workgroup, set when the pipeline is built (results never depend on it).
 override WORKGROUP_SIZE: u32 = 64u;
 
-/// Quantile-sketch bucket of |x| (metrics.rs `sketch_key`): 0 below 2^-SKETCH_OCTAVE0, else
+/// Quantile-sketch bucket of x (metrics.rs `sketch_key`): SKETCH_ZERO_KEY plus the bucket of
+/// |x|, minus it for x < 0, so that keys ascend with the values.
+fn sketch_key(x: real) -> u32 {
+    let m = magnitude_key(abs(x));
+    return select(SKETCH_ZERO_KEY + m, SKETCH_ZERO_KEY - m, x < 0.0);
+}
+
+/// Quantile-sketch bucket of |x| (metrics.rs `magnitude_key`): 0 below 2^-SKETCH_OCTAVE0, else
 /// (octave + SKETCH_OCTAVE0) · 2^SKETCH_SUB_BITS + the mantissa's first SKETCH_SUB_BITS bits + 1,
 /// with |x| = 1.m · 2^octave. Found by comparisons only, with exact operands: the octave by a
 /// binary search of `octaves`, the leading bits by one of 2^octave · (1 + j / 2^SKETCH_SUB_BITS),
 /// a product of a power of two and a short number, exact in f32 and f64 on every device.
-fn sketch_key(x: real) -> u32 {
-    let a = abs(x);
+fn magnitude_key(a: real) -> u32 {
     if (!(a >= octaves[0])) {
         return 0u;
     }
@@ -99,7 +105,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     let b = g % r.n_blocks;
     let row = g / r.n_blocks;
-    let bit = 1u << ((r.row0 + row) % RUN_N_METRICS);
+    let bit = 1u << run_metric_slot((r.row0 + row) % RUN_N_METRICS);
     let end = min((b + 1u) * r.block, r.count);
     if (r.phase == 1u) {
         let w = windows[row];

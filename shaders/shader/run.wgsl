@@ -67,6 +67,18 @@ struct LogUniformGpu {
 /// Invocations per workgroup, set when the pipeline is built (results never depend on it).
 override WORKGROUP_SIZE: u32 = 64u;
 
+/// Per-axis values of a group at column c (run.rs `metrics_at`, `put`): the error, then the 1σ
+/// from the variances, each times `unit`; a negative or NaN variance leaves its σ NaN (`m`
+/// starts NaN), as the reference's square root gives NaN.
+fn run_put_axes(m: ptr<function, array<real, RUN_N_METRICS>>, c: u32, err: vec3<real>, var_: vec3<real>, unit: real) {
+    for (var a = 0u; a < 3u; a = a + 1u) {
+        (*m)[c + a] = err[a] * unit;
+        if (var_[a] >= 0.0) {
+            (*m)[c + 3u + a] = sqrt(var_[a]) * unit;
+        }
+    }
+}
+
 #if smo
 /// smo.rs `Smo::is_finite`.
 fn smo_finite(o: SmoGpu) -> bool {
@@ -132,15 +144,11 @@ fn run_quadratic_form(i: u32, n: u32) -> real {
 
 #endif
 #if kf|ekf
-/// NEES of a 7-state filter on [δθ; δω] (run.rs `nees7`): δθ = 2 Ξ(q̂)ᵀ (q_true − q̂) with the
-/// hemisphere matched, covariance T P Tᵀ (ekf.rs `angle_rate_covariance`).
-fn run_nees7(f: ptr<function, Filter7Gpu>, q_true: vec4<real>, w_true: vec3<real>) -> real {
+/// T P Tᵀ, the covariance of [δθ; δω] of a 7-state filter (ekf.rs `angle_rate_covariance`):
+/// δθ = 2 Ξ(q̂)ᵀ δq.
+fn run_angle_rate_cov(f: ptr<function, Filter7Gpu>) -> array<real, 36> {
     let qh = filter7_q(f);
-    let dq = match_hemisphere(q_true, qh) - qh;
     let v = qh.yzw;
-    // Ξᵀ dq = −v dq0 + q0 dqv − v × dqv.
-    let dth = 2.0 * (-v * dq.x + qh.x * dq.yzw - cross3(v, dq.yzw));
-    let dw = w_true - filter7_w(f);
     // T (6×7): rows 0..3 = 2 Ξᵀ on the quaternion columns, rows 3..6 = I on the rate columns;
     // Ξ (4×3): row 0 = −vᵀ, rows 1..4 = q0 I + [v×].
     // Short constant loops only (unrolled by the compiler: literal indices).
@@ -159,23 +167,39 @@ fn run_nees7(f: ptr<function, Filter7Gpu>, q_true: vec4<real>, w_true: vec3<real
         }
         t[(3u + r) * 7u + 4u + r] = 1.0;
     }
-    let e = array<real, 6>(dth.x, dth.y, dth.z, dw.x, dw.y, dw.z);
-    return run_form6(run_cov6(f, t), e);
+    return run_cov6(f, t);
 }
 
-/// The metrics of a 7-state filter in columns c, c + 1, c + 2 (run.rs `metrics_at`).
-fn run_filter7_metrics(m: ptr<function, array<real, RUN_N_METRICS>>, c: u32, f: ptr<function, Filter7Gpu>, q_bl: vec4<real>, w_bi: vec3<real>) {
-    (*m)[c] = quat_angle_between(quat_normalize(filter7_q(f)), q_bl) * ARCSEC_PER_RAD;
-    (*m)[c + 1u] = norm3(filter7_w(f) - w_bi) * real(DEG_PER_RAD * 3600.0);
-    (*m)[c + 2u] = run_nees7(f, q_bl, w_bi);
+/// NEES of a 7-state filter on [δθ; δω] with `cov` its covariance (run.rs `nees7`): δθ =
+/// 2 Ξ(q̂)ᵀ (q_true − q̂) with the hemisphere matched.
+fn run_nees7(f: ptr<function, Filter7Gpu>, cov: array<real, 36>, q_true: vec4<real>, w_true: vec3<real>) -> real {
+    let qh = filter7_q(f);
+    let dq = match_hemisphere(q_true, qh) - qh;
+    let v = qh.yzw;
+    // Ξᵀ dq = −v dq0 + q0 dqv − v × dqv.
+    let dth = 2.0 * (-v * dq.x + qh.x * dq.yzw - cross3(v, dq.yzw));
+    let dw = w_true - filter7_w(f);
+    let e = array<real, 6>(dth.x, dth.y, dth.z, dw.x, dw.y, dw.z);
+    return run_form6(cov, e);
+}
+
+/// The metrics of 7-state filter `e` (KF 0, EKF 1; run.rs `metrics_at`).
+fn run_filter7_metrics(m: ptr<function, array<real, RUN_N_METRICS>>, e: u32, f: ptr<function, Filter7Gpu>, q_bl: vec4<real>, w_bi: vec3<real>) {
+    let q_hat = quat_normalize(filter7_q(f));
+    let cov = run_angle_rate_cov(f);
+    (*m)[3u * e] = quat_angle_between(q_hat, q_bl) * ARCSEC_PER_RAD;
+    (*m)[3u * e + 1u] = norm3(filter7_w(f) - w_bi) * real(DEG_PER_RAD * 3600.0);
+    (*m)[3u * e + 2u] = run_nees7(f, cov, q_bl, w_bi);
+    let err = quat_to_rotvec(quat_relative(q_hat, QUAT_ZERO, q_bl, QUAT_ZERO));
+    run_put_axes(m, RUN_COL_AXES + 6u * e, err, vec3<real>(cov[0], cov[7], cov[14]), ARCSEC_PER_RAD);
 }
 #endif
 #if mekf
 /// Head h's part of the MEKF error vector at work[e …] (run.rs `metrics_at`): the misalignment
 /// error against run.rs `true_misalignment`, rotvec(q_bias ⊗ q_mis) in sensor axes, and the
 /// low-frequency oscillator error against the true (a, b) = A (sin, cos)(ω0 t + φ) (`lf_arg` =
-/// ω0 t); returns the misalignment error in arcseconds. `h` is a literal at every call.
-fn run_mekf_head_errors(i: u32, h: u32, head: HeadGpu, lf_arg: real) -> real {
+/// ω0 t); returns the misalignment error (truth − estimate), rad. `h` is a literal at every call.
+fn run_mekf_head_errors(i: u32, h: u32, head: HeadGpu, lf_arg: real) -> vec3<real> {
     let tm = quat_to_rotvec(quat_mul(v4(head.q_bias), v4(head.q_mis)));
     var dm = vec3<real>(0.0, 0.0, 0.0);
     for (var k = 0u; k < 3u; k = k + 1u) {
@@ -188,7 +212,13 @@ fn run_mekf_head_errors(i: u32, h: u32, head: HeadGpu, lf_arg: real) -> real {
         work[wk(i, RUN_WORK_E + MEKF_LF0 + 6u * h + k)] = amp * sc.x - mekfs[i].lf_a[3u * h + k];
         work[wk(i, RUN_WORK_E + MEKF_LF0 + 6u * h + 3u + k)] = amp * sc.y - mekfs[i].lf_b[3u * h + k];
     }
-    return norm3(dm) * ARCSEC_PER_RAD;
+    return dm;
+}
+
+/// P's diagonal at rows at, at + 1, at + 2 of instance i's MEKF.
+fn run_mekf_var(i: u32, at: u32) -> vec3<real> {
+    let d = MEKF_N + 1u;
+    return vec3<real>(mekfs[i].p[at * d], mekfs[i].p[(at + 1u) * d], mekfs[i].p[(at + 2u) * d]);
 }
 
 #endif
@@ -211,12 +241,16 @@ fn run_metrics(i: u32, p: TruthParamsGpu, c: TruthCarry, step: u32, nan: real) -
 #endif
 #if ekf
     var ekf = filters[2u * i + 1u];
-    run_filter7_metrics(&m, 3u, &ekf, q_bl, c.w);
+    run_filter7_metrics(&m, 1u, &ekf, q_bl, c.w);
 #endif
 #if smo
     let smo = smos[i];
     m[9] = quat_angle_between(v4(smo.q), q_bl) * ARCSEC_PER_RAD;
     m[10] = norm3(v3(smo.w) - c.w) * to_deg_h;
+    let smo_err = quat_to_rotvec(quat_relative(v4(smo.q), QUAT_ZERO, q_bl, QUAT_ZERO)) * ARCSEC_PER_RAD;
+    for (var a = 0u; a < 3u; a = a + 1u) {
+        m[RUN_COL_AXES + 18u + a] = smo_err[a];
+    }
 #endif
 #if mekf
     if (mekfs[i].initialised != 0.0) {
@@ -240,11 +274,19 @@ fn run_metrics(i: u32, p: TruthParamsGpu, c: TruthCarry, step: u32, nan: real) -
         // lane by lane (lavapipe f32 campaign 1.3 s with the loop, 0.35 s without).
         var mis_err = array<real, 2>(nan, nan);
         if (0u < MEKF_CAL_HEADS && 0u < u32(p.n_heads)) {
-            mis_err[0] = run_mekf_head_errors(i, 0u, p.heads[0], p.lf_omega * t);
+            let dm = run_mekf_head_errors(i, 0u, p.heads[0], p.lf_omega * t);
+            mis_err[0] = norm3(dm) * ARCSEC_PER_RAD;
+            run_put_axes(&m, RUN_COL_CAL + 12u, -dm, run_mekf_var(i, 9u), ARCSEC_PER_RAD);
         }
         if (1u < MEKF_CAL_HEADS && 1u < u32(p.n_heads)) {
-            mis_err[1] = run_mekf_head_errors(i, 1u, p.heads[1], p.lf_omega * t);
+            let dm = run_mekf_head_errors(i, 1u, p.heads[1], p.lf_omega * t);
+            mis_err[1] = norm3(dm) * ARCSEC_PER_RAD;
+            run_put_axes(&m, RUN_COL_CAL + 18u, -dm, run_mekf_var(i, 12u), ARCSEC_PER_RAD);
         }
+        // Per axis, estimate − truth, with the diagonal of P.
+        run_put_axes(&m, RUN_COL_AXES + 12u, -dth, run_mekf_var(i, 0u), ARCSEC_PER_RAD);
+        run_put_axes(&m, RUN_COL_CAL, -db, run_mekf_var(i, 3u), to_deg_h);
+        run_put_axes(&m, RUN_COL_CAL + 6u, -dk, run_mekf_var(i, 6u), 1e6);
         for (var r = 0u; r < MEKF_N; r = r + 1u) {
             for (var c = r; c < MEKF_N; c = c + 1u) {
                 work[wk(i, r * MEKF_N + c)] = mekfs[i].p[r * MEKF_N + c];

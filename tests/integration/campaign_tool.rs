@@ -203,7 +203,11 @@ fn check_report(dir: &Path) {
     let stats = csv::Reader::from_path(dir.join("stats.csv")).unwrap().headers().unwrap().clone();
     assert!(stats.iter().any(|c| c == "p99") && stats.iter().any(|c| c == "count"));
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
-    assert!(html.starts_with("<!DOCTYPE html>") && html.contains("Key figures") && html.contains("<svg"));
+    assert!(
+        html.starts_with("<!DOCTYPE html>")
+            && html.contains("Key figures")
+            && html.contains("<img src=\"plots/")
+    );
     let mut refs = 0;
     for attr in ["href=\"", "src=\""] {
         for part in html.split(attr).skip(1) {
@@ -295,7 +299,9 @@ fn run_directory_files_exist_and_parse_and_replay_matches() {
 }
 
 /// Per-cell equality of two campaigns' exact statistics: counts, histograms, min and max
-/// equal; mean, M2 and Σx² within `tol` relative.
+/// equal; mean and Σx² within `tol` relative, M2 within `tol` of Σx² (M2 of a value nearly
+/// the same in every run, a filter's σ, is a difference of nearly equal numbers, whose
+/// rounding is on the scale of Σx²).
 fn assert_stats_match(a: &attmc::campaign::EnsembleStats, b: &attmc::campaign::EnsembleStats, tol: f64) {
     assert_eq!(a.excluded, b.excluded);
     assert_eq!(a.runs, b.runs);
@@ -304,13 +310,11 @@ fn assert_stats_match(a: &attmc::campaign::EnsembleStats, b: &attmc::campaign::E
             assert_eq!(x.moments.count, y.moments.count);
             assert_eq!(x.hist, y.hist);
             assert_eq!((x.moments.min, x.moments.max), (y.moments.min, y.moments.max));
-            for (p, q) in [
-                (x.moments.mean, y.moments.mean),
-                (x.moments.m2, y.moments.m2),
-                (x.moments.sum_sq, y.moments.sum_sq),
-            ] {
+            for (p, q) in [(x.moments.mean, y.moments.mean), (x.moments.sum_sq, y.moments.sum_sq)] {
                 assert!(rel(p, q) <= tol, "{p} vs {q}");
             }
+            let (p, q) = (x.moments.m2, y.moments.m2);
+            assert!((p - q).abs() <= tol * x.moments.sum_sq.max(y.moments.sum_sq), "M2 {p} vs {q}");
         }
     }
 }

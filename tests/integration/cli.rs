@@ -45,7 +45,9 @@ fn run_writes_stats_runs_and_timeseries() {
     let mut st = csv::Reader::from_path(out.join("stats.csv")).unwrap();
     assert_eq!(st.headers().unwrap().iter().collect::<Vec<_>>(), attmc::output::STATS_HEADER);
     let st_rows: Vec<csv::StringRecord> = st.records().map(Result::unwrap).collect();
-    assert_eq!(st_rows.len(), 20 * attmc_reference::run::N_METRICS);
+    // Every metric column but the four the SMO never has (its NEES and σ per axis).
+    assert_eq!(st_rows.len(), 20 * (attmc_reference::run::N_METRICS - 4));
+    assert!(!st_rows.iter().any(|r| &r[1] == "smo" && (&r[2] == "nees" || r[2].starts_with("att_sigma"))));
     assert!(st_rows.iter().all(|r| r[3].parse::<u64>().unwrap() <= 3));
     let mut rr = csv::Reader::from_path(out.join("runs.csv")).unwrap();
     let rh = rr.headers().unwrap().clone();
@@ -72,7 +74,12 @@ fn run_writes_stats_runs_and_timeseries() {
         assert_eq!(r[1].parse::<usize>().unwrap(), i % 200 + 1);
         let q: Vec<f64> = (q0..q0 + 4).map(|k| r[k].parse().unwrap()).collect();
         assert!((q.iter().map(|c| c * c).sum::<f64>() - 1.0).abs() < 1e-6);
-        assert!(r[att].parse::<f64>().unwrap().is_finite());
+        let e: f64 = r[att].parse().unwrap();
+        assert!(e.is_finite());
+        // The per-axis error is the same rotation: its norm is the error angle.
+        let axes: Vec<f64> = (att + 1..att + 4).map(|k| r[k].parse().unwrap()).collect();
+        let n = axes.iter().map(|c| c * c).sum::<f64>().sqrt();
+        assert!((n - e).abs() <= 1e-6 * e.max(1.0), "row {i}: |({axes:?})| = {n} vs {e}");
     }
     // A run's rows do not depend on how many runs ran with it.
     let out1 = dir.path().join("one");
@@ -362,4 +369,61 @@ fn output_directories_are_not_overwritten_by_surprise() {
     std::fs::write(e.join(attmc::output::claim::LOCK_FILE), "4294967295").unwrap();
     assert_eq!(run("1", "", &["--out", e.to_str().unwrap()]), 0);
     assert!(!e.join(attmc::output::claim::LOCK_FILE).exists(), "the lock is released");
+}
+
+/// `--format csv,parquet` writes each table also as Parquet, which reads back (with the
+/// `parquet` crate) to the CSV's columns and values; report.html shows every plot it links,
+/// every link is a file of the directory, and it names no external URL.
+#[test]
+fn parquet_tables_equal_the_csv_and_the_report_links_only_its_own_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = out.to_str().unwrap();
+    let args = ["run", "--backend", "cpu", "--runs", "3", "--duration", "20", "--trace-runs", "1"];
+    let code = attmc(
+        &[&args[..], &["--trace-every", "10", "--format", "csv,parquet", "--out", o, "--quiet"]].concat(),
+    );
+    assert_eq!(code, 0);
+    for t in ["stats", "runs", "timeseries"] {
+        let (names, rows) = attmc::output::parquet::read_rows(&out.join(format!("{t}.parquet"))).unwrap();
+        let mut r = csv::Reader::from_path(out.join(format!("{t}.csv"))).unwrap();
+        assert_eq!(names, r.headers().unwrap().iter().collect::<Vec<_>>(), "{t}: the same columns");
+        let want: Vec<csv::StringRecord> = r.records().map(Result::unwrap).collect();
+        assert_eq!(rows.len(), want.len(), "{t}: the same rows");
+        for (i, (g, w)) in rows.iter().zip(&want).enumerate() {
+            for (k, (x, y)) in g.iter().zip(w.iter()).enumerate() {
+                let same = x == y
+                    || matches!((x.parse::<f64>(), y.parse::<f64>()), (Ok(a), Ok(b)) if a == b || (a.is_nan() && b.is_nan()));
+                assert!(same, "{t} row {i} column {}: parquet {x} vs csv {y}", names[k]);
+            }
+        }
+    }
+    let bad = attmc(&[&args[..], &["--format", "xlsx", "--out", o, "--force", "--quiet"]].concat());
+    assert_eq!(bad, 2, "an unknown format is refused");
+    let report = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(!report.contains("http://") && !report.contains("https://"), "no external URL");
+    let mut links = Vec::new();
+    for attr in ["src=\"", "href=\""] {
+        for (i, _) in report.match_indices(attr) {
+            let rest = &report[i + attr.len()..];
+            links.push(rest[..rest.find('"').unwrap()].to_string());
+        }
+    }
+    for l in &links {
+        assert!(out.join(l).is_file(), "report links {l}, which is not a file of the directory");
+    }
+    let shown: Vec<&String> = links.iter().filter(|l| l.ends_with(".svg")).collect();
+    for p in std::fs::read_dir(out.join("plots")).unwrap() {
+        let name = format!("plots/{}", p.unwrap().file_name().to_string_lossy());
+        assert!(links.contains(&name), "report does not link {name}");
+        if name.ends_with(".svg") {
+            assert!(report.contains(&format!("<img src=\"{name}\"")), "report does not show {name}");
+        }
+    }
+    assert!(shown.len() >= 5, "attitude, per-axis, NEES, rate and misalignment figures: {shown:?}");
+    assert!(report.contains("drawn from <a href=\"stats.csv\">stats.csv</a>"));
+    assert!(
+        report.contains("<h2>Dispersions</h2>") && report.contains("initial_bias_deg_h"),
+        "dispersion table"
+    );
 }

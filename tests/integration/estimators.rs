@@ -265,7 +265,58 @@ fn merged_statistics_of_two_halves_equal_the_whole() {
             assert_eq!((x.moments.min, x.moments.max), (y.moments.min, y.moments.max));
             let rel = |u: f64, v: f64| if u == v { 0.0 } else { ((u - v) / v.abs().max(1e-300)).abs() };
             assert!(rel(x.moments.mean, y.moments.mean) < MERGE_REL);
-            assert!(rel(x.moments.m2, y.moments.m2) < MERGE_REL * 10.0);
+            // M2 on the scale of Σx²: M2 of a value nearly the same in every run (a filter's σ)
+            // is a difference of nearly equal numbers.
+            let scale = x.moments.sum_sq.max(y.moments.sum_sq).max(1e-300);
+            assert!((x.moments.m2 - y.moments.m2).abs() / scale < MERGE_REL * 10.0);
         }
     }
+}
+
+/// The MEKF's signed attitude error per body axis lies inside its own ±3σ at ≥ 99 % of the
+/// logged times after convergence over a 100-run thesis case 2 campaign (a consistent filter:
+/// 99.73 % for a Gaussian error), and so do the misalignment errors per head and sensor axis;
+/// the attitude figure must also not be met trivially (σ is not orders above the error).
+#[test]
+fn mekf_per_axis_errors_lie_inside_their_own_three_sigma() {
+    let mut s = scenario("thesis-case2", 300.0, &[]);
+    s.estimators.run = vec![attmc::scenario::EstimatorName::Mekf];
+    let set = campaign::settings(&s);
+    let (mut inside, mut total, mut ratio_sum) = (0u64, 0u64, 0.0f64);
+    let (mut mis_inside, mut mis_total) = (0u64, 0u64);
+    for r in 0..100 {
+        let (p, _) = s.instance(7, r).unwrap();
+        let out = run::simulate(&p, 7, r, &set);
+        let converged = out.summary[MEKF].convergence_s;
+        assert!(converged.is_finite(), "run {r} never converged");
+        for (t, m) in out.times_s.iter().zip(&out.metrics) {
+            if *t <= converged {
+                continue;
+            }
+            for a in 0..3 {
+                let (e, sg) = (m[run::axis_column(MEKF, false, a)], m[run::axis_column(MEKF, true, a)]);
+                assert!(e.is_finite() && sg > 0.0, "run {r} t {t}: error {e}, σ {sg}");
+                inside += u64::from(e.abs() <= 3.0 * sg);
+                total += 1;
+                ratio_sum += (e / sg).powi(2);
+                for h in 0..2 {
+                    let g = run::CAL_MIS0 + h;
+                    let (e, sg) = (m[run::cal_column(g, false, a)], m[run::cal_column(g, true, a)]);
+                    mis_inside += u64::from(e.abs() <= 3.0 * sg);
+                    mis_total += 1;
+                }
+            }
+        }
+    }
+    let frac = inside as f64 / total as f64;
+    let mis_frac = mis_inside as f64 / mis_total as f64;
+    let mean_sq = ratio_sum / total as f64;
+    eprintln!(
+        "MEKF per axis inside ±3σ: attitude {:.4} of {total}, misalignment {:.4} of {mis_total}; mean (e/σ)² {mean_sq:.3}",
+        frac, mis_frac
+    );
+    assert!(frac >= 0.99, "attitude inside ±3σ at {frac:.4} of {total} logged axis-times");
+    assert!(mis_frac >= 0.99, "misalignment inside ±3σ at {mis_frac:.4} of {mis_total}");
+    // Not trivially: a σ ten times the error would also pass the count.
+    assert!(mean_sq > 0.1, "mean (e/σ)² = {mean_sq}: σ far above the error");
 }

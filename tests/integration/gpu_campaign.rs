@@ -41,13 +41,18 @@ fn stats_rel(a: &EnsembleStats, b: &EnsembleStats) -> f64 {
             assert_eq!(x.hist, y.hist);
             for (u, v) in [
                 (x.moments.mean, y.moments.mean),
-                (x.moments.std(), y.moments.std()),
                 (x.moments.min, y.moments.min),
                 (x.moments.max, y.moments.max),
             ] {
                 if u != v {
                     worst = worst.max((u - v).abs() / v.abs().max(u.abs()));
                 }
+            }
+            // The std on the scale of the RMS: the spread of a value nearly the same in every
+            // run (a filter's σ) is a difference of nearly equal numbers.
+            let (u, v) = (x.moments.std(), y.moments.std());
+            if u != v {
+                worst = worst.max((u - v).abs() / x.moments.rms().max(y.moments.rms()));
             }
         }
     }
@@ -235,6 +240,8 @@ fn the_metrics_stage_sketches_every_finite_value_as_the_reference_does() {
                     (_, 11) => v = f64::NAN,
                     (_, 13) => v = f64::INFINITY,
                     (3, 17) => v = -v,
+                    // Signed per-axis errors: odd rows hold both signs.
+                    (r, k) if r % 2 == 1 && k % 3 == 0 => v = -v,
                     _ => {}
                 }
                 values.push(v);

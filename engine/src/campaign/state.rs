@@ -10,10 +10,10 @@ use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// Version of the `state.json` / `campaign.json` format (3: a leading digest, quantile sketches
-/// in the statistics, per-slot exclusion counts with the controller's, 18 metric columns,
-/// runs.csv with the chosen estimators' and `control_*` columns).
-pub const STATE_FORMAT: u32 = 3;
+/// Version of the `state.json` / `campaign.json` format (4: a leading digest, signed quantile
+/// sketches in the statistics, per-slot exclusion counts with the controller's, 66 metric
+/// columns, runs.csv with the chosen estimators' and `control_*` columns).
+pub const STATE_FORMAT: u32 = 4;
 /// Checkpoint directory inside an output directory, present while a campaign is unfinished.
 pub const PARTIAL_DIR: &str = ".attmc-partial";
 /// The exact statistics of a finished campaign (or shard).
@@ -94,10 +94,48 @@ impl Shard {
     }
 }
 
-/// One metric cell as stored: moments as f64 bit patterns, then the quantile sketch's occupied
-/// buckets as (key − previous key, count) pairs, flattened (the first key from 0).
+/// One metric cell as stored: `null` when it holds no value; the bit pattern of its one value
+/// when it holds exactly what `MetricStats::push` of that value makes (every cell of a
+/// one-run campaign on the CPU: a third of the size); else the moments as f64 bit patterns,
+/// then the quantile sketch's occupied buckets as (key − previous key, count) pairs, flattened
+/// (the first key from 0).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-struct Cell(u64, u64, u64, u64, u64, u64, Vec<u64>);
+#[serde(untagged)]
+enum Cell {
+    Empty,
+    One(u64),
+    Full(u64, u64, u64, u64, u64, u64, Vec<u64>),
+}
+
+impl Cell {
+    /// The cell of `m`, in its shortest exact form.
+    fn of(m: &MetricStats) -> Cell {
+        if *m == MetricStats::default() {
+            return Cell::Empty;
+        }
+        let mo = &m.moments;
+        let mut one = MetricStats::default();
+        one.push(mo.mean);
+        if mo.count == 1 && one == *m && mo.mean.to_bits() == one.moments.mean.to_bits() {
+            return Cell::One(mo.mean.to_bits());
+        }
+        let mut prev = 0;
+        let mut bins = Vec::with_capacity(2 * m.hist.bins.len());
+        for &(key, count) in &m.hist.bins {
+            bins.extend([u64::from(key - prev), count]);
+            prev = key;
+        }
+        Cell::Full(
+            mo.count,
+            mo.mean.to_bits(),
+            mo.m2.to_bits(),
+            mo.min.to_bits(),
+            mo.max.to_bits(),
+            mo.sum_sq.to_bits(),
+            bins,
+        )
+    }
+}
 
 /// [`EnsembleStats`] stored exactly (f64 as bit patterns, so NaN and ±∞ survive).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -111,29 +149,11 @@ pub struct StoredStats {
 
 impl From<&EnsembleStats> for StoredStats {
     fn from(s: &EnsembleStats) -> Self {
-        let cell = |m: &MetricStats| {
-            let mut prev = 0;
-            let mut bins = Vec::with_capacity(2 * m.hist.bins.len());
-            for &(key, count) in &m.hist.bins {
-                bins.extend([u64::from(key - prev), count]);
-                prev = key;
-            }
-            let mo = &m.moments;
-            Cell(
-                mo.count,
-                mo.mean.to_bits(),
-                mo.m2.to_bits(),
-                mo.min.to_bits(),
-                mo.max.to_bits(),
-                mo.sum_sq.to_bits(),
-                bins,
-            )
-        };
         StoredStats {
             times_s: s.times_s.iter().map(|t| t.to_bits()).collect(),
             excluded: s.excluded,
             runs: s.runs,
-            cells: s.stats.iter().map(|row| row.iter().map(cell).collect()).collect(),
+            cells: s.stats.iter().map(|row| row.iter().map(Cell::of).collect()).collect(),
         }
     }
 }
@@ -149,7 +169,21 @@ impl StoredStats {
             if cells.len() != row.len() {
                 return Err("statistics: wrong number of metrics".into());
             }
-            for (m, Cell(count, mean, m2, min, max, sum_sq, bins)) in row.iter_mut().zip(cells) {
+            for (m, cell) in row.iter_mut().zip(cells) {
+                let (count, mean, m2, min, max, sum_sq, bins) = match cell {
+                    Cell::Empty => continue,
+                    Cell::One(bits) => {
+                        let x = f64::from_bits(*bits);
+                        if !x.is_finite() {
+                            return Err("statistics: a cell's one value is not finite".into());
+                        }
+                        m.push(x);
+                        continue;
+                    }
+                    Cell::Full(count, mean, m2, min, max, sum_sq, bins) => {
+                        (count, mean, m2, min, max, sum_sq, bins)
+                    }
+                };
                 let f = f64::from_bits;
                 m.moments = Moments {
                     count: *count,
@@ -377,7 +411,9 @@ mod tests {
         let job = crate::Job::new(c, 6, Shard::WHOLE, 2, PathBuf::from("unused"));
         let mut stats = EnsembleStats::new(vec![1.0, 2.0]);
         stats.stats[0][0].push(3.5);
+        stats.stats[0][0].push(3.5);
         stats.stats[1][0].push(2.0e7);
+        stats.stats[1][1].push(-4.25);
         State {
             identity: job.identity,
             shard: Shard::WHOLE,
@@ -412,8 +448,8 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("state.json");
         let body = serde_json::to_string(&state()).unwrap();
-        std::fs::write(&p, body.replace("\"format\":3", "\"format\":2")).unwrap();
-        assert!(read_state(&p).unwrap_err().to_string().contains("format 2 (this attmc reads format 3"));
+        std::fs::write(&p, body.replace("\"format\":4", "\"format\":3")).unwrap();
+        assert!(read_state(&p).unwrap_err().to_string().contains("format 3 (this attmc reads format 4"));
         std::fs::write(&p, &body).unwrap();
         assert!(read_state(&p).unwrap_err().to_string().contains("does not begin with its digest"));
     }
@@ -430,7 +466,7 @@ mod tests {
             ("\"backend\":\"cpu\"", "\"backend\":\"tpu\"", "identity.backend"),
             ("\"trace_runs\":[3]", "\"trace_runs\":[30]", "trace_runs"),
             ("\"trace_every\":10", "\"trace_every\":0", "trace_every"),
-            ("\"format\":3", "\"format\":2", "format 2"),
+            ("\"format\":4", "\"format\":3", "format 3"),
         ] {
             assert!(body.contains(from), "{from}");
             let why = parse_state(&body.replace(from, to), p).unwrap_err().to_string();
@@ -438,11 +474,18 @@ mod tests {
         }
         // A sketch whose counts disagree with its moments, or out of order.
         let k = sketch_key(3.5);
-        let cell = format!(",[{k},1]]");
+        let cell = format!(",[{k},2]]");
         assert!(body.contains(&cell), "{cell}");
-        let why = parse_state(&body.replace(&cell, &format!(",[{k},2]]")), p).unwrap_err().to_string();
-        assert!(why.contains("counts 2 values, its moments 1"), "{why}");
+        let why = parse_state(&body.replace(&cell, &format!(",[{k},3]]")), p).unwrap_err().to_string();
+        assert!(why.contains("counts 3 values, its moments 2"), "{why}");
         let why = parse_state(&body.replace(&cell, &format!(",[{k},1,0,1]]")), p).unwrap_err().to_string();
         assert!(why.contains("out of order"), "{why}");
+        // A cell of one value is stored as its bit pattern alone, and must be finite.
+        let one = format!(",{},", (-4.25f64).to_bits());
+        assert!(body.contains(&one), "{one}");
+        let why = parse_state(&body.replace(&one, &format!(",{},", f64::NAN.to_bits())), p)
+            .unwrap_err()
+            .to_string();
+        assert!(why.contains("not finite"), "{why}");
     }
 }

@@ -93,6 +93,10 @@ pub(super) struct RunArgs {
     /// [default: 1, every step; on --resume, the checkpoint's].
     #[arg(long, value_name = "N")]
     pub(super) trace_every: Option<u32>,
+    /// Table formats: csv, or csv,parquet to write each table also as Apache Parquet (the
+    /// same columns; pandas, polars and MATLAB's parquetread read it) [default: csv].
+    #[arg(long, value_name = "LIST", default_value = "csv")]
+    pub(super) format: String,
     /// Run only shard i of n (0-based): runs [i N / n, (i + 1) N / n); `attmc merge` combines
     /// the shards' directories.
     #[arg(long, value_name = "I/N")]
@@ -159,6 +163,10 @@ pub(super) struct SweepArgs {
     /// GPU arithmetic precision.
     #[arg(long, value_enum, default_value_t = PrecisionArg::F32)]
     pub(super) precision: PrecisionArg,
+    /// Table formats: csv, or csv,parquet to write each table also as Apache Parquet (the
+    /// same columns; pandas, polars and MATLAB's parquetread read it) [default: csv].
+    #[arg(long, value_name = "LIST", default_value = "csv")]
+    pub(super) format: String,
     /// Replace an earlier attmc result in the output directory (only the files it wrote; a
     /// directory holding anything else is never written into).
     #[arg(long)]
@@ -217,6 +225,10 @@ pub(super) struct MergeArgs {
     /// Output directory of the merged campaign.
     #[arg(long, default_value = "attmc-merged")]
     pub(super) out: PathBuf,
+    /// Table formats: csv, or csv,parquet to write each table also as Apache Parquet (the
+    /// same columns; pandas, polars and MATLAB's parquetread read it) [default: csv].
+    #[arg(long, value_name = "LIST", default_value = "csv")]
+    pub(super) format: String,
     /// Replace an earlier attmc result in the output directory (only the files it wrote; a
     /// directory holding anything else is never written into).
     #[arg(long)]

@@ -94,6 +94,7 @@ fn agree<T: PartialEq + std::fmt::Debug>(
 }
 
 pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
+    let formats = crate::output::parquet::Formats::parse(&a.format).map_err(CliError::Input)?;
     let dir = a.resume.clone().unwrap_or_else(|| a.out.clone());
     let (job, resume_from, resolved) = if let Some(rdir) = &a.resume {
         let (mut job, st) = crate::campaign::Job::resume(rdir, Default::default()).map_err(input_err)?;
@@ -274,6 +275,7 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
         traced: &traced,
         trace_every: job.trace_every,
         trace: &|r| Ok(engine.trace(&scenario, job.campaign.seed, r)?),
+        formats,
     })?;
     if !a.quiet {
         eprintln!(
@@ -289,6 +291,7 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
 }
 
 pub(super) fn merge(a: MergeArgs) -> Result<(), CliError> {
+    let formats = crate::output::parquet::Formats::parse(&a.format).map_err(CliError::Input)?;
     let m = crate::campaign::merge(&a.dirs).map_err(input_err)?;
     let (state, stats) = (&m.state, &m.stats);
     let scenario = state.identity.scenario()?;
@@ -305,6 +308,7 @@ pub(super) fn merge(a: MergeArgs) -> Result<(), CliError> {
         traced: &[],
         trace_every: 1,
         trace: &|_| Err(anyhow::anyhow!("a merge writes no traces")),
+        formats,
     })?;
     if !a.quiet {
         eprintln!("attmc merge: {} shard(s), {} runs of {}", a.dirs.len(), m.n_runs, scenario.name);

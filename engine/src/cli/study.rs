@@ -186,6 +186,7 @@ pub(super) fn replay(a: ReplayArgs) -> Result<(), CliError> {
 
 pub(super) fn sweep(a: SweepArgs) -> Result<(), CliError> {
     use crate::sweep::{self as sw, CRITERIA};
+    let formats = crate::output::parquet::Formats::parse(&a.format).map_err(CliError::Input)?;
     if a.runs == 0 {
         return Err(CliError::Input("--runs must be at least 1".into()));
     }
@@ -252,16 +253,18 @@ pub(super) fn sweep(a: SweepArgs) -> Result<(), CliError> {
     let mut out = plan.run(engine.as_ref(), &a.out, |d| progress.set(u64::from(d)))?;
     out.overrides = super::overrides(&a.set, estimators.as_deref());
     progress.finish();
-    let rank = out.write(&a.out, e).map_err(CliError::Other)?;
+    let rank = out.write(&a.out, e, formats).map_err(CliError::Other)?;
     if !a.quiet {
         eprintln!("  best {} point by criterion:", attmc_reference::bank::NAMES[e]);
         for (c, crit) in CRITERIA.iter().enumerate() {
-            let b = rank.best[c];
-            eprintln!(
-                "    {crit:<22} point {b:>3}: {} ({:.4})",
-                out.describe(b),
-                out.results[b].criteria(e)[c]
-            );
+            match rank.best[c] {
+                Some(b) => eprintln!(
+                    "    {crit:<22} point {b:>3}: {} ({:.4})",
+                    out.describe(b),
+                    out.results[b].criteria(e)[c]
+                ),
+                None => eprintln!("    {crit:<22} {}", sw::no_best_reason(c)),
+            }
         }
         eprintln!("  Pareto front: points {:?}", rank.pareto);
         eprintln!("attmc: wrote {} in {}", rank.manifest.files.join(", "), a.out.display());

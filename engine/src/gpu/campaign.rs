@@ -249,12 +249,10 @@ fn run_batch<R: Real>(
         for (e, s) in summary.iter().enumerate() {
             stats.excluded[e] += u64::from(s.diverged);
         }
-        // Bit k: metric column k is left out, as EnsembleStats::add leaves it out.
-        excluded.push(
-            (0..N_METRICS)
-                .filter(|&k| summary[run::metric_estimator(k)].diverged)
-                .fold(0u32, |b, k| b | 1 << k),
-        );
+        // Bit s: the columns of slot s (run.rs `metric_estimator`) are left out, as
+        // EnsembleStats::add leaves them out.
+        excluded
+            .push(summary.iter().enumerate().filter(|(_, s)| s.diverged).fold(0u32, |b, (e, _)| b | 1 << e));
         records.push(RunRecord {
             run: inst.run,
             draws: inst.draws,

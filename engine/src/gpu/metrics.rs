@@ -134,17 +134,16 @@ pub(crate) fn reduce<R: Real>(
         }
         row0 += nr;
     }
-    // Each row's window: the keys from its smallest to its largest |x| (every key from 0 when
-    // the values change sign).
+    // Each row's window: the keys from its smallest to its largest value (keys ascend with
+    // the values).
     let windows: Vec<(u32, u32)> = batch
         .iter()
         .map(|m| {
             if m.count == 0 {
                 return (0, 0);
             }
-            let (lo, hi) = (m.min.abs().min(m.max.abs()), m.min.abs().max(m.max.abs()));
-            let lo = if m.min <= 0.0 && m.max >= 0.0 { 0 } else { sketch_key(lo) };
-            (lo, sketch_key(hi) - lo + 1)
+            let lo = sketch_key(m.min);
+            (lo, sketch_key(m.max) - lo + 1)
         })
         .collect();
     // Phase 1: sketch counts, rows grouped while their windows fit one binding.

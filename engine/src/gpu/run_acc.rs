@@ -112,7 +112,7 @@ impl<R: Real> RunAccGpu<R> {
 }
 
 const _: () = assert!(
-    CALIBRATED_HEADS == 2 && N_METRICS == 18 && SLOTS == 5,
+    CALIBRATED_HEADS == 2 && N_METRICS == 66 && SLOTS == 5,
     "run_acc.wgsl's per-head arrays and run.wgsl's metric columns are written for this layout"
 );
 

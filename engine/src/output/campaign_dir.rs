@@ -1,9 +1,10 @@
 //! A finished campaign's directory, written file by file in an order that leaves no result
 //! file behind a failure.
 
+use super::campaign_plots::campaign_plots;
+use super::html::Figure;
 use super::html::write_report;
 use super::manifest::Manifest;
-use super::plots::campaign_plots;
 use super::{tables, trace, write_file, write_json_pretty};
 use crate::campaign::{CAMPAIGN_FILE, EnsembleStats, Headline, State, finish, write_state};
 use crate::scenario::Scenario;
@@ -36,12 +37,14 @@ pub struct CampaignDir<'a> {
     pub trace_every: u32,
     /// Makes run r's trace.
     pub trace: &'a dyn Fn(u32) -> anyhow::Result<trace::RunTrace>,
+    /// The tables' formats beyond CSV.
+    pub formats: super::parquet::Formats,
 }
 
 /// Write a campaign directory file by file, each under a temporary name then renamed (a kill at
 /// any moment leaves the checkpoint whole, and `--resume` writes the directory again):
 /// timeseries.csv (its traces are computed here, so it comes first), stats.csv, runs.csv,
-/// plots, campaign.json, report.html and last manifest.json; then remove the checkpoint.
+/// their Parquet twins when asked for, plots, campaign.json, report.html and last manifest.json; then remove the checkpoint.
 pub fn write_campaign_dir(o: &CampaignDir) -> anyhow::Result<Manifest> {
     let dir = o.dir;
     let mut files: Vec<String> = vec!["stats.csv".into(), "runs.csv".into()];
@@ -72,9 +75,17 @@ pub fn write_campaign_dir(o: &CampaignDir) -> anyhow::Result<Manifest> {
     // A resumed write-out may link the same file again: rename then leaves the link behind.
     let _ = std::fs::remove_file(&tmp);
     joined.map_err(|e| anyhow::anyhow!("{}: {e}", runs_path.display()))?;
+    let tables: &[&str] =
+        if o.traced.is_empty() { &["stats", "runs"] } else { &["stats", "runs", "timeseries"] };
+    files.extend(o.formats.write(dir, tables)?);
     let id = &o.state.identity;
     let plots = campaign_plots(dir, o.stats, o.scenario.estimator_set())?;
-    files.extend(plots.iter().cloned());
+    files.extend(plots.iter().map(|p| p.0.clone()));
+    let figures: Vec<Figure> = plots
+        .iter()
+        .filter(|p| p.0.ends_with(".svg"))
+        .map(|(svg, rows)| Figure { svg: svg.clone(), csv: "stats.csv".into(), rows: rows.clone() })
+        .collect();
     write_state(&dir.join(CAMPAIGN_FILE), o.state)?;
     files.extend([CAMPAIGN_FILE.into(), "report.html".into(), "manifest.json".into()]);
     let manifest = Manifest {
@@ -89,7 +100,7 @@ pub fn write_campaign_dir(o: &CampaignDir) -> anyhow::Result<Manifest> {
         files,
         ..Manifest::new(o.kind, o.scenario, o.n_runs, o.state.compute_s)
     };
-    write_report(dir, &manifest, &[], &plots)?;
+    write_report(dir, &manifest, &[], &figures)?;
     write_json_pretty(&dir.join("manifest.json"), &manifest)?;
     finish(dir)?;
     Ok(manifest)

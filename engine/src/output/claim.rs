@@ -116,11 +116,15 @@ impl Drop for DirLock {
 }
 
 /// The files of a result directory's top level that attmc writes through a temporary name.
-const WRITTEN: [&str; 7] = [
+const WRITTEN: [&str; 11] = [
     "stats.csv",
     "runs.csv",
     "timeseries.csv",
     "points.csv",
+    "stats.parquet",
+    "runs.parquet",
+    "timeseries.parquet",
+    "points.parquet",
     "campaign.json",
     "report.html",
     "manifest.json",

@@ -1,5 +1,6 @@
-//! `report.html`: a self-contained page with the key figures, the caller's sections and every
-//! plot inlined.
+//! `report.html`: the key figures, the caller's sections, the scenario's dispersions and every
+//! plot (shown from its SVG file in `plots/`, each linked to its PNG and to the CSV it is drawn
+//! from); the page refers only to files of its own directory.
 
 use super::manifest::Manifest;
 use super::write_file;
@@ -39,20 +40,54 @@ pub fn headline_table(h: &[Headline]) -> String {
     s + "</table>\n"
 }
 
-/// Write `report.html`: the manifest's key figures, `sections` (title, HTML), and every SVG
-/// plot inlined (so the page stands alone), each linked to its SVG and PNG file.
+/// A figure of the report: its SVG (the PNG beside it), the table it is drawn from, and which
+/// rows or columns of it.
+pub struct Figure {
+    /// `plots/<stem>.svg`.
+    pub svg: String,
+    /// The CSV file (`stats.csv`, `points.csv`).
+    pub csv: String,
+    /// Which of its rows or columns.
+    pub rows: String,
+}
+
+impl Figure {
+    /// The figures of a list of plot files (SVG and PNG), each drawn from `csv` `rows`.
+    pub fn of(files: &[String], csv: &str, rows: &dyn Fn(&str) -> String) -> Vec<Figure> {
+        files
+            .iter()
+            .filter(|f| f.ends_with(".svg"))
+            .map(|f| Figure { svg: f.clone(), csv: csv.into(), rows: rows(f) })
+            .collect()
+    }
+}
+
+/// The dispersion table: each dispersed parameter and its distribution.
+pub fn dispersion_table(d: &[(String, String)]) -> String {
+    if d.is_empty() {
+        return "<p>No parameter is dispersed: every run draws the same values.</p>\n".into();
+    }
+    let mut s = String::from("<table><tr><th>parameter</th><th>distribution per run</th></tr>\n");
+    for (p, what) in d {
+        s += &format!("<tr><td>{}</td><td style=\"text-align:left\">{}</td></tr>\n", esc(p), esc(what));
+    }
+    s + "</table>\n"
+}
+
+/// Write `report.html`: the manifest's key figures, `sections` (title, HTML), the scenario's
+/// dispersions, and every figure from its SVG file, linked to its SVG, its PNG and its CSV.
 pub fn write_report(
     dir: &Path,
     m: &Manifest,
     sections: &[(String, String)],
-    plots: &[String],
+    figures: &[Figure],
 ) -> anyhow::Result<()> {
     let mut h = String::new();
     h += "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n";
     h += &format!("<title>attmc {} — {}</title>\n", esc(&m.kind), esc(&m.scenario_name));
     h += "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}\
           table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}\
-          th{background:#eee}td:first-child{text-align:left}figure{margin:1.5em 0}svg{max-width:100%;height:auto}\
+          th{background:#eee}td:first-child{text-align:left}figure{margin:1.5em 0}img{max-width:100%;height:auto}\
           pre{background:#f6f6f6;padding:1em;overflow-x:auto;font-size:12px}</style></head><body>\n";
     h += &format!("<h1>attmc {}: {}</h1>\n", esc(&m.kind), esc(&m.scenario_name));
     h += &format!(
@@ -77,13 +112,20 @@ pub fn write_report(
         h += &format!("<h2>{}</h2>\n{body}\n", esc(title));
     }
     h += "<h2>Plots</h2>\n";
-    for svg in plots.iter().filter(|p| p.ends_with(".svg")) {
-        let text = std::fs::read_to_string(dir.join(svg))?;
-        let body = text.find("<svg").map_or(text.as_str(), |i| &text[i..]);
+    for f in figures {
+        let svg = esc(&f.svg);
         let png = svg.trim_end_matches(".svg").to_string() + ".png";
         h += &format!(
-            "<figure>{body}\n<figcaption><a href=\"{svg}\">{svg}</a> · <a href=\"{png}\">{png}</a></figcaption></figure>\n"
+            "<figure><img src=\"{svg}\" alt=\"{svg}\">\n<figcaption><a href=\"{svg}\">{svg}</a> · <a href=\"{png}\">{png}</a> · \
+             drawn from <a href=\"{csv}\">{csv}</a> ({rows})</figcaption></figure>\n",
+            csv = esc(&f.csv),
+            rows = esc(&f.rows)
         );
+    }
+    h += "<h2>Dispersions</h2>\n";
+    match crate::scenario::Scenario::from_toml_str(&m.scenario_toml, "manifest scenario") {
+        Ok(s) => h += &dispersion_table(&s.dispersions()),
+        Err(e) => h += &format!("<p>{}</p>\n", esc(&e.to_string())),
     }
     h += "<h2>Scenario</h2>\n<pre>";
     h += &esc(&m.scenario_toml);

@@ -6,9 +6,11 @@
 //! ([`plots`]), `report.html` ([`html`]), and the whole directory in order ([`campaign_dir`]).
 
 pub mod campaign_dir;
+pub mod campaign_plots;
 pub mod claim;
 pub mod html;
 pub mod manifest;
+pub mod parquet;
 pub mod plots;
 pub mod tables;
 pub mod trace;

@@ -10,7 +10,7 @@ use std::io::Write;
 use std::path::Path;
 
 /// Header of `stats.csv`.
-pub const STATS_HEADER: [&str; 13] = [
+pub const STATS_HEADER: [&str; 15] = [
     "t_s",
     "estimator",
     "metric",
@@ -21,43 +21,65 @@ pub const STATS_HEADER: [&str; 13] = [
     "rms",
     "min",
     "max",
+    "p1",
+    "p5",
     "p50",
     "p95",
     "p99",
 ];
+
+/// Header of a one-run campaign's `stats.csv`: its value (count 0: none, the estimator had no
+/// value or diverged) instead of statistics that would all equal it.
+pub const ONE_RUN_STATS_HEADER: [&str; 6] = ["t_s", "estimator", "metric", "count", "excluded", "value"];
+
+/// The `stats.csv` header of a campaign of `runs` runs (per point, for a sweep).
+pub fn stats_header(runs: u64) -> &'static [&'static str] {
+    if runs == 1 { &ONE_RUN_STATS_HEADER } else { &STATS_HEADER }
+}
 
 /// Whether metric column k belongs to a slot of `set`.
 pub fn column_written(k: usize, set: EstimatorSet) -> bool {
     set.has_slot(run::metric_estimator(k))
 }
 
-/// The `stats.csv` rows of one set of statistics (the columns of `set`'s slots).
+/// The `stats.csv` rows of one set of statistics, with the columns of [`stats_header`] for
+/// `st.runs`: the metric columns of `set`'s slots but those that are not defined, which hold no
+/// value at any logged time though the estimator did not diverge in every run (the SMO's NEES
+/// and σ, a third head's); an estimator that diverged in every run keeps its rows, count 0.
 pub fn stats_rows(st: &EnsembleStats, set: EstimatorSet) -> Vec<Vec<String>> {
     let f = |v: f64| format!("{v:e}");
+    let one_run = st.runs == 1;
+    let written: Vec<usize> = (0..run::N_METRICS)
+        .filter(|&k| {
+            let all_diverged = st.runs > 0 && st.excluded[run::metric_estimator(k)] == st.runs;
+            column_written(k, set) && (all_diverged || st.stats.iter().any(|r| r[k].moments.count > 0))
+        })
+        .collect();
     let mut rows = Vec::new();
     for (t, row) in st.times_s.iter().zip(&st.stats) {
-        for (k, ms) in row.iter().enumerate() {
-            if !column_written(k, set) {
-                continue;
-            }
+        for &k in &written {
+            let ms = &row[k];
             let (est, metric) = run::metric_name(k);
             let m = &ms.moments;
-            let (min, max) = if m.count == 0 { (f64::NAN, f64::NAN) } else { (m.min, m.max) };
-            rows.push(vec![
+            let mut r = vec![
                 format!("{t}"),
                 est.to_string(),
                 metric.to_string(),
                 m.count.to_string(),
                 st.excluded[run::metric_estimator(k)].to_string(),
-                f(if m.count == 0 { f64::NAN } else { m.mean }),
-                f(m.std()),
-                f(m.rms()),
-                f(min),
-                f(max),
-                f(ms.quantile(0.5)),
-                f(ms.quantile(0.95)),
-                f(ms.quantile(0.99)),
-            ]);
+            ];
+            if m.count == 0 {
+                r.resize(
+                    if one_run { ONE_RUN_STATS_HEADER.len() } else { STATS_HEADER.len() },
+                    String::new(),
+                );
+            } else if one_run {
+                r.push(f(m.mean));
+            } else {
+                r.extend([f(m.mean), f(m.std()), f(m.rms()), f(m.min), f(m.max)]);
+                r.extend([0.01, 0.05, 0.5, 0.95, 0.99].map(|p| f(ms.quantile(p))));
+            }
+            rows.push(r);
         }
     }
     rows
@@ -66,7 +88,7 @@ pub fn stats_rows(st: &EnsembleStats, set: EstimatorSet) -> Vec<Vec<String>> {
 /// Write `stats.csv`: one row per logged time × estimator × metric.
 pub fn write_stats<W: Write>(w: W, st: &EnsembleStats, set: EstimatorSet) -> csv::Result<()> {
     let mut w = csv::Writer::from_writer(w);
-    w.write_record(STATS_HEADER)?;
+    w.write_record(stats_header(st.runs))?;
     for r in stats_rows(st, set) {
         w.write_record(r)?;
     }

@@ -148,6 +148,14 @@ impl TraceStep {
         self.estimates[e].map(|(q, _)| q.angle_to(&self.q_bi) * ARCSEC_PER_RAD)
     }
 
+    /// Signed attitude error of estimator `e` per body axis, rotvec(q̂ ⊗ q⁻¹) (the columns
+    /// `att_err_{x,y,z}_arcsec` of stats.csv), arcsec.
+    pub fn att_err_axes_arcsec(&self, e: usize) -> Option<Vector3<f64>> {
+        use attmc_reference::quaternion::{ZERO, relative_rotation};
+        self.estimates[e]
+            .map(|(q, _)| relative_rotation(&q, &ZERO, &self.q_bi, &ZERO).to_rotvec() * ARCSEC_PER_RAD)
+    }
+
     /// Rate error |ω̂ − ω| of estimator `e`, deg/h.
     pub fn rate_err_deg_h(&self, e: usize) -> Option<f64> {
         self.estimates[e].map(|(_, w)| (w - self.w_bi).norm() * DEG_PER_RAD * 3600.0)
@@ -209,6 +217,7 @@ pub fn header(n_heads: usize, set: EstimatorSet) -> Vec<String> {
     }
     for e in set.names() {
         h.push(format!("{e}_att_err_arcsec"));
+        h.extend(xyz.map(|a| format!("{e}_att_err_{a}_arcsec")));
         h.push(format!("{e}_rate_err_deg_h"));
         h.extend((0..4).map(|i| format!("{e}_q_bi_{i}")));
         h.extend(xyz.map(|a| format!("{e}_w_bi_{a}_rad_s")));
@@ -246,11 +255,12 @@ pub fn row(run: u32, s: &TraceStep, n_heads: usize, precision: Precision, set: E
         match s.estimates[e] {
             Some((q, w)) => {
                 r.push(f(s.att_err_arcsec(e).unwrap()));
+                r.extend(s.att_err_axes_arcsec(e).unwrap().iter().map(|v| f(*v)));
                 r.push(f(s.rate_err_deg_h(e).unwrap()));
                 r.extend(q.canonical().0.iter().map(|v| f(*v)));
                 r.extend(w.iter().map(|v| f(*v)));
             }
-            None => blank(&mut r, 9),
+            None => blank(&mut r, 12),
         }
     }
     r

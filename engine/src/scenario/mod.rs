@@ -85,6 +85,20 @@ pub type Draws = Vec<(String, f64)>;
 
 /// A number for a message: as `{}` writes it for ordinary magnitudes, in exponent form when very
 /// large or small (`1e308`, `5e-324`, not 300 digits).
+/// A distribution's parameter for the report, to 7 significant digits (6.283185, 6.666667).
+fn short(v: f64) -> String {
+    let s = format!("{:.6e}", v);
+    let (m, e) = s.split_once('e').unwrap_or((&s, "0"));
+    let e: i32 = e.parse().unwrap_or(0);
+    if (-4..7).contains(&e) {
+        let d = (6 - e).max(0) as usize;
+        let t = format!("{v:.d$}");
+        if t.contains('.') { t.trim_end_matches('0').trim_end_matches('.').to_string() } else { t }
+    } else {
+        format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
+    }
+}
+
 fn num(v: f64) -> String {
     if v == 0.0 || !v.is_finite() || (1e-5..1e16).contains(&v.abs()) {
         format!("{v}")
@@ -221,6 +235,14 @@ impl Scenario {
             str_period_steps: steps_of(1.0 / self.star_tracker.rate_hz),
             log_period_steps: steps_of(self.log_interval_s),
         }
+    }
+
+    /// Each dispersed parameter's path and distribution ("normal, mean 0, σ 5"), in the order
+    /// runs draw them (a quaternion's four columns as one entry): the report's dispersion table.
+    pub fn dispersions(&self) -> Vec<(String, String)> {
+        let mut sampler = Sampler::new(0, 0);
+        self.build(&mut sampler);
+        sampler.dispersions
     }
 
     /// Every dispersed parameter's path, in sampling order (the columns of `runs.csv`).
@@ -508,11 +530,18 @@ struct Sampler {
     ctx: StreamCtx,
     draws: Draws,
     errors: Vec<FieldError>,
+    /// Each dispersed parameter's path and distribution, in drawing order.
+    dispersions: Vec<(String, String)>,
 }
 
 impl Sampler {
     fn new(seed: u64, run: u32) -> Self {
-        Self { ctx: StreamCtx::new(seed, run, STREAM_DISPERSION), draws: Vec::new(), errors: Vec::new() }
+        Self {
+            ctx: StreamCtx::new(seed, run, STREAM_DISPERSION),
+            draws: Vec::new(),
+            errors: Vec::new(),
+            dispersions: Vec::new(),
+        }
     }
 
     fn error(&mut self, field: impl Into<String>, reason: impl Into<String>) {
@@ -528,6 +557,14 @@ impl Sampler {
         }
         if p.is_dispersed() {
             self.draws.push((path.to_string(), v));
+            self.dispersions.push((
+                path.to_string(),
+                match *p {
+                    Param::Normal { mean, std } => format!("normal, mean {}, σ {}", short(mean), short(std)),
+                    Param::Uniform { min, max } => format!("uniform on [{}, {}]", short(min), short(max)),
+                    Param::Fixed(v) => num(v),
+                },
+            ));
         }
         v
     }
@@ -589,6 +626,19 @@ impl Sampler {
             for i in 0..4 {
                 self.draws.push((format!("{path}[{i}]"), q.0[i]));
             }
+            self.dispersions.push((
+                path.to_string(),
+                match p {
+                    AttitudeParam::Uniform => "uniform over the sphere".to_string(),
+                    AttitudeParam::Perturbed { std_deg, .. } => format!(
+                        "about the mean, σ [{}, {}, {}] deg per axis",
+                        short(std_deg[0]),
+                        short(std_deg[1]),
+                        short(std_deg[2])
+                    ),
+                    AttitudeParam::Fixed(_) => String::new(),
+                },
+            ));
         }
         q
     }

@@ -730,3 +730,18 @@ fn sample_periods_must_be_finite_whole_steps_and_print_short() {
     let s = with_line(gyro, "rate_hz = 0.001\narw").unwrap();
     assert_eq!(s.timing().gyro_period_steps, 10_000);
 }
+
+#[test]
+fn dispersions_name_each_dispersed_parameter_and_its_distribution() {
+    let s = Scenario::from_toml_str(case1(), "case1").unwrap();
+    let d = s.dispersions();
+    let find = |p: &str| d.iter().find(|(q, _)| q == p).map(|(_, w)| w.as_str());
+    assert_eq!(find("gyro.initial_bias_deg_h[0]"), Some("normal, mean 0, σ 0.1"));
+    assert_eq!(find("star_tracker.heads[0].low_frequency_phase_rad[0]"), Some("uniform on [0, 6.283185]"));
+    // One entry per dispersed parameter, a quaternion's four draws as one.
+    let paths = s.dispersed_paths();
+    assert!(d.len() <= paths.len() && d.iter().all(|(p, _)| paths.iter().any(|q| q.starts_with(p.as_str()))));
+    assert_eq!(short(1e-9), "1e-9");
+    assert_eq!(short(6.666666666666667), "6.666667");
+    assert_eq!(short(250000.0), "250000");
+}

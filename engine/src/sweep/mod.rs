@@ -275,7 +275,10 @@ impl Plan {
         let (stats_file, runs_file) = (stats_file.to_path_buf(), runs_file.to_path_buf());
         let mut stats_w = csv::Writer::from_path(&stats_file).map_err(csv_err(&stats_file))?;
         stats_w
-            .write_record(std::iter::once("point").chain(output::STATS_HEADER))
+            .write_record(
+                std::iter::once("point")
+                    .chain(output::tables::stats_header(u64::from(self.runs)).iter().copied()),
+            )
             .map_err(csv_err(&stats_file))?;
         let mut runs_w = csv::Writer::from_path(&runs_file).map_err(csv_err(&runs_file))?;
         let mut h = vec!["point".to_string()];
@@ -396,23 +399,54 @@ impl PointResult {
     }
 }
 
-/// Index of the best point by criterion `c` for estimator `e` (first of equals).
-pub fn best(res: &[PointResult], e: usize, c: usize) -> usize {
-    let mut b = 0;
-    for (i, r) in res.iter().enumerate() {
-        if r.criteria(e)[c] < res[b].criteria(e)[c] {
-            b = i;
-        }
-    }
-    b
+/// Whether a point with these criteria takes part in the ranking: some run did not diverge
+/// (divergence rate below 1) and some figure is finite (an estimator not run has none).
+fn ranked(c: &[f64; 5]) -> bool {
+    c[4] < 1.0 && c[..4].iter().any(|v| v.is_finite())
 }
 
-/// The points no other point dominates (≤ in every criterion, < in one), for estimator `e`.
+/// What an infinite value of criterion `c` means, for plots and tables.
+pub fn inf_meaning(c: usize) -> &'static str {
+    if CRITERIA[c] == "convergence_median_s" { "under half the runs converged" } else { "every run diverged" }
+}
+
+/// Why criterion `c` has no best point ([`best`] is `None`).
+pub fn no_best_reason(c: usize) -> &'static str {
+    if CRITERIA[c] == "convergence_median_s" {
+        "none (no point converged in half its runs)"
+    } else {
+        "none (every run of every point diverged)"
+    }
+}
+
+/// Index of the best point by criterion `c` for estimator `e` (first of equals): the least
+/// finite value among the points with a run that did not diverge, so an infinite value or a
+/// point whose runs all diverged is never best; `None` when no point has such a value.
+pub fn best(res: &[PointResult], e: usize, c: usize) -> Option<usize> {
+    let mut b: Option<(usize, f64)> = None;
+    for (i, r) in res.iter().enumerate() {
+        let v = r.criteria(e);
+        if v[c].is_finite() && ranked(&v) && b.is_none_or(|(_, bv)| v[c] < bv) {
+            b = Some((i, v[c]));
+        }
+    }
+    b.map(|(i, _)| i)
+}
+
+/// The points no other point dominates (≤ in every criterion, < in one), for estimator `e`,
+/// among the points with a run that did not diverge and a finite figure (among all points when
+/// none has), so a point that only diverged is on the front only when every point did.
 pub fn pareto(res: &[PointResult], e: usize) -> Vec<usize> {
     let c: Vec<[f64; 5]> = res.iter().map(|r| r.criteria(e)).collect();
-    (0..res.len())
+    let pool: Vec<usize> = if c.iter().any(ranked) {
+        (0..res.len()).filter(|&i| ranked(&c[i])).collect()
+    } else {
+        (0..res.len()).collect()
+    };
+    pool.iter()
+        .copied()
         .filter(|&i| {
-            !(0..res.len()).any(|j| {
+            !pool.iter().any(|&j| {
                 j != i
                     && c[j].iter().zip(&c[i]).all(|(a, b)| a <= b)
                     && c[j].iter().zip(&c[i]).any(|(a, b)| a < b)
@@ -459,8 +493,70 @@ impl Drop for SweepOutput {
 pub struct Ranking {
     /// The manifest written.
     pub manifest: crate::output::Manifest,
-    /// Best point by each of [`CRITERIA`].
-    pub best: Vec<usize>,
+    /// Best point by each of [`CRITERIA`] (`None`: no point has a finite value, see [`best`]).
+    pub best: Vec<Option<usize>>,
     /// The Pareto front.
     pub pareto: Vec<usize>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{CRITERIA, PointResult, best, pareto};
+    use crate::campaign::Headline;
+    use attmc_reference::bank::SMO;
+
+    /// A point of 4 SMO runs, `diverged` of them diverged, with these figures (NaN: none).
+    fn point(diverged: usize, att: f64, conv: f64, chatter: f64) -> PointResult {
+        PointResult {
+            values: vec![0.0],
+            headline: vec![Headline {
+                estimator: "smo",
+                runs: 4,
+                diverged,
+                att_rms_mean_arcsec: att,
+                att_rms_p95_arcsec: att * 1.5,
+                convergence_median_s: conv,
+                not_converged: 0,
+                chatter_mean_arcsec: chatter,
+                thesis_mis_rms_arcsec: f64::NAN,
+                mekf_mis_rms_arcsec: f64::NAN,
+            }],
+        }
+    }
+
+    #[test]
+    fn sweep_best_skips_infinite_and_diverged_points() {
+        let conv = CRITERIA.iter().position(|c| *c == "convergence_median_s").unwrap();
+        let res = vec![
+            // Every run diverged, yet a finite chattering figure and the lowest error.
+            point(4, 1.0, f64::NAN, 0.1),
+            point(0, 30.0, f64::NAN, 5.0),
+            point(1, 20.0, 40.0, 3.0),
+            point(0, 25.0, 50.0, 2.0),
+        ];
+        let b: Vec<Option<usize>> = (0..CRITERIA.len()).map(|c| best(&res, SMO, c)).collect();
+        assert_eq!(b, [Some(2), Some(2), Some(2), Some(3), Some(1)]);
+        // Never converged anywhere but at a point whose runs all diverged: no best.
+        let res = vec![point(4, 1.0, 10.0, 0.1), point(0, 30.0, f64::NAN, 5.0)];
+        assert_eq!(best(&res, SMO, conv), None);
+        assert_eq!(best(&res, SMO, 0), Some(1));
+        // Every point diverged in every run: no best by any criterion.
+        let res = vec![point(4, f64::NAN, f64::NAN, f64::NAN), point(4, f64::NAN, f64::NAN, f64::NAN)];
+        assert!((0..CRITERIA.len()).all(|c| best(&res, SMO, c).is_none()));
+        // An estimator not run has no figures.
+        assert!((0..CRITERIA.len()).all(|c| best(&res, 0, c).is_none()));
+    }
+
+    #[test]
+    fn sweep_pareto_leaves_out_diverged_points_unless_all_are() {
+        let res = vec![
+            point(4, f64::NAN, f64::NAN, 0.1),
+            point(0, 30.0, f64::NAN, 5.0),
+            point(0, 20.0, 40.0, 3.0),
+            point(1, 25.0, 50.0, 2.0),
+        ];
+        assert_eq!(pareto(&res, SMO), [2, 3]);
+        let res = vec![point(4, f64::NAN, f64::NAN, f64::NAN), point(4, f64::NAN, f64::NAN, f64::NAN)];
+        assert_eq!(pareto(&res, SMO), [0, 1]);
+    }
 }

@@ -109,6 +109,21 @@ fn run_window_estimator(
     (*acc).has_prev[e] = 1.0;
 }
 
+/// Summary slot of metric column k (run.rs `metric_estimator`): 0–3 an estimator in bank
+/// order, 4 the controller.
+fn run_metric_slot(k: u32) -> u32 {
+    if (k < 12u) {
+        return k / 3u;
+    }
+    if (k < RUN_COL_AXES) {
+        return 2u;
+    }
+    if (k < RUN_COL_CAL) {
+        return (k - RUN_COL_AXES) / 6u;
+    }
+    return select(2u, 4u, k == RUN_N_METRICS - 1u);
+}
+
 /// Fold one logged sample's errors (metric row `m`, time `t`) in, of every slot: an
 /// estimator's attitude error, the controller's pointing error (run.rs `RunAcc::log_sample`,
 /// `error_column`).
