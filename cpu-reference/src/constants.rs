@@ -210,8 +210,11 @@ shared_constants! {
     u32 EST_MEKF_W = 25;
     /// Estimates: 1 once the MEKF is initialised.
     u32 EST_MEKF_ON = 28;
+    /// Estimates: the variance of the attitude error about body x, y, z (rad²) of the KF,
+    /// the EKF and the MEKF in turn (3 each; run.rs `metrics_at`'s σ before the square root).
+    u32 EST_ATT_VAR = EST_MEKF_ON + 1;
     /// Reals per step of the estimates at the head of a pipeline trace record.
-    u32 ESTIMATES_TRACE_WIDTH = EST_MEKF_ON + 1;
+    u32 ESTIMATES_TRACE_WIDTH = EST_ATT_VAR + 9;
     /// Reals per instance-step in the pipeline stage's trace: the estimates, then the truth
     /// record of the same step.
     u32 PIPELINE_TRACE_WIDTH = ESTIMATES_TRACE_WIDTH + TRACE_WIDTH;

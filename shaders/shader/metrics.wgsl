@@ -3,7 +3,8 @@
 // instances, in instance order, into Welford moments (a partial that the host merges in f64
 // with Chan's update, in block order). Phase 1: the same blocks add their values' quantile-sketch
 // buckets to u32 counts with atomics (integer sums: order-free), in a window per row that the
-// host sizes from phase 0's minimum and maximum, so that every finite value has its bucket.
+// host sizes from phase 0's minimum, maximum and smallest magnitude, so that every finite value
+// has its bucket.
 // Values of an estimator that diverged in that run (the host's per-metric mask) are left out,
 // as are non-finite values. Twin of cpu-reference/src/metrics.rs (`Moments::push`,
 // `sketch_key`) as driven by attmc's `EnsembleStats::add`.
@@ -34,6 +35,8 @@ struct MomentsGpu {
     min: real,
     max: real,
     sum_sq: real,
+    /// Smallest |x|.
+    min_abs: real,
 }
 
 @group(0) @binding(0) var<uniform> r: ReduceUniformGpu;
@@ -42,8 +45,10 @@ struct MomentsGpu {
 /// Per instance, bit s set: the metric columns of summary slot s are left out (that estimator
 /// diverged in that run; run.rs `metric_estimator`, `EstimatorSummary::diverged`).
 @group(0) @binding(2) var<storage, read> excluded: array<u32>;
-/// Phase 1, per row of this dispatch: (first element in `hist`, the sketch key it counts,
-/// number of keys, unused); keys outside are not counted (the host checks every value was).
+/// Phase 1, two per row of this dispatch: (first element in `hist`, segment A's first key, its
+/// number of keys, segment B's first key), (B's number of keys, 0, 0, 0); the segments leave
+/// out the keys of magnitudes below the row's smallest |x| when its values have both signs.
+/// Keys outside are not counted (the host checks every value was).
 @group(0) @binding(3) var<storage, read> windows: array<vec4<u32>>;
 /// Phase 0: [(row − row0) · n_blocks + block].
 @group(0) @binding(4) var<storage, read_write> partials: array<MomentsGpu>;
@@ -108,20 +113,27 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let bit = 1u << run_metric_slot((r.row0 + row) % RUN_N_METRICS);
     let end = min((b + 1u) * r.block, r.count);
     if (r.phase == 1u) {
-        let w = windows[row];
+        let w = windows[2u * row];
+        let n_b = windows[2u * row + 1u].x;
         for (var i = b * r.block; i < end; i = i + 1u) {
             let x = metrics[(r.row0 + row) * r.count + i];
             if ((excluded[i] & bit) != 0u || !is_finite_real(x)) {
                 continue;
             }
-            let k = sketch_key(x) - w.y;
-            if (k < w.z) {
+            // Segment A from key w.y (w.z keys), then segment B from key w.w (n_b keys); a key
+            // outside both wraps past the window's length and is not counted (the host checks).
+            let key = sketch_key(x);
+            var k = key - w.y;
+            if (k >= w.z) {
+                k = w.z + (key - w.w);
+            }
+            if (k < w.z + n_b) {
                 atomicAdd(&hist[w.x + k], 1u);
             }
         }
         return;
     }
-    var mo = MomentsGpu(0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    var mo = MomentsGpu(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
     for (var i = b * r.block; i < end; i = i + 1u) {
         let x = metrics[(r.row0 + row) * r.count + i];
         if ((excluded[i] & bit) != 0u || !is_finite_real(x)) {
@@ -134,9 +146,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         if (mo.count == 1.0) {
             mo.min = x;
             mo.max = x;
+            mo.min_abs = abs(x);
         } else {
             mo.min = min(mo.min, x);
             mo.max = max(mo.max, x);
+            mo.min_abs = min(mo.min_abs, abs(x));
         }
         mo.sum_sq = mo.sum_sq + x * x;
     }

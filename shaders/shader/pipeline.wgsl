@@ -21,7 +21,8 @@
 #endif
 
 // The trace holds PIPELINE_TRACE_WIDTH reals per instance and step (a shared constant): q (4)
-// and ω (3) of KF, EKF, SMO and MEKF, then the MEKF's initialised flag (ESTIMATES_TRACE_WIDTH
+// and ω (3) of KF, EKF, SMO and MEKF, the MEKF's initialised flag and the attitude variances
+// per axis of KF, EKF and MEKF (ESTIMATES_TRACE_WIDTH
 // reals; an estimator not run leaves its reals untouched), then the step's truth record
 // (truth_step.wgsl `truth_record`).
 
@@ -167,6 +168,28 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             }
 #if mekf
             trace[base + EST_MEKF_ON] = mk.initialised;
+#endif
+            // Attitude variances per body axis (trace.rs `bank_att_var`).
+#if kf
+            let kf_var = filter7_att_var(&kf);
+#endif
+#if ekf
+            let ekf_var = filter7_att_var(&ekf);
+#endif
+            for (var r = 0u; r < 3u; r = r + 1u) {
+#if kf
+                trace[base + EST_ATT_VAR + r] = kf_var[r];
+#endif
+#if ekf
+                trace[base + EST_ATT_VAR + 3u + r] = ekf_var[r];
+#endif
+            }
+#if mekf
+            // Literal indices: a run-time index into the local copy of P would keep all of it
+            // in memory.
+            trace[base + EST_ATT_VAR + 6u] = mk.p[0u];
+            trace[base + EST_ATT_VAR + 7u] = mk.p[28u];
+            trace[base + EST_ATT_VAR + 8u] = mk.p[56u];
 #endif
             let rec = truth_record(c, inp);
             for (var r = 0u; r < TRACE_WIDTH; r = r + 1u) {

@@ -80,6 +80,9 @@ fn run_writes_stats_runs_and_timeseries() {
         let axes: Vec<f64> = (att + 1..att + 4).map(|k| r[k].parse().unwrap()).collect();
         let n = axes.iter().map(|c| c * c).sum::<f64>().sqrt();
         assert!((n - e).abs() <= 1e-6 * e.max(1.0), "row {i}: |({axes:?})| = {n} vs {e}");
+        // The KF's own σ about each axis is there and positive.
+        assert!((att + 4..att + 7).all(|k| r[k].parse::<f64>().unwrap() > 0.0), "row {i}: σ");
+        assert_eq!(&header[att + 4], "kf_att_sigma_x_arcsec");
     }
     // A run's rows do not depend on how many runs ran with it.
     let out1 = dir.path().join("one");

@@ -66,6 +66,23 @@ fn worst(gpu: &[f64], reference: &[f64]) -> [f64; 8] {
     out
 }
 
+/// Largest relative difference of the KF's, EKF's and MEKF's attitude variances per axis
+/// (`EST_ATT_VAR`), over the larger of the two.
+fn worst_var(gpu: &[f64], reference: &[f64]) -> [f64; 3] {
+    let at = attmc_reference::constants::EST_ATT_VAR as usize;
+    let mut out = [0.0f64; 3];
+    for (g, r) in gpu.chunks(PIPELINE_TRACE_WIDTH).zip(reference.chunks(PIPELINE_TRACE_WIDTH)) {
+        for (k, o) in out.iter_mut().enumerate() {
+            for c in at + 3 * k..at + 3 * k + 3 {
+                if g[c] != r[c] {
+                    *o = o.max((g[c] - r[c]).abs() / g[c].abs().max(r[c].abs()));
+                }
+            }
+        }
+    }
+    out
+}
+
 /// f64: the estimators repeat the reference's arithmetic with small-matrix inverses written
 /// out (adjugate, Gauss–Jordan) where the reference uses nalgebra's, so each update differs by
 /// rounding (~1e-16 relative); the filters are contractive, so it stays there. Measured on
@@ -78,6 +95,15 @@ pub(crate) const F64_EST: f64 = 1e-12;
 pub(crate) const F32_EST: f64 = 4e-6;
 /// f32 rates, rad/s: measured ≤ 9.6e-8 (as above); bound about 3× that.
 pub(crate) const F32_EST_RATE: f64 = 3e-7;
+
+/// f64 attitude variances (the trace's `EST_ATT_VAR`), relative: measured on lavapipe over 60 s
+/// ≤ 2.2e-13 (the MEKF's P in case 1, the 7-state filters' ≤ 1.7e-15); another GPU's fused
+/// multiply-adds change each operation by an ulp, the size of the differences in operation
+/// order already measured here, so 1e-12 (4.5×).
+pub(crate) const F64_VAR_REL: f64 = 1e-12;
+/// f32 attitude variances, relative: measured ≤ 2.8e-4 (the MEKF's in case 1; KF and EKF
+/// ≤ 1.6e-5); bound about 3× that.
+pub(crate) const F32_VAR_REL: f64 = 1e-3;
 
 /// `tol` on the quaternion components, `tol_rate` on the rates (rad/s).
 fn check(preset: &str, tol: f64, tol_rate: f64, f64_path: bool) {
@@ -107,6 +133,10 @@ fn check(preset: &str, tol: f64, tol_rate: f64, f64_path: bool) {
         w[7]
     );
     assert!(w.iter().enumerate().all(|(k, x)| *x < if k % 2 == 0 { tol } else { tol_rate }), "{w:?}");
+    let v = worst_var(&g.trace, &r);
+    eprintln!("{preset}: attitude variance rel kf {:.1e} ekf {:.1e} mekf {:.1e}", v[0], v[1], v[2]);
+    let tol_var = if f64_path { F64_VAR_REL } else { F32_VAR_REL };
+    assert!(v.iter().all(|x| *x < tol_var), "attitude variances {v:?} (tolerance {tol_var:e})");
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! Host side of the `metrics` stage (`shaders/shader/metrics.wgsl`): a batch's logged metrics
 //! reduced on the device to Welford partials per block of [`REDUCE_BLOCK`] runs (phase 0),
 //! merged on the host in f64 in block order (Chan's update), then to quantile-sketch counts in
-//! a window per row sized from those partials' minimum and maximum (phase 1).
+//! a window per row sized from those partials' minimum, maximum and smallest magnitude (phase 1).
 
 use super::bindings;
 use super::campaign::GpuOptions;
@@ -53,6 +53,8 @@ pub struct MomentsGpu<R> {
     pub max: R,
     /// Σ x².
     pub sum_sq: R,
+    /// Smallest |x| (with the extremes, it bounds the sketch keys a row's values can take).
+    pub min_abs: R,
 }
 
 real_pod!(MomentsGpu);
@@ -109,6 +111,7 @@ pub(crate) fn reduce<R: Real>(
     };
     // Phase 0: moments; this batch's values of each row, counted and bounded.
     let mut batch = vec![Moments::default(); rows];
+    let mut min_abs = vec![f64::INFINITY; rows];
     let rows_per = (gpu.binding_limit() / (n_blocks * part_bytes) as u64).clamp(1, rows as u64) as usize;
     let mut row0 = 0;
     while row0 < rows {
@@ -130,52 +133,69 @@ pub(crate) fn reduce<R: Real>(
                 // Into the campaign's statistics block by block, whatever the batch size.
                 flat[row0 + r].moments.merge(&part);
                 batch[row0 + r].merge(&part);
+                if part.count > 0 {
+                    min_abs[row0 + r] = min_abs[row0 + r].min(g.min_abs.to_f64());
+                }
             }
         }
         row0 += nr;
     }
-    // Each row's window: the keys from its smallest to its largest value (keys ascend with
-    // the values).
-    let windows: Vec<(u32, u32)> = batch
+    // Each row's window of keys: from its smallest to its largest value, in two segments when
+    // the values have both signs, which leave out the keys of magnitudes below the smallest
+    // |x| (a signed error's row would otherwise hold every octave down to 2^-126 on both
+    // sides). (first key of segment A, its length, first key of B, its length).
+    let windows: Vec<[u32; 4]> = batch
         .iter()
-        .map(|m| {
+        .zip(&min_abs)
+        .map(|(m, &a)| {
             if m.count == 0 {
-                return (0, 0);
+                return [0; 4];
             }
-            let lo = sketch_key(m.min);
-            (lo, sketch_key(m.max) - lo + 1)
+            let (lo, hi) = (sketch_key(m.min), sketch_key(m.max));
+            if m.min < 0.0 && m.max > 0.0 {
+                let a_end = sketch_key(-a);
+                let b0 = sketch_key(a).max(a_end + 1);
+                [lo, a_end - lo + 1, b0, if hi >= b0 { hi - b0 + 1 } else { 0 }]
+            } else {
+                [lo, hi - lo + 1, hi + 1, 0]
+            }
         })
         .collect();
+    let width = |w: &[u32; 4]| (w[1] + w[3]) as usize;
     // Phase 1: sketch counts, rows grouped while their windows fit one binding.
     let limit = (gpu.binding_limit() / 4) as usize;
     let mut row0 = 0;
     while row0 < rows {
         let mut nr = 0;
         let mut len = 0usize;
-        while row0 + nr < rows && (nr == 0 || len + windows[row0 + nr].1 as usize <= limit) {
-            len += windows[row0 + nr].1 as usize;
+        while row0 + nr < rows && (nr == 0 || len + width(&windows[row0 + nr]) <= limit) {
+            len += width(&windows[row0 + nr]);
             nr += 1;
         }
         if len == 0 {
             row0 += nr;
             continue;
         }
-        let mut table = Vec::with_capacity(4 * nr);
+        // Two vec4 per row: (offset in `hist`, A's first key, A's length, B's first key),
+        // (B's length, 0, 0, 0).
+        let mut table = Vec::with_capacity(8 * nr);
         let mut off = 0u32;
-        for &(base, width) in &windows[row0..row0 + nr] {
-            table.extend([off, base, width, 0]);
-            off += width;
+        for w in &windows[row0..row0 + nr] {
+            table.extend([off, w[0], w[1], w[2], w[3], 0, 0, 0]);
+            off += w[1] + w[3];
         }
         let table = gpu.storage_init("metrics.windows", bytemuck::cast_slice(&table));
         let hist = gpu.storage("metrics.hist", (len * 4) as u64);
         dispatch(1, row0, nr, [&table, &no_partials, &hist]);
         let counts: Vec<u32> = bytemuck::pod_collect_to_vec(&gpu.read(&hist, (len * 4) as u64)?);
         let mut off = 0;
-        for (r, &(base, width)) in windows[row0..row0 + nr].iter().enumerate() {
+        for (r, w) in windows[row0..row0 + nr].iter().enumerate() {
             let sketch = &mut flat[row0 + r].hist;
             let mut counted = 0;
-            for (k, &c) in counts[off..off + width as usize].iter().enumerate() {
-                sketch.add(base + k as u32, u64::from(c));
+            for (k, &c) in counts[off..off + width(w)].iter().enumerate() {
+                let k = k as u32;
+                let key = if k < w[1] { w[0] + k } else { w[2] + (k - w[1]) };
+                sketch.add(key, u64::from(c));
                 counted += u64::from(c);
             }
             if counted != batch[row0 + r].count {
@@ -185,7 +205,7 @@ pub(crate) fn reduce<R: Real>(
                     batch[row0 + r].count
                 ))));
             }
-            off += width as usize;
+            off += width(w);
         }
         row0 += nr;
     }
@@ -228,7 +248,13 @@ mod tests {
                 $p,
                 [count, block, n_blocks, phase, n_rows, row0, pad1, pad2]
             );
-            check_layout!(METRICS, MomentsGpu<$r>, "MomentsGpu", $p, [count, mean, m2, min, max, sum_sq]);
+            check_layout!(
+                METRICS,
+                MomentsGpu<$r>,
+                "MomentsGpu",
+                $p,
+                [count, mean, m2, min, max, sum_sq, min_abs]
+            );
         };
     }
 

@@ -6,8 +6,8 @@
 use attmc_reference::bank::Bank;
 use attmc_reference::bank::{EstimatorSet, NAMES};
 use attmc_reference::constants::{
-    ARCSEC_PER_RAD, DEG_PER_RAD, EST_EKF_X, EST_KF_X, EST_MEKF_ON, EST_MEKF_Q, EST_MEKF_W, EST_SMO_Q,
-    EST_SMO_W, ESTIMATES_TRACE_WIDTH, MAX_HEADS, TR_CONTROL, TR_GYRO, TR_GYRO_BIAS, TR_GYRO_VALID,
+    ARCSEC_PER_RAD, DEG_PER_RAD, EST_ATT_VAR, EST_EKF_X, EST_KF_X, EST_MEKF_ON, EST_MEKF_Q, EST_MEKF_W,
+    EST_SMO_Q, EST_SMO_W, ESTIMATES_TRACE_WIDTH, MAX_HEADS, TR_CONTROL, TR_GYRO, TR_GYRO_BIAS, TR_GYRO_VALID,
     TR_HEAD_STRIDE, TR_HEAD0, TR_Q_BI, TR_W_BI, TRACE_WIDTH,
 };
 use attmc_reference::nalgebra::Vector3;
@@ -44,6 +44,22 @@ pub struct TraceStep {
     /// Each estimator's (q_BI, ω_BI) estimate, in `bank::NAMES` order (`None`: no estimate
     /// yet, the MEKF before its first star-tracker sample).
     pub estimates: [Option<(Quat, Vector3<f64>)>; 4],
+    /// The variance of each filter's attitude error about body x, y, z, rad² (`None`: the SMO,
+    /// which has no covariance, and the MEKF before its first estimate).
+    pub att_var: [Option<Vector3<f64>>; 4],
+}
+
+/// The attitude variances of a bank's filters per body axis (rad², `TraceStep::att_var`):
+/// the diagonal of T P Tᵀ of KF and EKF, of the MEKF's P.
+pub fn bank_att_var(b: &Bank) -> [Option<Vector3<f64>>; 4] {
+    let d7 = |c: attmc_reference::nalgebra::SMatrix<f64, 6, 6>| Vector3::new(c[(0, 0)], c[(1, 1)], c[(2, 2)]);
+    let p = &b.mekf.p;
+    [
+        Some(d7(b.kf.angle_rate_covariance())),
+        Some(d7(b.ekf.angle_rate_covariance())),
+        b.mekf.initialised.then(|| Vector3::new(p[(0, 0)], p[(1, 1)], p[(2, 2)])),
+        None,
+    ]
 }
 
 /// The full trace of one run.
@@ -105,6 +121,7 @@ impl TraceStep {
             gyro: v.meas.gyro,
             heads: v.meas.heads,
             estimates: std::array::from_fn(|e| q_hat[e].zip(rates[e])),
+            att_var: bank_att_var(b),
         }
     }
 
@@ -140,6 +157,12 @@ impl TraceStep {
             gyro: (tr[TR_GYRO_VALID as usize] != 0.0).then(|| v3(tr, TR_GYRO)),
             heads: std::array::from_fn(|h| (tr[head_at(h)] != 0.0).then(|| q4(tr, head_at(h) as u32 + 1))),
             estimates: std::array::from_fn(|k| q_hat[k].zip(rates[k])),
+            att_var: [
+                Some(v3(e, EST_ATT_VAR)),
+                Some(v3(e, EST_ATT_VAR + 3)),
+                mekf_on.then(|| v3(e, EST_ATT_VAR + 6)),
+                None,
+            ],
         }
     }
 
@@ -195,6 +218,11 @@ pub fn pipeline_record(b: &Bank, s: &TruthState, control_nm: &Vector3<f64>, meas
     put(&mut r, EST_MEKF_Q, &b.mekf.q.0);
     put(&mut r, EST_MEKF_W, b.mekf.w.as_slice());
     r[EST_MEKF_ON as usize] = f64::from(u8::from(b.mekf.initialised));
+    for (k, v) in bank_att_var(b).iter().take(3).enumerate() {
+        // The MEKF's P is written whether or not it has an estimate, as the shader writes it.
+        let v = v.unwrap_or_else(|| Vector3::new(b.mekf.p[(0, 0)], b.mekf.p[(1, 1)], b.mekf.p[(2, 2)]));
+        put(&mut r, EST_ATT_VAR + 3 * k as u32, v.as_slice());
+    }
     r.extend(truth_record(s, control_nm, meas));
     r
 }
@@ -218,6 +246,9 @@ pub fn header(n_heads: usize, set: EstimatorSet) -> Vec<String> {
     for e in set.names() {
         h.push(format!("{e}_att_err_arcsec"));
         h.extend(xyz.map(|a| format!("{e}_att_err_{a}_arcsec")));
+        if e != "smo" {
+            h.extend(xyz.map(|a| format!("{e}_att_sigma_{a}_arcsec")));
+        }
         h.push(format!("{e}_rate_err_deg_h"));
         h.extend((0..4).map(|i| format!("{e}_q_bi_{i}")));
         h.extend(xyz.map(|a| format!("{e}_w_bi_{a}_rad_s")));
@@ -252,15 +283,24 @@ pub fn row(run: u32, s: &TraceStep, n_heads: usize, precision: Precision, set: E
         }
     }
     for e in set.indices() {
+        let has_sigma = e != attmc_reference::bank::SMO;
         match s.estimates[e] {
             Some((q, w)) => {
                 r.push(f(s.att_err_arcsec(e).unwrap()));
                 r.extend(s.att_err_axes_arcsec(e).unwrap().iter().map(|v| f(*v)));
+                if has_sigma {
+                    // σ per axis; empty where the variance is negative (an indefinite P).
+                    let var = s.att_var[e].unwrap_or_else(|| Vector3::repeat(f64::NAN));
+                    r.extend(
+                        var.iter()
+                            .map(|v| if *v >= 0.0 { f(v.sqrt() * ARCSEC_PER_RAD) } else { String::new() }),
+                    );
+                }
                 r.push(f(s.rate_err_deg_h(e).unwrap()));
                 r.extend(q.canonical().0.iter().map(|v| f(*v)));
                 r.extend(w.iter().map(|v| f(*v)));
             }
-            None => blank(&mut r, 12),
+            None => blank(&mut r, if has_sigma { 15 } else { 12 }),
         }
     }
     r

@@ -23,6 +23,28 @@ fn filter7_w(f: ptr<function, Filter7Gpu>) -> vec3<real> {
     return vec3<real>((*f).x[4], (*f).x[5], (*f).x[6]);
 }
 
+/// The variance of the attitude error δθ = 2 Ξ(q̂)ᵀ δq about body x, y, z: the diagonal of
+/// T P Tᵀ's attitude block (ekf.rs `angle_rate_covariance`), for the pipeline trace. Row r of
+/// T on the quaternion is 2 (−v_r, row r of q0 I − [v×]); literal indices only (a run-time
+/// index into P would make llvmpipe keep the filter in memory, lane by lane).
+fn filter7_att_var(f: ptr<function, Filter7Gpu>) -> vec3<real> {
+    let q = filter7_q(f);
+    let t0 = 2.0 * vec4<real>(-q.y, q.x, q.w, -q.z);
+    let t1 = 2.0 * vec4<real>(-q.z, -q.w, q.x, q.y);
+    let t2 = 2.0 * vec4<real>(-q.w, q.z, -q.y, q.x);
+    let p0 = vec4<real>((*f).p[0u], (*f).p[1u], (*f).p[2u], (*f).p[3u]);
+    let p1 = vec4<real>((*f).p[7u], (*f).p[8u], (*f).p[9u], (*f).p[10u]);
+    let p2 = vec4<real>((*f).p[14u], (*f).p[15u], (*f).p[16u], (*f).p[17u]);
+    let p3 = vec4<real>((*f).p[21u], (*f).p[22u], (*f).p[23u], (*f).p[24u]);
+    let quad = array<vec4<real>, 4>(p0, p1, p2, p3);
+    return vec3<real>(filter7_form4(quad, t0), filter7_form4(quad, t1), filter7_form4(quad, t2));
+}
+
+/// tᵀ A t of a 4×4 A given by its rows.
+fn filter7_form4(a: array<vec4<real>, 4>, t: vec4<real>) -> real {
+    return dot(t, vec4<real>(dot(a[0], t), dot(a[1], t), dot(a[2], t), dot(a[3], t)));
+}
+
 fn filter7_renormalise(f: ptr<function, Filter7Gpu>) {
     let q = quat_normalize(filter7_q(f));
     (*f).x[0] = q.x;
