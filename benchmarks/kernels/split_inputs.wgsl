@@ -6,7 +6,7 @@
 #import smo
 #import mekf
 
-@group(0) @binding(0) var<uniform> u: TruthStepUniform;
+@group(0) @binding(0) var<storage, read> u: TruthStepUniform;
 @group(0) @binding(1) var<storage, read> params: array<TruthParamsGpu>;
 @group(0) @binding(2) var<storage, read> est_params: array<EstimatorParamsGpu>;
 /// The truth stage's trace of this dispatch's steps: TRACE_WIDTH reals per instance and step.

@@ -174,7 +174,7 @@ pub fn split<R: Real>(
             feedback: 0,
             pad: 0,
         };
-        let ub = gpu.uniform("split.u", bytemuck::bytes_of(&u));
+        let ub = gpu.constants("split.u", bytemuck::bytes_of(&u));
         let b = batch.buffers();
         let (pipe, entries): (&wgpu::ComputePipeline, Vec<(u32, &wgpu::Buffer)>) = match which {
             1 => (&truth, vec![(0, &ub), (1, b[0].1), (2, b[2].1), (3, rec)]),

@@ -39,7 +39,7 @@ struct MomentsGpu {
     min_abs: real,
 }
 
-@group(0) @binding(0) var<uniform> r: ReduceUniformGpu;
+@group(0) @binding(0) var<storage, read> r: ReduceUniformGpu;
 /// The `run` stage's metrics: [(sample · RUN_N_METRICS + metric) · count + instance].
 @group(0) @binding(1) var<storage, read> metrics: array<real>;
 /// Per instance, bit s set: the metric columns of summary slot s are left out (that estimator

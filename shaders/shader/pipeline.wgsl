@@ -2,7 +2,7 @@
 // side, n_steps steps per dispatch with every state in registers inside the loop (SPEC §2–§4).
 // Composed with the defines of the campaign (shaders/src/lib.rs): `kf`, `ekf`, `mekf`, `smo`
 // for the estimators run (an estimator left out is not in the kernel, nor its buffer in the
-// bind group); what the controller is fed is the uniform's `feedback`. In the steady window it folds
+// bind group); what the controller is fed is the constants' `feedback`. In the steady window it folds
 // each step into the run's accumulators (run_acc.wgsl); the logged-time metrics are the `run`
 // stage's. Twin of cpu-reference/src/bank.rs and the step loop of run.rs `simulate`.
 #import truth_step
@@ -26,7 +26,7 @@
 // reals; an estimator not run leaves its reals untouched), then the step's truth record
 // (truth_step.wgsl `truth_record`).
 
-@group(0) @binding(0) var<uniform> u: TruthStepUniform;
+@group(0) @binding(0) var<storage, read> u: TruthStepUniform;
 @group(0) @binding(1) var<storage, read> params: array<TruthParamsGpu>;
 @group(0) @binding(2) var<storage, read> est_params: array<EstimatorParamsGpu>;
 @group(0) @binding(3) var<storage, read_write> states: array<TruthStateGpu>;

@@ -13,7 +13,7 @@ struct RngFillParams {
     normals: u32,
 }
 
-@group(0) @binding(0) var<uniform> params: RngFillParams;
+@group(0) @binding(0) var<storage, read> params: RngFillParams;
 @group(0) @binding(1) var<storage, read_write> out_u32: array<vec4<u32>>;
 @group(0) @binding(2) var<storage, read_write> out_normals: array<vec4<real>>;
 

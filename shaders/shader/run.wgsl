@@ -43,7 +43,7 @@ struct LogUniformGpu {
 /// Structure of arrays: element k of instance i at work[k · count + i] (`wk`), so that the
 /// invocations of a workgroup read and write neighbouring addresses.
 
-@group(0) @binding(0) var<uniform> lu: LogUniformGpu;
+@group(0) @binding(0) var<storage, read> lu: LogUniformGpu;
 @group(0) @binding(1) var<storage, read> params: array<TruthParamsGpu>;
 @group(0) @binding(2) var<storage, read> states: array<TruthStateGpu>;
 #if kf|ekf
@@ -56,7 +56,7 @@ struct LogUniformGpu {
 @group(0) @binding(5) var<storage, read> mekfs: array<MekfGpu>;
 #endif
 @group(0) @binding(6) var<storage, read_write> accs: array<RunAccGpu>;
-@group(0) @binding(7) var<uniform> ru: RunUniformGpu;
+@group(0) @binding(7) var<storage, read> ru: RunUniformGpu;
 /// Metric m of instance i at logged sample s: [(s · RUN_N_METRICS + m) · count + i].
 @group(0) @binding(8) var<storage, read_write> metrics: array<real>;
 #if mekf

@@ -6,7 +6,7 @@
 // The trace holds one truth record (truth_step.wgsl `truth_record`, TRACE_WIDTH reals) per
 // instance and step.
 
-@group(0) @binding(0) var<uniform> u: TruthStepUniform;
+@group(0) @binding(0) var<storage, read> u: TruthStepUniform;
 @group(0) @binding(1) var<storage, read> params: array<TruthParamsGpu>;
 @group(0) @binding(2) var<storage, read_write> states: array<TruthStateGpu>;
 @group(0) @binding(3) var<storage, read_write> trace: array<real>;

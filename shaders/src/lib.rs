@@ -399,6 +399,27 @@ mod tests {
         assert!(literal > 10_000, "only {literal} literal accesses: is mekf_cov.wgsl in SHARED?");
     }
 
+    /// No stage reads a uniform buffer: lavapipe (Mesa 22.3) inlines uniform-buffer values into
+    /// a kernel and recompiles it whenever the uniform binding changes, i.e. at every dispatch
+    /// (attmc's constants change per dispatch); the constants are read-only storage buffers.
+    #[test]
+    fn no_stage_reads_a_uniform_buffer() {
+        let mut globals = 0;
+        for stage in STAGES {
+            let v = validate_with(stage, Precision::F32, FULL).expect("validates");
+            for (_, g) in v.module.global_variables.iter() {
+                assert!(
+                    g.space != naga::AddressSpace::Uniform,
+                    "{}: `{}` is a uniform buffer",
+                    stage.name,
+                    g.name.as_deref().unwrap_or("?")
+                );
+                globals += 1;
+            }
+        }
+        assert!(globals > STAGES.len(), "only {globals} globals: are the stages composed?");
+    }
+
     /// Defines of the estimator variants the tests compose beside the full pipeline: each
     /// estimator alone, and a pair.
     pub fn variants() -> Vec<Vec<&'static str>> {

@@ -61,7 +61,7 @@ fn main() -> anyhow::Result<()> {
     let bytes: &[u8] = if f64_data { bytemuck::cast_slice(&wide) } else { bytemuck::cast_slice(&init) };
     let buf = gpu.storage_init("probe.p", bytes);
     let dispatch = |reps: u32| {
-        let u = gpu.uniform("probe.u", bytemuck::cast_slice(&[n, reps, 0u32, 0u32]));
+        let u = gpu.constants("probe.u", bytemuck::cast_slice(&[n, reps, 0u32, 0u32]));
         let bind = gpu.bind(&pipe, &[(0, &u), (1, &buf)]);
         gpu.dispatch_1d_wg(&pipe, &bind, n, wg);
     };

@@ -200,13 +200,13 @@ fn run_batch<R: Real>(
     let variant = Variant::of(set);
     let gb = PipelineBatch::<R>::for_variant(gpu, &params, 1, variant);
     let metrics = gpu.storage("run.metrics", (n_log * N_METRICS * n * std::mem::size_of::<R>()) as u64);
-    let ru = gpu.uniform("run.settings", bytemuck::bytes_of(&RunUniformGpu::<R>::new(set)));
+    let ru = gpu.constants("run.settings", bytemuck::bytes_of(&RunUniformGpu::<R>::new(set)));
     // The MEKF's NEES workspace, only where the MEKF is run.
     let has_mekf = variant.estimators.has(attmc_reference::bank::MEKF);
     let work =
         has_mekf.then(|| gpu.storage("run.work", (n * RUN_WORK_REALS * std::mem::size_of::<R>()) as u64));
     // The pipeline chunks and run stages recorded into one encoder, submitted every
-    // QUEUE_DISPATCHES dispatches (bounded memory for their uniforms and bind groups).
+    // QUEUE_DISPATCHES dispatches (bounded memory for their constants and bind groups).
     let mut q = KernelQueue::new(gpu);
     let mut step0 = 0;
     while step0 < set.steps {
@@ -223,7 +223,7 @@ fn run_batch<R: Real>(
                 slot: step0 / period - 1,
                 in_window: u32::from(step0 >= window_start),
             };
-            let lu = gpu.uniform("run.uniform", bytemuck::bytes_of(&lu));
+            let lu = gpu.constants("run.uniform", bytemuck::bytes_of(&lu));
             use bindings::run as b;
             let mut entries = vec![(b::lu, &lu)];
             entries.extend(gb.run_stage_buffers());

@@ -305,7 +305,7 @@ impl GpuContext {
         // SAFETY: the one check left out is wgpu's loop bounding (a counter in every loop that
         // breaks it after 2⁶⁴ iterations, so that an untrusted shader cannot hang the device).
         // Every loop of attmc's stages ends after a bounded count: counted loops up to a
-        // uniform's step count, a constant or an instance count, the metrics stage's binary
+        // dispatch's step count, a constant or an instance count, the metrics stage's binary
         // search over the histogram edges, mathfn's halving exponent; buffer bounds checks
         // stay on. Without the counters
         // lavapipe builds the four-estimator f32 pipeline in 12.2 s instead of 16.4 s.
@@ -344,12 +344,16 @@ impl GpuContext {
         })
     }
 
-    /// A uniform buffer holding `data`.
-    pub fn uniform(&self, label: &str, data: &[u8]) -> wgpu::Buffer {
+    /// A read-only storage buffer holding a dispatch's constants (`var<storage, read>` in the
+    /// shaders, never `var<uniform>`): lavapipe (Mesa 22.3) inlines the values of uniform
+    /// buffers into the kernel and re-optimises and recompiles it at every dispatch whose uniform
+    /// binding changed, which would cost a campaign's `run` stage 9 ms (SMO alone) to 60 ms (with
+    /// the MEKF) per dispatch.
+    pub fn constants(&self, label: &str, data: &[u8]) -> wgpu::Buffer {
         self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some(label),
             contents: data,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
         })
     }
 

@@ -1,4 +1,4 @@
-//! How a stepping stage (truth or pipeline) is dispatched: the per-dispatch uniform, chunks of
+//! How a stepping stage (truth or pipeline) is dispatched: the per-dispatch constants, chunks of
 //! steps, and the trace read back between dispatches. Results never depend on the chunk length
 //! or the workgroup size.
 
@@ -100,7 +100,7 @@ pub(crate) fn dispatch_chunk(
         pad: 0,
     };
     let gpu = q.gpu();
-    let ubuf = gpu.uniform("step.uniform", bytemuck::bytes_of(&u));
+    let ubuf = gpu.constants("step.uniform", bytemuck::bytes_of(&u));
     let mut entries = vec![(UNIFORM, &ubuf)];
     entries.extend_from_slice(buffers);
     let bind = gpu.bind(pipeline, &entries);

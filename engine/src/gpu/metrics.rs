@@ -93,7 +93,7 @@ pub(crate) fn reduce<R: Real>(
             row0: row0 as u32,
             ..Default::default()
         };
-        let ubuf = gpu.uniform("metrics.uniform", bytemuck::bytes_of(&u));
+        let ubuf = gpu.constants("metrics.uniform", bytemuck::bytes_of(&u));
         use bindings::metrics as b;
         let bind = gpu.bind(
             pipeline,

@@ -324,7 +324,7 @@ impl<R: Real> PipelineBatch<R> {
     }
 
     /// Every per-instance buffer of the batch's variant at its `pipeline` stage binding (all
-    /// but the uniform and the trace), also for kernels that share them (the benchmarks' split
+    /// but the constants and the trace), also for kernels that share them (the benchmarks' split
     /// kernels).
     pub fn buffers(&self) -> Vec<(u32, &wgpu::Buffer)> {
         use bindings::pipeline as b;

@@ -41,7 +41,7 @@ pub fn rng_fill(
 ) -> Result<RngFillOutput, GpuError> {
     let pipeline = gpu.pipeline(&RNG_FILL, precision)?;
     let n = u64::from(p.count);
-    let uniform = gpu.uniform("rng_fill.params", bytemuck::bytes_of(p));
+    let uniform = gpu.constants("rng_fill.params", bytemuck::bytes_of(p));
     let out_u32 = gpu.storage("rng_fill.out_u32", n * 16);
     let normal_bytes = if p.normals != 0 { n * 4 * precision.size() as u64 } else { 16 };
     let out_normals = gpu.storage("rng_fill.out_normals", normal_bytes);

@@ -1,4 +1,4 @@
-//! Host twins of the run accumulators and the `run` stage's uniforms
+//! Host twins of the run accumulators and the `run` stage's constants
 //! (`shaders/shader/shared/run_acc.wgsl`, `run.wgsl`): the reference's `RunAcc` as the GPU
 //! keeps it, flags and counts as reals.
 
