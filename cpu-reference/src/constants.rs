@@ -213,8 +213,13 @@ shared_constants! {
     /// Estimates: the variance of the attitude error about body x, y, z (rad²) of the KF,
     /// the EKF and the MEKF in turn (3 each; run.rs `metrics_at`'s σ before the square root).
     u32 EST_ATT_VAR = EST_MEKF_ON + 1;
+    /// Estimates: the MEKF's calibration states, gyro bias (rad/s, 3), scale factors (3) and
+    /// the calibrated heads' misalignments (rad, 3 each; mekf.rs state order).
+    u32 EST_MEKF_CAL = EST_ATT_VAR + 9;
+    /// Estimates: the diagonal of the MEKF's P at those states' rows (3..3 + 3·(2 + heads)).
+    u32 EST_MEKF_CAL_VAR = EST_MEKF_CAL + 3 * (2 + MEKF_CAL_HEADS);
     /// Reals per step of the estimates at the head of a pipeline trace record.
-    u32 ESTIMATES_TRACE_WIDTH = EST_ATT_VAR + 9;
+    u32 ESTIMATES_TRACE_WIDTH = EST_MEKF_CAL_VAR + 3 * (2 + MEKF_CAL_HEADS);
     /// Reals per instance-step in the pipeline stage's trace: the estimates, then the truth
     /// record of the same step.
     u32 PIPELINE_TRACE_WIDTH = ESTIMATES_TRACE_WIDTH + TRACE_WIDTH;

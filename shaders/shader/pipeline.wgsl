@@ -190,6 +190,27 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             trace[base + EST_ATT_VAR + 6u] = mk.p[0u];
             trace[base + EST_ATT_VAR + 7u] = mk.p[28u];
             trace[base + EST_ATT_VAR + 8u] = mk.p[56u];
+            // The calibration states and their variances (trace.rs `pipeline_record`): P's
+            // diagonal at rows 3..15 (two calibrated heads), literal indices as above.
+            for (var r = 0u; r < 3u; r = r + 1u) {
+                trace[base + EST_MEKF_CAL + r] = mk.bias[r];
+                trace[base + EST_MEKF_CAL + 3u + r] = mk.scale[r];
+            }
+            for (var r = 0u; r < 3u * MEKF_CAL_HEADS; r = r + 1u) {
+                trace[base + EST_MEKF_CAL + 6u + r] = mk.mis[r];
+            }
+            trace[base + EST_MEKF_CAL_VAR + 0u] = mk.p[84u];
+            trace[base + EST_MEKF_CAL_VAR + 1u] = mk.p[112u];
+            trace[base + EST_MEKF_CAL_VAR + 2u] = mk.p[140u];
+            trace[base + EST_MEKF_CAL_VAR + 3u] = mk.p[168u];
+            trace[base + EST_MEKF_CAL_VAR + 4u] = mk.p[196u];
+            trace[base + EST_MEKF_CAL_VAR + 5u] = mk.p[224u];
+            trace[base + EST_MEKF_CAL_VAR + 6u] = mk.p[252u];
+            trace[base + EST_MEKF_CAL_VAR + 7u] = mk.p[280u];
+            trace[base + EST_MEKF_CAL_VAR + 8u] = mk.p[308u];
+            trace[base + EST_MEKF_CAL_VAR + 9u] = mk.p[336u];
+            trace[base + EST_MEKF_CAL_VAR + 10u] = mk.p[364u];
+            trace[base + EST_MEKF_CAL_VAR + 11u] = mk.p[392u];
 #endif
             let rec = truth_record(c, inp);
             for (var r = 0u; r < TRACE_WIDTH; r = r + 1u) {

@@ -105,6 +105,23 @@ fn run_writes_stats_runs_and_timeseries() {
     let alone: Vec<csv::StringRecord> =
         csv::Reader::from_path(out1.join("timeseries.csv")).unwrap().records().map(Result::unwrap).collect();
     assert_eq!(alone, rows[..200].to_vec());
+    // The trace's MEKF calibration columns are stats.csv's at the logged times (a one-run
+    // campaign's stats are its values; both f64 on the CPU): errors and σ per axis.
+    let mut checked = 0;
+    for r in csv::Reader::from_path(out1.join("stats.csv")).unwrap().records().map(Result::unwrap) {
+        let metric = &r[2];
+        let cal = attmc_reference::run::CAL_METRICS.iter().flatten().any(|m| *m == metric);
+        if &r[1] != "mekf" || !cal || r[5].is_empty() {
+            continue;
+        }
+        let step = (r[0].parse::<f64>().unwrap() * 10.0).round() as usize;
+        let traced = &alone[step - 1][col(&format!("mekf_{metric}"))];
+        assert_eq!(traced.parse::<f64>().unwrap(), r[5].parse::<f64>().unwrap(), "t {} {metric}", &r[0]);
+        checked += 1;
+    }
+    // 24 columns (bias, scale, two heads; error and σ) at each of the 20 logged times but the
+    // first (the MEKF's first estimate comes with the first star-tracker sample at 1 s).
+    assert!(checked >= 19 * 24, "{checked} calibration values compared");
     // --trace-every 10: the rows of every 10th step (one a second), the same values.
     let tenth = dir.path().join("tenth");
     let t = tenth.to_str().unwrap();

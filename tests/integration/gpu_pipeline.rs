@@ -67,13 +67,16 @@ fn worst(gpu: &[f64], reference: &[f64]) -> [f64; 8] {
 }
 
 /// Largest relative difference of the KF's, EKF's and MEKF's attitude variances per axis
-/// (`EST_ATT_VAR`), over the larger of the two.
-fn worst_var(gpu: &[f64], reference: &[f64]) -> [f64; 3] {
-    let at = attmc_reference::constants::EST_ATT_VAR as usize;
-    let mut out = [0.0f64; 3];
+/// (`EST_ATT_VAR`), then of the MEKF's calibration variances (`EST_MEKF_CAL_VAR`), over the
+/// larger of the two.
+fn worst_var(gpu: &[f64], reference: &[f64]) -> [f64; 4] {
+    use attmc_reference::constants::{EST_ATT_VAR, EST_MEKF_CAL_VAR, ESTIMATES_TRACE_WIDTH};
+    let (at, cal) = (EST_ATT_VAR as usize, EST_MEKF_CAL_VAR as usize);
+    let ranges = [at..at + 3, at + 3..at + 6, at + 6..at + 9, cal..ESTIMATES_TRACE_WIDTH as usize];
+    let mut out = [0.0f64; 4];
     for (g, r) in gpu.chunks(PIPELINE_TRACE_WIDTH).zip(reference.chunks(PIPELINE_TRACE_WIDTH)) {
-        for (k, o) in out.iter_mut().enumerate() {
-            for c in at + 3 * k..at + 3 * k + 3 {
+        for (o, range) in out.iter_mut().zip(ranges.clone()) {
+            for c in range {
                 if g[c] != r[c] {
                     *o = o.max((g[c] - r[c]).abs() / g[c].abs().max(r[c].abs()));
                 }
@@ -81,6 +84,25 @@ fn worst_var(gpu: &[f64], reference: &[f64]) -> [f64; 3] {
         }
     }
     out
+}
+
+/// Largest |gpu − ref| of the MEKF's calibration estimates (`EST_MEKF_CAL`: bias, scale
+/// factors, misalignments), each group over its largest reference magnitude in the run.
+fn worst_cal(gpu: &[f64], reference: &[f64]) -> [f64; 3] {
+    use attmc_reference::constants::EST_MEKF_CAL;
+    let at = EST_MEKF_CAL as usize;
+    let groups = [at..at + 3, at + 3..at + 6, at + 6..at + 12];
+    let mut diff = [0.0f64; 3];
+    let mut size = [0.0f64; 3];
+    for (g, r) in gpu.chunks(PIPELINE_TRACE_WIDTH).zip(reference.chunks(PIPELINE_TRACE_WIDTH)) {
+        for (k, range) in groups.iter().enumerate() {
+            for c in range.clone() {
+                diff[k] = diff[k].max((g[c] - r[c]).abs());
+                size[k] = size[k].max(r[c].abs());
+            }
+        }
+    }
+    std::array::from_fn(|k| diff[k] / size[k])
 }
 
 /// f64: the estimators repeat the reference's arithmetic with small-matrix inverses written
@@ -104,6 +126,18 @@ pub(crate) const F64_VAR_REL: f64 = 1e-12;
 /// f32 attitude variances, relative: measured ≤ 2.8e-4 (the MEKF's in case 1; KF and EKF
 /// ≤ 1.6e-5); bound about 3× that.
 pub(crate) const F32_VAR_REL: f64 = 1e-3;
+/// f64 MEKF calibration variances (`EST_MEKF_CAL_VAR`), relative: measured on lavapipe over 60 s
+/// ≤ 4.5e-13 (case 1); 2e-12 (4.4×) for fused multiply-adds, as for the attitude's.
+pub(crate) const F64_CAL_VAR_REL: f64 = 2e-12;
+/// f32 MEKF calibration variances, relative: measured ≤ 6.9e-4 (case 2, 6.6e-4 case 1); about 3×.
+pub(crate) const F32_CAL_VAR_REL: f64 = 2e-3;
+/// f64 MEKF calibration estimates (bias, scale factors, misalignments), each group relative to
+/// its largest magnitude: measured on lavapipe over 60 s ≤ 6.3e-12 (case 1's scale factors);
+/// 3e-11 (4.8×) for fused multiply-adds.
+pub(crate) const F64_CAL_REL: f64 = 3e-11;
+/// f32 MEKF calibration estimates, likewise: measured ≤ 2.2e-3 (bias, case 2; scale, case 1);
+/// about 3×.
+pub(crate) const F32_CAL_REL: f64 = 7e-3;
 
 /// `tol` on the quaternion components, `tol_rate` on the rates (rad/s).
 fn check(preset: &str, tol: f64, tol_rate: f64, f64_path: bool) {
@@ -134,9 +168,21 @@ fn check(preset: &str, tol: f64, tol_rate: f64, f64_path: bool) {
     );
     assert!(w.iter().enumerate().all(|(k, x)| *x < if k % 2 == 0 { tol } else { tol_rate }), "{w:?}");
     let v = worst_var(&g.trace, &r);
-    eprintln!("{preset}: attitude variance rel kf {:.1e} ekf {:.1e} mekf {:.1e}", v[0], v[1], v[2]);
+    eprintln!(
+        "{preset}: variance rel: attitude kf {:.1e} ekf {:.1e} mekf {:.1e}, mekf calibration {:.1e}",
+        v[0], v[1], v[2], v[3]
+    );
     let tol_var = if f64_path { F64_VAR_REL } else { F32_VAR_REL };
-    assert!(v.iter().all(|x| *x < tol_var), "attitude variances {v:?} (tolerance {tol_var:e})");
+    assert!(v[..3].iter().all(|x| *x < tol_var), "attitude variances {v:?} (tolerance {tol_var:e})");
+    let tol_cal_var = if f64_path { F64_CAL_VAR_REL } else { F32_CAL_VAR_REL };
+    assert!(v[3] < tol_cal_var, "calibration variances {v:?} (tolerance {tol_cal_var:e})");
+    let c = worst_cal(&g.trace, &r);
+    eprintln!(
+        "{preset}: mekf calibration rel: bias {:.1e} scale {:.1e} misalignment {:.1e}",
+        c[0], c[1], c[2]
+    );
+    let tol_cal = if f64_path { F64_CAL_REL } else { F32_CAL_REL };
+    assert!(c.iter().all(|x| *x < tol_cal), "calibration estimates {c:?} (tolerance {tol_cal:e})");
 }
 
 #[test]

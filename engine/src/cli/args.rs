@@ -85,7 +85,7 @@ pub(super) struct RunArgs {
     pub(super) precision: Option<PrecisionArg>,
     /// Runs whose full per-step traces (truth, sensor outputs, control, every estimator's
     /// estimate) are written to timeseries.csv, computed on the backend the campaign runs on
-    /// (comma-separated indices, e.g. 0,3; a trace of an hour at 10 Hz is 54 MB a run)
+    /// (comma-separated indices, e.g. 0,3; a trace of an hour at 10 Hz is 88 MB a run)
     /// [default: none; on --resume, the checkpoint's].
     #[arg(long)]
     pub(super) trace_runs: Option<String>,

@@ -6,14 +6,17 @@
 use attmc_reference::bank::Bank;
 use attmc_reference::bank::{EstimatorSet, NAMES};
 use attmc_reference::constants::{
-    ARCSEC_PER_RAD, DEG_PER_RAD, EST_ATT_VAR, EST_EKF_X, EST_KF_X, EST_MEKF_ON, EST_MEKF_Q, EST_MEKF_W,
-    EST_SMO_Q, EST_SMO_W, ESTIMATES_TRACE_WIDTH, MAX_HEADS, TR_CONTROL, TR_GYRO, TR_GYRO_BIAS, TR_GYRO_VALID,
-    TR_HEAD_STRIDE, TR_HEAD0, TR_Q_BI, TR_W_BI, TRACE_WIDTH,
+    ARCSEC_PER_RAD, DEG_PER_RAD, EST_ATT_VAR, EST_EKF_X, EST_KF_X, EST_MEKF_CAL, EST_MEKF_CAL_VAR,
+    EST_MEKF_ON, EST_MEKF_Q, EST_MEKF_W, EST_SMO_Q, EST_SMO_W, ESTIMATES_TRACE_WIDTH, MAX_HEADS, TR_CONTROL,
+    TR_GYRO, TR_GYRO_BIAS, TR_GYRO_VALID, TR_HEAD_STRIDE, TR_HEAD0, TR_Q_BI, TR_W_BI, TRACE_WIDTH,
 };
+use attmc_reference::mekf::CALIBRATED_HEADS;
 use attmc_reference::nalgebra::Vector3;
 use attmc_reference::params::InstanceParams;
 use attmc_reference::quaternion::Quat;
-use attmc_reference::run::{StepView, estimates_bi};
+use attmc_reference::run::{
+    CAL_BIAS, CAL_METRICS, CAL_MIS0, CAL_SCALE, StepView, estimates_bi, true_misalignment,
+};
 use attmc_reference::truth::{self, Measurements, TruthState};
 use attmc_shaders::Precision;
 
@@ -47,6 +50,68 @@ pub struct TraceStep {
     /// The variance of each filter's attitude error about body x, y, z, rad² (`None`: the SMO,
     /// which has no covariance, and the MEKF before its first estimate).
     pub att_var: [Option<Vector3<f64>>; 4],
+    /// The MEKF's calibration errors with their variances (`None` before its first estimate).
+    pub mekf_cal: Option<MekfCal>,
+}
+
+/// Groups of the MEKF's calibration states: gyro bias, scale factors, each calibrated head's
+/// misalignment (run.rs `CAL_METRICS`, `CAL_*`).
+pub const CAL_GROUPS: usize = 2 + CALIBRATED_HEADS;
+
+/// The MEKF's calibration at one step, per group (run.rs `CAL_BIAS`, `CAL_SCALE`,
+/// `CAL_MIS0 + h`) and axis: estimate − truth (rad/s, 1, rad; the misalignment against run.rs
+/// `true_misalignment`, NaN for a head the scenario does not have) and the variance from the
+/// diagonal of P, the values of stats.csv's `bias_err_x_deg_h` … `mis2_sigma_z_arcsec`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MekfCal {
+    /// Estimate − truth per group.
+    pub err: [Vector3<f64>; CAL_GROUPS],
+    /// P's diagonal at the group's rows.
+    pub var: [Vector3<f64>; CAL_GROUPS],
+}
+
+impl MekfCal {
+    /// From the estimates (bias, scale, misalignments: `3 · CAL_GROUPS` reals in mekf.rs state
+    /// order), the variances at the same rows, and the truth.
+    fn new(p: &InstanceParams, gyro_bias: &Vector3<f64>, est: &[f64], var: &[f64]) -> Self {
+        let truth = |g: usize| match g {
+            CAL_BIAS => *gyro_bias,
+            CAL_SCALE => p.gyro.scale_factor,
+            _ if g - CAL_MIS0 < p.star_tracker.n_heads as usize => true_misalignment(p, g - CAL_MIS0),
+            _ => Vector3::repeat(f64::NAN),
+        };
+        Self {
+            err: std::array::from_fn(|g| v3(est, 3 * g as u32) - truth(g)),
+            var: std::array::from_fn(|g| v3(var, 3 * g as u32)),
+        }
+    }
+
+    /// Of a bank whose MEKF has an estimate.
+    fn of_bank(p: &InstanceParams, gyro_bias: &Vector3<f64>, b: &Bank) -> Option<Self> {
+        b.mekf.initialised.then(|| {
+            let (est, var) = mekf_cal_reals(b);
+            Self::new(p, gyro_bias, &est, &var)
+        })
+    }
+
+    /// Scale of group `g` to the units of its stats.csv columns (°/h, ppm, arcsec).
+    pub fn unit(g: usize) -> f64 {
+        match g {
+            CAL_BIAS => DEG_PER_RAD * 3600.0,
+            CAL_SCALE => 1e6,
+            _ => ARCSEC_PER_RAD,
+        }
+    }
+}
+
+/// The MEKF's calibration states and P's diagonal at their rows, as the trace stores them
+/// (`EST_MEKF_CAL`, `EST_MEKF_CAL_VAR`).
+fn mekf_cal_reals(b: &Bank) -> (Vec<f64>, Vec<f64>) {
+    let k = &b.mekf;
+    let mut est: Vec<f64> = k.bias.iter().chain(k.scale.iter()).copied().collect();
+    est.extend(k.mis.iter().flat_map(|m| m.iter().copied()));
+    let var = (3..3 + 3 * CAL_GROUPS).map(|r| k.p[(r, r)]).collect();
+    (est, var)
 }
 
 /// The attitude variances of a bank's filters per body axis (rad², `TraceStep::att_var`):
@@ -122,6 +187,7 @@ impl TraceStep {
             heads: v.meas.heads,
             estimates: std::array::from_fn(|e| q_hat[e].zip(rates[e])),
             att_var: bank_att_var(b),
+            mekf_cal: MekfCal::of_bank(p, &s.gyro_bias, b),
         }
     }
 
@@ -163,6 +229,10 @@ impl TraceStep {
                 mekf_on.then(|| v3(e, EST_ATT_VAR + 6)),
                 None,
             ],
+            mekf_cal: mekf_on.then(|| {
+                let (a, b) = (EST_MEKF_CAL as usize, EST_MEKF_CAL_VAR as usize);
+                MekfCal::new(p, &s.gyro_bias, &e[a..a + 3 * CAL_GROUPS], &e[b..b + 3 * CAL_GROUPS])
+            }),
         }
     }
 
@@ -223,6 +293,9 @@ pub fn pipeline_record(b: &Bank, s: &TruthState, control_nm: &Vector3<f64>, meas
         let v = v.unwrap_or_else(|| Vector3::new(b.mekf.p[(0, 0)], b.mekf.p[(1, 1)], b.mekf.p[(2, 2)]));
         put(&mut r, EST_ATT_VAR + 3 * k as u32, v.as_slice());
     }
+    let (est, var) = mekf_cal_reals(b);
+    put(&mut r, EST_MEKF_CAL, &est);
+    put(&mut r, EST_MEKF_CAL_VAR, &var);
     r.extend(truth_record(s, control_nm, meas));
     r
 }
@@ -252,6 +325,10 @@ pub fn header(n_heads: usize, set: EstimatorSet) -> Vec<String> {
         h.push(format!("{e}_rate_err_deg_h"));
         h.extend((0..4).map(|i| format!("{e}_q_bi_{i}")));
         h.extend(xyz.map(|a| format!("{e}_w_bi_{a}_rad_s")));
+        if e == "mekf" {
+            // stats.csv's calibration columns: per group, the error and the 1σ per axis.
+            h.extend(CAL_METRICS.iter().flatten().map(|m| format!("mekf_{m}")));
+        }
     }
     h
 }
@@ -299,8 +376,30 @@ pub fn row(run: u32, s: &TraceStep, n_heads: usize, precision: Precision, set: E
                 r.push(f(s.rate_err_deg_h(e).unwrap()));
                 r.extend(q.canonical().0.iter().map(|v| f(*v)));
                 r.extend(w.iter().map(|v| f(*v)));
+                if e == attmc_reference::bank::MEKF {
+                    match &s.mekf_cal {
+                        Some(c) => {
+                            // Empty where undefined: a head the scenario lacks, a negative variance.
+                            let g = |v: f64| if v.is_nan() { String::new() } else { f(v) };
+                            for k in 0..CAL_GROUPS {
+                                let u = MekfCal::unit(k);
+                                r.extend(c.err[k].iter().map(|v| g(v * u)));
+                                r.extend(
+                                    c.var[k]
+                                        .iter()
+                                        .map(|v| if *v >= 0.0 { f(v.sqrt() * u) } else { String::new() }),
+                                );
+                            }
+                        }
+                        None => blank(&mut r, 6 * CAL_GROUPS),
+                    }
+                }
             }
-            None => blank(&mut r, if has_sigma { 15 } else { 12 }),
+            None => blank(
+                &mut r,
+                if has_sigma { 15 } else { 12 }
+                    + if e == attmc_reference::bank::MEKF { 6 * CAL_GROUPS } else { 0 },
+            ),
         }
     }
     r
