@@ -15,8 +15,8 @@ pub use state::{
     read_state, write_state,
 };
 pub use stats::{
-    CampaignError, EnsembleStats, Instance, RunRecord, instances, log_times, request_stop, settings,
-    stop_requested,
+    CampaignError, EnsembleStats, Instance, RunRecord, clear_stop, instances, log_times, request_stop,
+    settings, stop_requested,
 };
 
 use crate::backend::{self, Engine};
