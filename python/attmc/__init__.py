@@ -173,7 +173,8 @@ class Result:
 
     def __repr__(self) -> str:
         m = self.manifest
-        return f"<attmc.Result {m.get('scenario_name', '?')}: {len(self.runs)} runs on {self._backend} ({self._precision})>"
+        how = "the f64 reference" if self._backend == "cpu" else f"the GPU ({m.get('precision', '?')})"
+        return f"<attmc.Result {m.get('scenario_name', '?')}: {len(self.runs)} runs on {how}>"
 
 
 class SweepResult:

@@ -49,7 +49,7 @@ fn load(scenario: &str, json: bool) -> Result<Scenario, Fail> {
         .map_err(|e| input(format!("the scenario cannot be written as TOML: {e}")))?;
     let text =
         toml::to_string(&t).map_err(|e| input(format!("the scenario cannot be written as TOML: {e}")))?;
-    Scenario::from_toml_str(&text, "the scenario dict").map_err(input)
+    Scenario::from_toml_str(&text, "(from a dict)").map_err(input)
 }
 
 /// The scenario with `duration_s`, then `set` in order, then `estimators` applied (the order
