@@ -92,6 +92,21 @@ fn precision_of(name: &str) -> Result<Precision, Fail> {
     }
 }
 
+/// Resolve `backend` for `work` (`auto` decides as `attmc run` does) and hand `f` the engine
+/// and the backend it resolved to.
+fn with_engine<T>(
+    backend: Backend,
+    precision: Precision,
+    work: &attmc::backend::Workload,
+    f: impl FnOnce(&dyn attmc::Engine, Backend) -> Result<T, Fail>,
+) -> Result<T, Fail> {
+    let resolved = backend.resolve(work).map_err(other)?;
+    let engine =
+        attmc::backend::engine(resolved.backend, precision, Default::default(), resolved.gpu.as_ref())
+            .map_err(other)?;
+    f(engine.as_ref(), resolved.backend)
+}
+
 /// The `--set` overrides and `--estimators` as manifest.json records them.
 fn overrides(set: &[String], estimators: Option<&str>) -> Vec<String> {
     let mut v = set.to_vec();
@@ -219,49 +234,46 @@ fn run<'py>(
     let s = prepare(scenario, json, duration_s, &set, estimators.as_deref())?;
     let backend = backend_of(backend)?;
     let precision = precision_of(precision)?;
+    let work = attmc::backend::Workload::of(&s, u64::from(runs), precision);
     let out = in_worker(py, progress, u64::from(runs), |done| {
-        let work = attmc::backend::Workload::of(&s, u64::from(runs), precision);
-        let resolved = backend.resolve(&work).map_err(other)?;
-        let mut campaign = Campaign::new(s.clone(), runs);
-        campaign.seed = seed;
-        campaign.precision = precision;
-        campaign.backend = resolved.backend;
-        let block = default_block_runs(resolved.backend, s.timing().steps);
-        let mut job = Job::new(campaign, runs, Shard::WHOLE, block, out_dir.clone());
-        job.overrides = overrides(&set, estimators.as_deref());
-        job.trace_runs = Some(Vec::new());
-        let c = &job.campaign;
-        let engine =
-            attmc::backend::engine(resolved.backend, c.precision, c.gpu_options, resolved.gpu.as_ref())
-                .map_err(other)?;
-        let fin =
-            job.run(engine.as_ref(), None, |d| done.store(u64::from(d), Ordering::Relaxed)).map_err(other)?;
-        write_campaign_dir(&CampaignDir {
-            kind: "run",
-            dir: &out_dir,
-            scenario: &s,
-            state: &fin.state,
-            stats: &fin.stats,
-            runs_files: std::slice::from_ref(&fin.runs_file),
-            n_runs: fin.n_runs,
-            headline: &fin.headline,
-            traced: &[],
-            trace_every: 1,
-            trace: &|r| Ok(engine.trace(&s, seed, r)?),
-            formats: Default::default(),
-        })
-        .map_err(other)?;
-        let set_e = s.estimator_set();
-        let draw_paths = s.dispersed_paths();
-        let records = tables::read_runs(&out_dir.join("runs.csv"), &draw_paths, set_e).map_err(other)?;
-        Ok(RunOut {
-            stats_header: tables::stats_header(fin.stats.runs).iter().map(|h| h.to_string()).collect(),
-            stats_rows: tables::stats_rows(&fin.stats, set_e),
-            runs_header: tables::runs_header(&draw_paths, set_e),
-            runs_rows: records.iter().map(|r| r.to_row(&draw_paths, set_e)).collect(),
-            backend: if resolved.backend == Backend::Gpu { "gpu" } else { "cpu" }.to_string(),
-            precision: precision.to_string(),
-            scenario_toml: s.to_toml(),
+        with_engine(backend, precision, &work, |engine, resolved| {
+            let mut campaign = Campaign::new(s.clone(), runs);
+            campaign.seed = seed;
+            campaign.precision = precision;
+            campaign.backend = resolved;
+            let block = default_block_runs(resolved, s.timing().steps);
+            let mut job = Job::new(campaign, runs, Shard::WHOLE, block, out_dir.clone());
+            job.overrides = overrides(&set, estimators.as_deref());
+            job.trace_runs = Some(Vec::new());
+            let fin =
+                job.run(engine, None, |d| done.store(u64::from(d), Ordering::Relaxed)).map_err(other)?;
+            write_campaign_dir(&CampaignDir {
+                kind: "run",
+                dir: &out_dir,
+                scenario: &s,
+                state: &fin.state,
+                stats: &fin.stats,
+                runs_files: std::slice::from_ref(&fin.runs_file),
+                n_runs: fin.n_runs,
+                headline: &fin.headline,
+                traced: &[],
+                trace_every: 1,
+                trace: &|r| Ok(engine.trace(&s, seed, r)?),
+                formats: Default::default(),
+            })
+            .map_err(other)?;
+            let set_e = s.estimator_set();
+            let draw_paths = s.dispersed_paths();
+            let records = tables::read_runs(&out_dir.join("runs.csv"), &draw_paths, set_e).map_err(other)?;
+            Ok(RunOut {
+                stats_header: tables::stats_header(fin.stats.runs).iter().map(|h| h.to_string()).collect(),
+                stats_rows: tables::stats_rows(&fin.stats, set_e),
+                runs_header: tables::runs_header(&draw_paths, set_e),
+                runs_rows: records.iter().map(|r| r.to_row(&draw_paths, set_e)).collect(),
+                backend: if resolved == Backend::Gpu { "gpu" } else { "cpu" }.to_string(),
+                precision: precision.to_string(),
+                scenario_toml: s.to_toml(),
+            })
         })
     })?;
     let d = PyDict::new(py);
@@ -291,18 +303,16 @@ fn run_trace<'py>(
     let s = Scenario::from_toml_str(scenario_toml, "the campaign's scenario").map_err(input)?;
     let backend = backend_of(backend)?;
     let precision = precision_of(precision)?;
+    let work = attmc::backend::Workload::of(&s, 1, precision);
     let (header, rows) = in_worker(py, false, 1, |_| {
-        let work = attmc::backend::Workload::of(&s, 1, precision);
-        let resolved = backend.resolve(&work).map_err(other)?;
-        let engine =
-            attmc::backend::engine(resolved.backend, precision, Default::default(), resolved.gpu.as_ref())
-                .map_err(other)?;
-        let t = engine.trace(&s, seed, run).map_err(other)?;
-        let n_heads = s.star_tracker.heads.len();
-        let set = s.estimator_set();
-        let rows: Vec<Vec<String>> =
-            t.steps.iter().map(|st| trace::row(t.run, st, n_heads, t.precision, set)).collect();
-        Ok((trace::header(n_heads, set), rows))
+        with_engine(backend, precision, &work, |engine, _| {
+            let t = engine.trace(&s, seed, run).map_err(other)?;
+            let n_heads = s.star_tracker.heads.len();
+            let set = s.estimator_set();
+            let rows: Vec<Vec<String>> =
+                t.steps.iter().map(|st| trace::row(t.run, st, n_heads, t.precision, set)).collect();
+            Ok((trace::header(n_heads, set), rows))
+        })
     })?;
     columns(py, &header, &rows)
 }
@@ -371,41 +381,37 @@ fn sweep<'py>(
     let pts = sw::points(&swept, None, seed).map_err(input)?;
     let plan = sw::Plan::new(s, swept, pts, runs, seed).map_err(input)?;
     let total = plan.points.len() as u64 * u64::from(runs);
+    let work = attmc::backend::Workload::of(&plan.base, total, precision);
     let (header, rows, best, pareto) = in_worker(py, progress, total, |done| {
-        let instance_runs = u64::from(plan.runs) * plan.points.len() as u64;
-        let work = attmc::backend::Workload::of(&plan.base, instance_runs, precision);
-        let resolved = backend.resolve(&work).map_err(other)?;
-        let engine =
-            attmc::backend::engine(resolved.backend, precision, Default::default(), resolved.gpu.as_ref())
-                .map_err(other)?;
-        let set_e = plan.base.estimator_set();
-        let mut out = plan
-            .run(engine.as_ref(), &out_dir, |d| done.store(u64::from(d), Ordering::Relaxed))
-            .map_err(other)?;
-        out.overrides = overrides(&set, estimators.as_deref());
-        let rank = out.write(&out_dir, e, Default::default()).map_err(other)?;
-        // points.csv's columns.
-        let mut header = vec!["point".to_string()];
-        header.extend(out.names());
-        for n in set_e.names() {
-            header.extend(CRITERIA.iter().map(|c| format!("{n}_{c}")));
-        }
-        header.push(format!("pareto_{estimator}"));
-        let rows: Vec<Vec<f64>> = out
-            .results
-            .iter()
-            .enumerate()
-            .map(|(i, r)| {
-                let mut row = vec![i as f64];
-                row.extend(&r.values);
-                for k in set_e.indices() {
-                    row.extend(r.criteria(k));
-                }
-                row.push(f64::from(u8::from(rank.pareto.contains(&i))));
-                row
-            })
-            .collect();
-        Ok((header, rows, rank.best, rank.pareto))
+        with_engine(backend, precision, &work, |engine, _| {
+            let set_e = plan.base.estimator_set();
+            let mut out =
+                plan.run(engine, &out_dir, |d| done.store(u64::from(d), Ordering::Relaxed)).map_err(other)?;
+            out.overrides = overrides(&set, estimators.as_deref());
+            let rank = out.write(&out_dir, e, Default::default()).map_err(other)?;
+            // points.csv's columns.
+            let mut header = vec!["point".to_string()];
+            header.extend(out.names());
+            for n in set_e.names() {
+                header.extend(CRITERIA.iter().map(|c| format!("{n}_{c}")));
+            }
+            header.push(format!("pareto_{estimator}"));
+            let rows: Vec<Vec<f64>> = out
+                .results
+                .iter()
+                .enumerate()
+                .map(|(i, r)| {
+                    let mut row = vec![i as f64];
+                    row.extend(&r.values);
+                    for k in set_e.indices() {
+                        row.extend(r.criteria(k));
+                    }
+                    row.push(f64::from(u8::from(rank.pareto.contains(&i))));
+                    row
+                })
+                .collect();
+            Ok((header, rows, rank.best, rank.pareto))
+        })
     })?;
     let points = PyDict::new(py);
     for (k, h) in header.iter().enumerate() {
