@@ -60,8 +60,8 @@ pub const CAL_GROUPS: usize = 2 + CALIBRATED_HEADS;
 
 /// The MEKF's calibration at one step, per group (run.rs `CAL_BIAS`, `CAL_SCALE`,
 /// `CAL_MIS0 + h`) and axis: estimate − truth (rad/s, 1, rad; the misalignment against run.rs
-/// `true_misalignment`, NaN for a head the scenario does not have) and the variance from the
-/// diagonal of P, the values of stats.csv's `bias_err_x_deg_h` … `mis2_sigma_z_arcsec`.
+/// `true_misalignment`) and the variance from the diagonal of P, the values of stats.csv's
+/// `bias_err_x_deg_h` … `mis2_sigma_z_arcsec`; both NaN for a head the scenario does not have.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MekfCal {
     /// Estimate − truth per group.
@@ -80,9 +80,13 @@ impl MekfCal {
             _ if g - CAL_MIS0 < p.star_tracker.n_heads as usize => true_misalignment(p, g - CAL_MIS0),
             _ => Vector3::repeat(f64::NAN),
         };
+        // A head the scenario lacks has neither error nor σ (stats.csv leaves both out).
+        let has = |g: usize| g < CAL_MIS0 || g - CAL_MIS0 < p.star_tracker.n_heads as usize;
         Self {
             err: std::array::from_fn(|g| v3(est, 3 * g as u32) - truth(g)),
-            var: std::array::from_fn(|g| v3(var, 3 * g as u32)),
+            var: std::array::from_fn(
+                |g| if has(g) { v3(var, 3 * g as u32) } else { Vector3::repeat(f64::NAN) },
+            ),
         }
     }
 
@@ -485,6 +489,30 @@ mod tests {
             checked += 1;
         });
         assert_eq!(checked, 200);
+    }
+
+    /// With one star-tracker head the second head's calibration columns stay empty (stats.csv
+    /// has none either), the first head's are filled once the MEKF has an estimate.
+    #[test]
+    fn a_head_the_scenario_lacks_has_no_calibration_values() {
+        let mut s = crate::scenario::Scenario::load("thesis-case1").unwrap();
+        s.star_tracker.heads.truncate(1);
+        let (p, _) = s.instance(3, 0).unwrap();
+        let h = header(1, EstimatorSet::ALL);
+        let col = |name: &str| h.iter().position(|c| c == name).unwrap();
+        let mut last = Vec::new();
+        simulate_traced(&p, 3, 0, &crate::campaign::settings(&s), |v| {
+            if v.truth.step == 50 {
+                last = row(0, &TraceStep::from_view(&p, v), 1, Precision::F64, EstimatorSet::ALL);
+            }
+        });
+        assert_eq!(last.len(), h.len());
+        for name in ["mekf_mis2_err_x_arcsec", "mekf_mis2_sigma_z_arcsec"] {
+            assert_eq!(last[col(name)], "", "{name}");
+        }
+        for name in ["mekf_mis1_err_x_arcsec", "mekf_mis1_sigma_z_arcsec", "mekf_bias_sigma_x_deg_h"] {
+            assert!(last[col(name)].parse::<f64>().unwrap().is_finite(), "{name}");
+        }
     }
 
     #[test]
