@@ -14,8 +14,8 @@ use pyo3::types::PyDict;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-/// Why a call failed: bad input (ValueError, naming the field), anything else (RuntimeError),
-/// or a stop asked for with Ctrl-C.
+/// Why a call failed: bad input (ValueError, naming the field) or anything else (RuntimeError);
+/// a stop asked for with Ctrl-C is raised as the KeyboardInterrupt itself ([`in_worker`]).
 enum Fail {
     Input(String),
     Other(String),
