@@ -28,8 +28,8 @@ from . import _attmc
 
 def _private_runtime_dir() -> None:
     """Mesa's Vulkan drivers print "error: XDG_RUNTIME_DIR is invalid or not set" where that
-    directory is missing (containers, CI, ssh sessions): as the `attmc` binary does, a process
-    without a usable one gets a private `$TMPDIR/attmc-runtime-<uid>` (mode 700)."""
+    directory is missing (containers, CI, ssh sessions): a process without a usable one gets a
+    private `$TMPDIR/attmc-runtime-<uid>` (mode 700), the rule of engine/src/main.rs."""
     d = os.environ.get("XDG_RUNTIME_DIR")
     if d and os.path.isabs(d) and os.path.isdir(d) or not hasattr(os, "getuid"):
         return

@@ -5,7 +5,7 @@
 //! worker thread with the GIL released; the calling thread watches for Ctrl-C and asks the
 //! campaign to stop ([`attmc::campaign::request_stop`]).
 
-use attmc::campaign::{Campaign, Job, Shard, clear_stop, default_block_runs, request_stop};
+use attmc::campaign::{Campaign, Job, Shard, clear_stop, default_block_runs, overrides, request_stop};
 use attmc::output::{CampaignDir, tables, trace, write_campaign_dir};
 use attmc::{Backend, Precision, Scenario};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -105,13 +105,6 @@ fn with_engine<T>(
         attmc::backend::engine(resolved.backend, precision, Default::default(), resolved.gpu.as_ref())
             .map_err(other)?;
     f(engine.as_ref(), resolved.backend)
-}
-
-/// The `--set` overrides and `--estimators` as manifest.json records them.
-fn overrides(set: &[String], estimators: Option<&str>) -> Vec<String> {
-    let mut v = set.to_vec();
-    v.extend(estimators.map(|l| format!("estimators.run={l}")));
-    v
 }
 
 /// Run `work` on a worker thread with the GIL released. Every 0.1 s the calling thread takes
@@ -352,17 +345,10 @@ fn sweep<'py>(
             return Err(PyValueError::new_err(format!("params `{}`: swept twice", p.name)));
         }
     }
-    // A study of the SMO's gains runs the SMO alone (and the estimator in the loop), as the CLI.
     let mut estimators = estimators;
     if estimators.is_none()
-        && s.estimator_set() == attmc_reference::bank::EstimatorSet::ALL
-        && swept.iter().all(|p| p.path.field.starts_with("estimators.smo."))
+        && let Some(list) = sw::smo_study_estimators(&s, &swept)
     {
-        let mut list = vec!["smo"];
-        if let Some(f) = s.control.feedback.estimator() {
-            list.push(NAMES[f.index()]);
-        }
-        let list = list.join(",");
         s = s.with_estimators(&list).map_err(input)?;
         estimators = Some(list);
     }

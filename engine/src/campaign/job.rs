@@ -27,6 +27,14 @@ pub fn default_block_runs(backend: Backend, steps_per_run: u32) -> u32 {
     }
 }
 
+/// The command-line changes to a scenario as [`Job::overrides`] and manifest.json record them:
+/// each `--set`, then `estimators.run=LIST` for `--estimators LIST`.
+pub fn overrides(set: &[String], estimators: Option<&str>) -> Vec<String> {
+    let mut v = set.to_vec();
+    v.extend(estimators.map(|l| format!("estimators.run={l}")));
+    v
+}
+
 /// A campaign to run into a directory.
 pub struct Job {
     /// The campaign over the shard's runs.

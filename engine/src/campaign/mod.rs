@@ -9,7 +9,9 @@ pub(crate) mod stats;
 
 pub use crate::backend::Backend;
 pub use headline::{EXACT_ORDER_STATISTICS, Headline, HeadlineAcc, headline};
-pub use job::{CPU_BLOCK_INSTANCE_STEPS, Finished, Job, Merged, default_block_runs, finish, merge};
+pub use job::{
+    CPU_BLOCK_INSTANCE_STEPS, Finished, Job, Merged, default_block_runs, finish, merge, overrides,
+};
 pub use state::{
     CAMPAIGN_FILE, Identity, JobError, PARTIAL_DIR, STATE_FORMAT, Shard, State, StoredStats, checkpoint,
     read_state, write_state,

@@ -261,15 +261,6 @@ fn io_err(path: &Path) -> impl Fn(std::io::Error) -> CliError + '_ {
     move |e| CliError::Other(anyhow::anyhow!("{}: {e}", path.display()))
 }
 
-/// A preset or file with `--duration` and then every `--set` applied, each checked.
-/// The command-line changes to a scenario as manifest.json records them: each `--set`, then
-/// `estimators.run=LIST` for `--estimators LIST`.
-fn overrides(set: &[String], estimators: Option<&str>) -> Vec<String> {
-    let mut v = set.to_vec();
-    v.extend(estimators.map(|l| format!("estimators.run={l}")));
-    v
-}
-
 /// The scenario `name` with `--duration`, then `--set` in order, then `--estimators` applied.
 fn load_scenario(
     name: &str,
@@ -284,6 +275,7 @@ fn load_scenario(
     })
 }
 
+/// A preset or file with `--duration` and then every `--set` applied, each checked.
 fn load_scenario_set(name: &str, duration: Option<f64>, set: &[String]) -> Result<Scenario, CliError> {
     let mut scenario = Scenario::load(name)?;
     if let Some(d) = duration {

@@ -202,7 +202,7 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
             crate::campaign::default_block_runs(resolved.backend, campaign.scenario.timing().steps)
         });
         let mut job = crate::campaign::Job::new(campaign, runs, shard, block, dir.clone());
-        job.overrides = super::overrides(&a.set, a.estimators.as_deref());
+        job.overrides = crate::campaign::overrides(&a.set, a.estimators.as_deref());
         job.trace_runs = Some(trace_runs);
         job.trace_every = trace_every(a.trace_every)?;
         (job, None, resolved)

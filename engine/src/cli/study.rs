@@ -202,17 +202,10 @@ pub(super) fn sweep(a: SweepArgs) -> Result<(), CliError> {
             return Err(CliError::Input(format!("--param `{}`: swept twice", p.name)));
         }
     }
-    // A study of the SMO's gains runs the SMO alone (and the estimator in the loop, if another).
     let mut estimators = a.estimators.clone();
     if estimators.is_none()
-        && scenario.estimator_set() == attmc_reference::bank::EstimatorSet::ALL
-        && params.iter().all(|p| p.path.field.starts_with("estimators.smo."))
+        && let Some(list) = sw::smo_study_estimators(&scenario, &params)
     {
-        let mut list = vec!["smo"];
-        if let Some(f) = scenario.control.feedback.estimator() {
-            list.push(attmc_reference::bank::NAMES[f.index()]);
-        }
-        let list = list.join(",");
         scenario = scenario.with_estimators(&list)?;
         estimators = Some(list);
     }
@@ -251,7 +244,7 @@ pub(super) fn sweep(a: SweepArgs) -> Result<(), CliError> {
     let total = plan.points.len() as u64 * u64::from(a.runs);
     let mut progress = Progress::new(total, 0, plan.base.timing().steps, a.quiet);
     let mut out = plan.run(engine.as_ref(), &a.out, |d| progress.set(u64::from(d)))?;
-    out.overrides = super::overrides(&a.set, estimators.as_deref());
+    out.overrides = crate::campaign::overrides(&a.set, estimators.as_deref());
     progress.finish();
     let rank = out.write(&a.out, e, formats).map_err(CliError::Other)?;
     if !a.quiet {

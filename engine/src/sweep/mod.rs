@@ -104,6 +104,21 @@ pub fn parse_param(scenario: &Scenario, text: &str) -> Result<SweptParam, String
 /// runs per point are not limited.
 pub const MAX_SWEEP_POINTS: u64 = 10_000;
 
+/// The estimators a sweep of `params` over `scenario` runs when none are given: a study of
+/// the SMO's gains alone, on a scenario running all four, runs the SMO alone (and the estimator
+/// in the loop, if another); `None`: the scenario's own.
+pub fn smo_study_estimators(scenario: &Scenario, params: &[SweptParam]) -> Option<String> {
+    let smo_only = params.iter().all(|p| p.path.field.starts_with("estimators.smo."));
+    if scenario.estimator_set() != attmc_reference::bank::EstimatorSet::ALL || !smo_only {
+        return None;
+    }
+    let mut list = vec!["smo"];
+    if let Some(f) = scenario.control.feedback.estimator() {
+        list.push(attmc_reference::bank::NAMES[f.index()]);
+    }
+    Some(list.join(","))
+}
+
 /// Points of the grid or the hypercube, counted without building them (saturating).
 pub fn point_count(params: &[SweptParam], lhs: Option<u32>) -> u64 {
     match lhs {
