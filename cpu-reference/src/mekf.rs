@@ -16,10 +16,19 @@
 //! ≈ A(q_S0←B) δθ + δm_h + δa_h + noise, with R from the rate-dependent noise table; the
 //! misalignment states may carry a random walk (default 0). The covariance update is the
 //! Joseph form written as P − KHP − (KHP)ᵀ + K S Kᵀ (identical for any K, O(n²m)).
+//! The covariance, like the attitude, is a compensated pair P = p + p_lo: propagation
+//! (Φ P Φᵀ + Q − P = E + Eᵀ + E Dᵀ + Q with D = Φ − I, E = D P) and each Joseph update are
+//! computed as increments on the upper triangle, added by TwoSum and mirrored, so the rounding
+//! of p is never a step's error. In f32 that rounding, repeated 10⁵ times an hour, walked the
+//! weakly observable misalignment combinations until P lost positive definiteness (27-state
+//! NEES off by a factor up to 300 after an hour of case 1). The calibration states (bias,
+//! scale factors, misalignments, oscillators) are pairs as well, and the oscillators rotate by
+//! increments with c − 1 kept to its precision (docs/validation.md, the f32 table).
 //! A constant head bias cannot be told from a misalignment: m_h estimates their composition.
 
 use crate::constants::MAX_HEADS;
 use crate::estimator::{StepInputs, all_finite, body_attitude};
+use crate::mathfn::two_sum;
 use crate::params::InstanceParams;
 use crate::quaternion::{Quat, ZERO, relative_rotation, rotate_compensated, skew};
 use crate::star_tracker;
@@ -53,8 +62,19 @@ pub struct Mekf {
     pub mis: [Vector3<f64>; CALIBRATED_HEADS],
     /// Low-frequency error oscillator of each calibrated head: (a, b) per sensor axis, rad.
     pub lf: [(Vector3<f64>, Vector3<f64>); CALIBRATED_HEADS],
-    /// Error covariance.
+    /// Low parts of bias, scale, misalignments and oscillators: each of those states is a
+    /// compensated pair, hi + lo, every increment added by TwoSum (module doc).
+    pub bias_lo: Vector3<f64>,
+    /// Scale factors' low part.
+    pub scale_lo: Vector3<f64>,
+    /// Misalignments' low parts.
+    pub mis_lo: [Vector3<f64>; CALIBRATED_HEADS],
+    /// Oscillators' low parts.
+    pub lf_lo: [(Vector3<f64>, Vector3<f64>); CALIBRATED_HEADS],
+    /// Error covariance: the high part of P = p + p_lo (symmetric; what the metrics read).
     pub p: MN,
+    /// The covariance's low part: the rounding the increments of `p` left (symmetric).
+    pub p_lo: MN,
     /// Last corrected rate ω̂, rad/s.
     pub w: Vector3<f64>,
 }
@@ -69,7 +89,12 @@ impl Default for Mekf {
             scale: Vector3::zeros(),
             mis: [Vector3::zeros(); CALIBRATED_HEADS],
             lf: [(Vector3::zeros(), Vector3::zeros()); CALIBRATED_HEADS],
+            bias_lo: Vector3::zeros(),
+            scale_lo: Vector3::zeros(),
+            mis_lo: [Vector3::zeros(); CALIBRATED_HEADS],
+            lf_lo: [(Vector3::zeros(), Vector3::zeros()); CALIBRATED_HEADS],
             p: MN::zeros(),
+            p_lo: MN::zeros(),
             w: Vector3::zeros(),
         }
     }
@@ -82,6 +107,7 @@ impl Mekf {
             && all_finite(self.bias.as_slice())
             && all_finite(self.scale.as_slice())
             && all_finite(self.p.as_slice())
+            && all_finite(self.p_lo.as_slice())
     }
 
     /// Initialise from the first measurement of any head (attitude from its nominal mount).
@@ -93,6 +119,7 @@ impl Mekf {
         self.q = body_attitude(p, h, &inputs.heads[h].unwrap()).normalized();
         self.q_lo = ZERO;
         self.p = MN::zeros();
+        self.p_lo = MN::zeros();
         for i in 0..3 {
             self.p[(i, i)] = t.p0_attitude_rad * t.p0_attitude_rad;
             self.p[(3 + i, 3 + i)] = t.p0_bias_rad_s * t.p0_bias_rad_s;
@@ -147,8 +174,10 @@ pub fn process_noise(p: &InstanceParams, dt: f64) -> MN {
     q
 }
 
-/// The non-identity parts of Φ: the 3×9 attitude block (rows δθ, columns δθ, δβ, δk) and the
-/// oscillators' 2×2 rotation [[α, β], [−β, α]] (second order, as the dense Φ of [`transition`]).
+/// The non-zero parts of D = Φ − I: the 3×9 attitude block (rows δθ, columns δθ, δβ, δk) and
+/// the oscillators' 2×2 [[α − 1, β], [−β, α − 1]] (second order, as the dense Φ of
+/// [`transition`]); returned as (D's block, α − 1, β), each computed without the 1 so that it
+/// keeps its relative precision.
 pub fn transition_blocks(p: &InstanceParams, w: &Vector3<f64>, dt: f64) -> (SMatrix<f64, 3, 9>, f64, f64) {
     // F's attitude rows: [−[ω×], −I, −diag(ω)]; (F²) in those rows is −[ω×] times them.
     let f_tt = -skew(w);
@@ -156,76 +185,118 @@ pub fn transition_blocks(p: &InstanceParams, w: &Vector3<f64>, dt: f64) -> (SMat
     f_rows.fixed_view_mut::<3, 3>(0, 0).copy_from(&f_tt);
     f_rows.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-Matrix3::identity()));
     f_rows.fixed_view_mut::<3, 3>(0, 6).copy_from(&(-Matrix3::from_diagonal(w)));
-    let mut blk = f_tt * f_rows * (0.5 * dt * dt) + f_rows * dt;
-    for i in 0..3 {
-        blk[(i, i)] += 1.0;
-    }
+    let dblk = f_tt * f_rows * (0.5 * dt * dt) + f_rows * dt;
     let w0 = p.star_tracker.lf_omega_rad_s;
-    (blk, 1.0 - 0.5 * w0 * w0 * dt * dt, w0 * dt)
+    (dblk, -0.5 * w0 * w0 * dt * dt, w0 * dt)
 }
 
-/// P += Q without forming Q (it is diagonal but for the attitude–bias cross terms).
-pub fn add_process_noise(pm: &mut MN, p: &InstanceParams, dt: f64) {
-    let g = &p.gyro;
-    let (sv2, su2) = (g.sigma_v * g.sigma_v, g.sigma_u * g.sigma_u);
-    let qm = p.estimators.mekf.q_misalignment * dt;
-    for i in 0..3 {
-        pm[(i, i)] += sv2 * dt + su2 * dt * dt * dt / 3.0;
-        pm[(i, 3 + i)] += -0.5 * su2 * dt * dt;
-        pm[(3 + i, i)] += -0.5 * su2 * dt * dt;
-        pm[(3 + i, 3 + i)] += su2 * dt;
-        for hh in 0..CALIBRATED_HEADS {
-            pm[(9 + 3 * hh + i, 9 + 3 * hh + i)] += qm;
-        }
-    }
+/// Whether D = Φ − I moves state i's row: δθ (0..3) and the oscillators (LF0..N).
+pub fn moved_by_propagation(i: usize) -> bool {
+    !(3..LF0).contains(&i)
 }
 
-/// Φ P Φᵀ using Φ's structure: identity outside the attitude rows and the oscillator pairs, so
-/// O(N²) instead of two dense O(N³) products. Same result as the dense product to rounding.
-pub fn propagate_covariance(pm: &MN, blk: &SMatrix<f64, 3, 9>, alpha: f64, beta: f64) -> MN {
-    let mut a = *pm;
-    // Rows: A = Φ P.
+/// Whether the propagation's increment has a term at (i, j): a row or column D moves, or a
+/// diagonal of Q (bias, misalignments) outside them. The entries its TwoSum visits.
+pub fn propagation_touches(i: usize, j: usize) -> bool {
+    moved_by_propagation(i)
+        || moved_by_propagation(j)
+        || (i == j && (3..6).contains(&i))
+        || (i == j && (9..LF0).contains(&i))
+}
+
+/// The increment Φ P Φᵀ + Q − P, using Φ's structure (D = Φ − I non-zero only in the attitude
+/// rows and the oscillator pairs): with E = D P, the increment is E + Eᵀ + E Dᵀ + Q, O(N²).
+/// Computed on the upper triangle (i ≤ j) and mirrored; zero where
+/// [`propagation_touches`] is false. `dblk, am1, beta` from [`transition_blocks`].
+pub fn propagation_increment(
+    pm: &MN,
+    dblk: &SMatrix<f64, 3, 9>,
+    am1: f64,
+    beta: f64,
+    p: &InstanceParams,
+    dt: f64,
+) -> MN {
+    // E = D P, rows D moves (zero elsewhere).
+    let mut e = MN::zeros();
     for r in 0..3 {
         for j in 0..N {
             let mut acc = 0.0;
             for c in 0..9 {
-                acc += blk[(r, c)] * pm[(c, j)];
+                acc += dblk[(r, c)] * pm[(c, j)];
             }
-            a[(r, j)] = acc;
+            e[(r, j)] = acc;
         }
     }
     for hh in 0..CALIBRATED_HEADS {
         for i in 0..3 {
             let (ra, rb) = (LF0 + 6 * hh + i, LF0 + 6 * hh + 3 + i);
             for j in 0..N {
-                let (pa, pb) = (pm[(ra, j)], pm[(rb, j)]);
-                a[(ra, j)] = alpha * pa + beta * pb;
-                a[(rb, j)] = alpha * pb - beta * pa;
+                e[(ra, j)] = am1 * pm[(ra, j)] + beta * pm[(rb, j)];
+                e[(rb, j)] = am1 * pm[(rb, j)] - beta * pm[(ra, j)];
             }
         }
     }
-    // Columns: B = A Φᵀ.
-    let mut b = a;
-    for r in 0..3 {
-        for i in 0..N {
+    // (E Dᵀ)(i, j) for rows i, j that D moves.
+    let edt = |i: usize, j: usize| -> f64 {
+        if j < 3 {
             let mut acc = 0.0;
             for c in 0..9 {
-                acc += a[(i, c)] * blk[(r, c)];
+                acc += e[(i, c)] * dblk[(j, c)];
             }
-            b[(i, r)] = acc;
+            acc
+        } else if (j - LF0) % 6 < 3 {
+            am1 * e[(i, j)] + beta * e[(i, j + 3)]
+        } else {
+            am1 * e[(i, j)] - beta * e[(i, j - 3)]
+        }
+    };
+    let g = &p.gyro;
+    let (sv2, su2) = (g.sigma_v * g.sigma_v, g.sigma_u * g.sigma_u);
+    let qm = p.estimators.mekf.q_misalignment * dt;
+    let mut d = MN::zeros();
+    for i in 0..N {
+        for j in i..N {
+            if !propagation_touches(i, j) {
+                continue;
+            }
+            let mut v = e[(i, j)] + e[(j, i)];
+            if moved_by_propagation(i) && moved_by_propagation(j) {
+                v += edt(i, j);
+            }
+            if i < 3 && j == i {
+                v += sv2 * dt + su2 * dt * dt * dt / 3.0;
+            }
+            if i < 3 && j == 3 + i {
+                v += -0.5 * su2 * dt * dt;
+            }
+            if (3..6).contains(&i) && j == i {
+                v += su2 * dt;
+            }
+            if (9..LF0).contains(&i) && j == i {
+                v += qm;
+            }
+            d[(i, j)] = v;
+            d[(j, i)] = v;
         }
     }
-    for hh in 0..CALIBRATED_HEADS {
-        for k in 0..3 {
-            let (ca, cb) = (LF0 + 6 * hh + k, LF0 + 6 * hh + 3 + k);
-            for i in 0..N {
-                let (xa, xb) = (b[(i, ca)], b[(i, cb)]);
-                b[(i, ca)] = alpha * xa + beta * xb;
-                b[(i, cb)] = alpha * xb - beta * xa;
+    d
+}
+
+/// (p, p_lo) += d at the upper-triangle entries `touched` names, each by TwoSum, mirrored:
+/// the covariance as a compensated pair (module doc).
+pub fn add_increment(m: &mut Mekf, d: &MN, touched: impl Fn(usize, usize) -> bool) {
+    for i in 0..N {
+        for j in i..N {
+            if !touched(i, j) {
+                continue;
             }
+            let (s, e) = two_sum(m.p[(i, j)], m.p_lo[(i, j)] + d[(i, j)]);
+            m.p[(i, j)] = s;
+            m.p_lo[(i, j)] = e;
+            m.p[(j, i)] = s;
+            m.p_lo[(j, i)] = e;
         }
     }
-    b
 }
 
 /// The estimated head errors δq(â_h) ⊗ δq(m̂_h) (identity for an uncalibrated head).
@@ -246,13 +317,36 @@ pub fn predicted_head(p: &InstanceParams, m: &Mekf, h: usize) -> Quat {
 fn apply(m: &mut Mekf, dx: &VN) {
     let dth = Vector3::new(dx[0], dx[1], dx[2]);
     rotate_compensated(&mut m.q, &mut m.q_lo, &dth);
-    m.bias += Vector3::new(dx[3], dx[4], dx[5]);
-    m.scale += Vector3::new(dx[6], dx[7], dx[8]);
+    let d3 = |k: usize| Vector3::new(dx[k], dx[k + 1], dx[k + 2]);
+    add_compensated3(&mut m.bias, &mut m.bias_lo, &d3(3));
+    add_compensated3(&mut m.scale, &mut m.scale_lo, &d3(6));
     for hh in 0..CALIBRATED_HEADS {
-        m.mis[hh] += Vector3::new(dx[9 + 3 * hh], dx[10 + 3 * hh], dx[11 + 3 * hh]);
+        add_compensated3(&mut m.mis[hh], &mut m.mis_lo[hh], &d3(9 + 3 * hh));
         let a = LF0 + 6 * hh;
-        m.lf[hh].0 += Vector3::new(dx[a], dx[a + 1], dx[a + 2]);
-        m.lf[hh].1 += Vector3::new(dx[a + 3], dx[a + 4], dx[a + 5]);
+        add_compensated3(&mut m.lf[hh].0, &mut m.lf_lo[hh].0, &d3(a));
+        add_compensated3(&mut m.lf[hh].1, &mut m.lf_lo[hh].1, &d3(a + 3));
+    }
+}
+
+/// (hi, lo) += d per component by TwoSum: a state held as a compensated pair.
+pub fn add_compensated3(hi: &mut Vector3<f64>, lo: &mut Vector3<f64>, d: &Vector3<f64>) {
+    for i in 0..3 {
+        let (s, e) = two_sum(hi[i], lo[i] + d[i]);
+        hi[i] = s;
+        lo[i] = e;
+    }
+}
+
+/// The oscillators' rotation over one gyro period by θ = ω0 Δt: (a, b) += ((c − 1) a + s b,
+/// (c − 1) b − s a), compensated, with c − 1 = −2 sin²(θ/2) so that it keeps its precision (in
+/// f32, cos θ rounds to 1 for θ ≈ 1e-4 and the amplitude grew by θ²/2 per step).
+pub fn rotate_oscillators(m: &mut Mekf, theta: f64) {
+    let (sh, ch) = crate::mathfn::sincos(0.5 * theta);
+    let (s, cm1) = (2.0 * sh * ch, -2.0 * sh * sh);
+    for hh in 0..CALIBRATED_HEADS {
+        let (a, b) = m.lf[hh];
+        add_compensated3(&mut m.lf[hh].0, &mut m.lf_lo[hh].0, &(a * cm1 + b * s));
+        add_compensated3(&mut m.lf[hh].1, &mut m.lf_lo[hh].1, &(b * cm1 - a * s));
     }
 }
 
@@ -264,7 +358,13 @@ pub fn head_update_terms(
     q_si: &Quat,
     rate_rad_s: f64,
 ) -> (Vector3<f64>, SMatrix<f64, 3, N>, Matrix3<f64>) {
-    let z = relative_rotation(q_si, &ZERO, &predicted_head(p, m, h), &ZERO).to_rotvec();
+    // z = rotvec(q_SI ⊗ (corr ⊗ mount ⊗ q̂)⁻¹), formed as rotvec(r₀ ⊗ corr⁻¹) with
+    // r₀ = q_SI ⊗ (mount ⊗ q̂)⁻¹ from the difference (q̂'s low part included): two small
+    // rotations, so no rounding of the slowly varying corr ⊗ mount (an f32 ulp, 3e-8 rad, that
+    // stays put between steps and biased the misalignment estimates) enters the residual.
+    let mount = p.star_tracker.heads[h].q_s0b;
+    let r0 = relative_rotation(q_si, &ZERO, &mount.mul(&m.q), &mount.mul(&m.q_lo));
+    let z = r0.mul(&head_correction(m, h).conj()).to_rotvec();
     let mut hm = SMatrix::<f64, 3, N>::zeros();
     let mount = p.star_tracker.heads[h].q_s0b;
     hm.fixed_view_mut::<3, 3>(0, 0).copy_from(&head_correction(m, h).mul(&mount).to_matrix());
@@ -289,13 +389,10 @@ pub fn step(p: &InstanceParams, m: &mut Mekf, inputs: &StepInputs) {
         let w = (w_m - m.bias).component_div(&(Vector3::repeat(1.0) + m.scale));
         m.w = w;
         rotate_compensated(&mut m.q, &mut m.q_lo, &(w * dt));
-        let (s, c) = crate::mathfn::sincos(p.star_tracker.lf_omega_rad_s * dt);
-        for lf in m.lf.iter_mut() {
-            *lf = (lf.0 * c + lf.1 * s, lf.1 * c - lf.0 * s);
-        }
-        let (blk, alpha, beta) = transition_blocks(p, &w, dt);
-        m.p = propagate_covariance(&m.p, &blk, alpha, beta);
-        add_process_noise(&mut m.p, p, dt);
+        rotate_oscillators(m, p.star_tracker.lf_omega_rad_s * dt);
+        let (dblk, am1, beta) = transition_blocks(p, &w, dt);
+        let d = propagation_increment(&m.p, &dblk, am1, beta, p, dt);
+        add_increment(m, &d, propagation_touches);
     }
     let rate = m.w.norm();
     for h in 0..(p.star_tracker.n_heads as usize).min(MAX_HEADS as usize) {
@@ -307,8 +404,8 @@ pub fn step(p: &InstanceParams, m: &mut Mekf, inputs: &StepInputs) {
         let k = pht * s_inv;
         let dx = k * z;
         let khp = k * pht.transpose();
-        m.p = m.p - khp - khp.transpose() + k * s * k.transpose();
-        m.p = 0.5 * (m.p + m.p.transpose());
+        let d = -khp - khp.transpose() + k * s * k.transpose();
+        add_increment(m, &d, |_, _| true);
         apply(m, &dx);
     }
 }
@@ -317,11 +414,11 @@ pub fn step(p: &InstanceParams, m: &mut Mekf, inputs: &StepInputs) {
 mod tests {
     use super::*;
 
-    /// Structured and dense products sum the same terms in other orders: rounding only.
+    /// Structured increment and dense product sum the same terms in other orders: rounding only.
     const STRUCTURED_REL: f64 = 1e-13;
 
     #[test]
-    fn structured_propagation_equals_the_dense_product() {
+    fn the_structured_increment_equals_the_dense_product() {
         let mut p = crate::params::tests_support::instance();
         p.star_tracker.lf_omega_rad_s = 1.1e-3;
         let w = Vector3::new(0.1, -0.2, 0.3);
@@ -333,9 +430,8 @@ mod tests {
         let pm = l * l.transpose();
         let (phi, q) = transition(&p, &w, dt);
         let dense = phi * pm * phi.transpose() + q;
-        let (blk, a, b) = transition_blocks(&p, &w, dt);
-        let mut fast = propagate_covariance(&pm, &blk, a, b);
-        add_process_noise(&mut fast, &p, dt);
+        let (dblk, am1, beta) = transition_blocks(&p, &w, dt);
+        let fast = pm + propagation_increment(&pm, &dblk, am1, beta, &p, dt);
         let rel = (dense - fast).abs().max() / dense.abs().max();
         assert!(rel < STRUCTURED_REL, "{rel}");
     }

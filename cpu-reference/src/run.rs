@@ -280,15 +280,16 @@ pub fn metrics_at(p: &InstanceParams, s: &TruthState, b: &Bank, set: EstimatorSe
         m[metric_index(MEKF, 1)] = (k.w - s.w_bi).norm() * to_deg_h;
         // δθ = rotvec(q ⊗ q̂⁻¹) = −rotvec(q̂ ⊗ q⁻¹).
         let dth = -rel.to_rotvec();
-        let db = s.gyro_bias - k.bias;
-        let dk = p.gyro.scale_factor - k.scale;
+        // Errors of the compensated pairs: (truth − hi) − lo.
+        let db = (s.gyro_bias - k.bias) - k.bias_lo;
+        let dk = (p.gyro.scale_factor - k.scale) - k.scale_lo;
         let mut e = SVector::<f64, { crate::mekf::N }>::zeros();
         e.fixed_rows_mut::<3>(0).copy_from(&dth);
         e.fixed_rows_mut::<3>(3).copy_from(&db);
         e.fixed_rows_mut::<3>(6).copy_from(&dk);
         let mut mis_err = [f64::NAN; CALIBRATED_HEADS];
         for h in 0..CALIBRATED_HEADS.min(p.star_tracker.n_heads as usize) {
-            let dm = true_misalignment(p, h) - k.mis[h];
+            let dm = (true_misalignment(p, h) - k.mis[h]) - k.mis_lo[h];
             e.fixed_rows_mut::<3>(9 + 3 * h).copy_from(&dm);
             mis_err[h] = dm.norm() * ARCSEC_PER_RAD;
             // The true low-frequency oscillator (a, b) = A (sin, cos)(ω0 t + φ).
@@ -298,8 +299,8 @@ pub fn metrics_at(p: &InstanceParams, s: &TruthState, b: &Bank, set: EstimatorSe
                 let (sn, cs) =
                     crate::mathfn::sincos(p.star_tracker.lf_omega_rad_s * t + head.lf_phase_rad[i]);
                 let amp = head.lf_amplitude_rad[i];
-                e[crate::mekf::LF0 + 6 * h + i] = amp * sn - k.lf[h].0[i];
-                e[crate::mekf::LF0 + 6 * h + 3 + i] = amp * cs - k.lf[h].1[i];
+                e[crate::mekf::LF0 + 6 * h + i] = (amp * sn - k.lf[h].0[i]) - k.lf_lo[h].0[i];
+                e[crate::mekf::LF0 + 6 * h + 3 + i] = (amp * cs - k.lf[h].1[i]) - k.lf_lo[h].1[i];
             }
         }
         m[metric_index(MEKF, 2)] = k.p.try_inverse().map_or(f64::NAN, |pi| (e.transpose() * pi * e)[0]);

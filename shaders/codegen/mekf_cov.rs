@@ -24,10 +24,14 @@ fn p(i: usize, j: usize) -> String {
     format!("(*m).p[{}u]", i * N + j)
 }
 
-/// One oscillator pair (a, b) ← (α a + β b, α b − β a), through locals `{v}a`, `{v}b`.
-fn rotate(o: &mut String, v: char, a: &str, b: &str) {
-    writeln!(o, "    {{ let {v}a = {a}; let {v}b = {b}; {a} = alpha * {v}a + beta * {v}b; {b} = alpha * {v}b - beta * {v}a; }}")
-        .unwrap();
+/// (p, p_lo)(i, j) += `v` by TwoSum, mirrored to (j, i) (twin: mekf::add_increment).
+fn add_pair(o: &mut String, i: usize, j: usize, v: &str) {
+    let (k, t) = (i * N + j, j * N + i);
+    write!(o, "    {{ let v = {v}; let t = two_sum_real((*m).p[{k}u], (*m).p_lo[{k}u] + v, unit); (*m).p[{k}u] = t.x; (*m).p_lo[{k}u] = t.y;").unwrap();
+    if t != k {
+        write!(o, " (*m).p[{t}u] = t.x; (*m).p_lo[{t}u] = t.y;").unwrap();
+    }
+    writeln!(o, " }}").unwrap();
 }
 
 /// The WGSL source of module `mekf_cov`.
@@ -44,6 +48,7 @@ pub fn generate() -> String {
     writeln!(o, "fn mekf_cov_init(m: ptr<function, MekfGpu>, e: EstimatorParamsGpu) {{").unwrap();
     for k in 0..N * N {
         writeln!(o, "    (*m).p[{k}u] = 0.0;").unwrap();
+        writeln!(o, "    (*m).p_lo[{k}u] = 0.0;").unwrap();
     }
     for i in 0..3 {
         writeln!(o, "    {} = e.mekf_p0_attitude * e.mekf_p0_attitude;", p(i, i)).unwrap();
@@ -62,7 +67,7 @@ pub fn generate() -> String {
     // Φ's attitude block (mekf_step), written out as its loops computed it.
     writeln!(
         o,
-        "/// Φ's attitude block: I + F_rows dt + ½ (−[ω×]) F_rows dt², F_rows = [−[ω×], −I, −diag(ω)]."
+        "/// D = Φ − I's attitude block: F_rows dt + ½ (−[ω×]) F_rows dt², F_rows = [−[ω×], −I, −diag(ω)]."
     )
     .unwrap();
     writeln!(o, "fn mekf_phi_block(w: vec3<real>, dt: real) -> array<real, 27> {{").unwrap();
@@ -85,87 +90,79 @@ pub fn generate() -> String {
         for c in 0..9 {
             let t: Vec<String> =
                 (0..3).map(|k| format!("(-sw[{}u]) * fr[{}u]", r * 3 + k, k * 9 + c)).collect();
-            let d = if r == c { "real(1.0)" } else { "real(0.0)" };
-            writeln!(
-                o,
-                "    blk[{}u] = {} * (0.5 * dt * dt) + fr[{}u] * dt + {d};",
-                r * 9 + c,
-                acc(&t),
-                r * 9 + c
-            )
-            .unwrap();
+            writeln!(o, "    blk[{}u] = {} * (0.5 * dt * dt) + fr[{}u] * dt;", r * 9 + c, acc(&t), r * 9 + c)
+                .unwrap();
         }
     }
     writeln!(o, "    return blk;\n}}\n").unwrap();
 
-    // Φ P Φᵀ (mekf_propagate_covariance).
+    // Φ P Φᵀ + Q − P (mekf::propagation_increment), added by TwoSum (mekf::add_increment).
     writeln!(
         o,
-        "/// Φ P Φᵀ with Φ = I except the 3×9 attitude block `blk` and the oscillators' [[α, β], [−β, α]]."
+        "/// P ← Φ P Φᵀ + Q as the pair (p, p_lo): the increment E + Eᵀ + E Dᵀ + Q (E = D P, D = Φ − I:\n\
+         /// `dblk` and the oscillators' [[α − 1, β], [−β, α − 1]]) on the upper triangle, added by TwoSum."
     )
     .unwrap();
     writeln!(
         o,
-        "fn mekf_cov_propagate(m: ptr<function, MekfGpu>, blk: array<real, 27>, alpha: real, beta: real) {{"
+        "fn mekf_cov_propagate(m: ptr<function, MekfGpu>, dblk: array<real, 27>, am1: real, beta: real, q_att: real, q_cross: real, q_bias: real, qm: real, unit: real) {{"
     )
     .unwrap();
-    for r in 0..3 {
+    let moved = |i: usize| !(3..LF0).contains(&i);
+    let touches = |i: usize, j: usize| {
+        moved(i) || moved(j) || (i == j && (3..6).contains(&i)) || (i == j && (9..LF0).contains(&i))
+    };
+    for i in (0..N).filter(|&i| moved(i)) {
         for j in 0..N {
-            let t: Vec<String> = (0..9).map(|c| format!("blk[{}u] * {}", r * 9 + c, p(c, j))).collect();
-            writeln!(o, "    let a{r}_{j} = {};", acc(&t)).unwrap();
+            let v = if i < 3 {
+                acc(&(0..9).map(|c| format!("dblk[{}u] * {}", i * 9 + c, p(c, j))).collect::<Vec<_>>())
+            } else if (i - LF0) % 6 < 3 {
+                format!("am1 * {} + beta * {}", p(i, j), p(i + 3, j))
+            } else {
+                format!("am1 * {} - beta * {}", p(i, j), p(i - 3, j))
+            };
+            writeln!(o, "    let e{i}_{j} = {v};").unwrap();
         }
     }
-    for r in 0..3 {
-        for j in 0..N {
-            writeln!(o, "    {} = a{r}_{j};", p(r, j)).unwrap();
-        }
-    }
-    for hh in 0..CAL_HEADS {
-        for i in 0..3 {
-            let ra = LF0 + 6 * hh + i;
-            let rb = ra + 3;
-            for j in 0..N {
-                rotate(o, 'p', &p(ra, j), &p(rb, j));
+    for i in 0..N {
+        for j in i..N {
+            if !touches(i, j) {
+                continue;
             }
-        }
-    }
-    for r in 0..3 {
-        for i in 0..N {
-            let t: Vec<String> = (0..9).map(|c| format!("{} * blk[{}u]", p(i, c), r * 9 + c)).collect();
-            writeln!(o, "    let b{r}_{i} = {};", acc(&t)).unwrap();
-        }
-    }
-    for r in 0..3 {
-        for i in 0..N {
-            writeln!(o, "    {} = b{r}_{i};", p(i, r)).unwrap();
-        }
-    }
-    for hh in 0..CAL_HEADS {
-        for k in 0..3 {
-            let ca = LF0 + 6 * hh + k;
-            let cb = ca + 3;
-            for i in 0..N {
-                rotate(o, 'x', &p(i, ca), &p(i, cb));
+            let mut v = match (moved(i), moved(j)) {
+                (true, true) => format!("e{i}_{j} + e{j}_{i}"),
+                (true, false) => format!("e{i}_{j}"),
+                (false, true) => format!("e{j}_{i}"),
+                (false, false) => String::new(),
+            };
+            if moved(i) && moved(j) {
+                let edt = if j < 3 {
+                    acc(&(0..9).map(|c| format!("e{i}_{c} * dblk[{}u]", j * 9 + c)).collect::<Vec<_>>())
+                } else if (j - LF0) % 6 < 3 {
+                    format!("(am1 * e{i}_{j} + beta * e{i}_{})", j + 3)
+                } else {
+                    format!("(am1 * e{i}_{j} - beta * e{i}_{})", j - 3)
+                };
+                v = format!("({v}) + {edt}");
             }
-        }
-    }
-    writeln!(o, "}}\n").unwrap();
-
-    // Process noise (mekf_step).
-    writeln!(o, "/// Q: gyro noise on the attitude and bias blocks, misalignment random walk `qm`.").unwrap();
-    writeln!(
-        o,
-        "fn mekf_cov_add_q(m: ptr<function, MekfGpu>, q_att: real, q_cross: real, q_bias: real, qm: real) {{"
-    )
-    .unwrap();
-    for i in 0..3 {
-        writeln!(o, "    {} = {} + q_att;", p(i, i), p(i, i)).unwrap();
-        writeln!(o, "    {} = {} + q_cross;", p(i, 3 + i), p(i, 3 + i)).unwrap();
-        writeln!(o, "    {} = {} + q_cross;", p(3 + i, i), p(3 + i, i)).unwrap();
-        writeln!(o, "    {} = {} + q_bias;", p(3 + i, 3 + i), p(3 + i, 3 + i)).unwrap();
-        for hh in 0..CAL_HEADS {
-            let d = 9 + 3 * hh + i;
-            writeln!(o, "    {} = {} + qm;", p(d, d), p(d, d)).unwrap();
+            let q = if i < 3 && j == i {
+                Some("q_att")
+            } else if i < 3 && j == 3 + i {
+                Some("q_cross")
+            } else if (3..6).contains(&i) && j == i {
+                Some("q_bias")
+            } else if (9..LF0).contains(&i) && j == i {
+                Some("qm")
+            } else {
+                None
+            };
+            v = match (v.is_empty(), q) {
+                (true, Some(q)) => q.to_string(),
+                (false, Some(q)) => format!("({v}) + {q}"),
+                (false, None) => v,
+                (true, None) => unreachable!("touched entries have a term"),
+            };
+            add_pair(o, i, j, &v);
         }
     }
     writeln!(o, "}}\n").unwrap();
@@ -177,12 +174,12 @@ pub fn generate() -> String {
         let lf0 = LF0 + 6 * h;
         writeln!(
             o,
-            "/// Head {h}'s covariance update: PHᵀ, S = HPHᵀ + diag(σ²), K, Joseph as P − KHP − (KHP)ᵀ + K S Kᵀ,\n/// symmetrised; returns the correction K z."
+            "/// Head {h}'s covariance update: PHᵀ, S = HPHᵀ + diag(σ²), K, the Joseph increment\n/// −KHP − (KHP)ᵀ + K S Kᵀ on the upper triangle, added by TwoSum; returns the correction K z."
         )
         .unwrap();
         writeln!(
             o,
-            "fn mekf_cov_update_h{h}(m: ptr<function, MekfGpu>, mm: array<real, 9>, sigma: vec3<real>, z: vec3<real>) -> array<real, 27> {{"
+            "fn mekf_cov_update_h{h}(m: ptr<function, MekfGpu>, mm: array<real, 9>, sigma: vec3<real>, z: vec3<real>, unit: real) -> array<real, 27> {{"
         )
         .unwrap();
         for i in 0..N {
@@ -231,25 +228,11 @@ pub fn generate() -> String {
             }
         }
         for i in 0..N {
-            for j in 0..N {
+            for j in i..N {
                 let a: Vec<String> = (0..3).map(|c| format!("k{i}_{c} * h{j}_{c}")).collect();
                 let b: Vec<String> = (0..3).map(|c| format!("k{j}_{c} * h{i}_{c}")).collect();
                 let s: Vec<String> = (0..3).map(|c| format!("ks{i}_{c} * k{j}_{c}")).collect();
-                writeln!(o, "    {} = {} - {} - {} + {};", p(i, j), p(i, j), acc(&a), acc(&b), acc(&s))
-                    .unwrap();
-            }
-        }
-        for i in 0..N {
-            for j in i + 1..N {
-                writeln!(
-                    o,
-                    "    {{ let v = 0.5 * ({} + {}); {} = v; {} = v; }}",
-                    p(i, j),
-                    p(j, i),
-                    p(i, j),
-                    p(j, i)
-                )
-                .unwrap();
+                add_pair(o, i, j, &format!("(-{} - {}) + {}", acc(&a), acc(&b), acc(&s)));
             }
         }
         writeln!(o, "    return dx;\n}}\n").unwrap();

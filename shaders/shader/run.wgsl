@@ -94,7 +94,7 @@ fn smo_finite(o: SmoGpu) -> bool {
 
 #endif
 #if mekf
-/// mekf.rs `Mekf::is_finite` (q, bias, scale factors, P) of instance i, in place.
+/// mekf.rs `Mekf::is_finite` (q, bias, scale factors, P's pair) of instance i, in place.
 fn mekf_finite(i: u32) -> bool {
     var ok = true;
     for (var k = 0u; k < 4u; k = k + 1u) {
@@ -104,7 +104,7 @@ fn mekf_finite(i: u32) -> bool {
         ok = ok && is_finite_real(mekfs[i].bias[k]) && is_finite_real(mekfs[i].scale[k]);
     }
     for (var k = 0u; k < MEKF_P_LEN; k = k + 1u) {
-        ok = ok && is_finite_real(mekfs[i].p[k]);
+        ok = ok && is_finite_real(mekfs[i].p[k]) && is_finite_real(mekfs[i].p_lo[k]);
     }
     return ok;
 }
@@ -203,14 +203,14 @@ fn run_mekf_head_errors(i: u32, h: u32, head: HeadGpu, lf_arg: real) -> vec3<rea
     let tm = quat_to_rotvec(quat_mul(v4(head.q_bias), v4(head.q_mis)));
     var dm = vec3<real>(0.0, 0.0, 0.0);
     for (var k = 0u; k < 3u; k = k + 1u) {
-        dm[k] = tm[k] - mekfs[i].mis[3u * h + k];
+        dm[k] = (tm[k] - mekfs[i].mis[3u * h + k]) - mekfs[i].mis_lo[3u * h + k];
         work[wk(i, RUN_WORK_E + 9u + 3u * h + k)] = dm[k];
     }
     for (var k = 0u; k < 3u; k = k + 1u) {
         let sc = sincos_real(lf_arg + head.lf_phase[k]);
         let amp = head.lf_amplitude[k];
-        work[wk(i, RUN_WORK_E + MEKF_LF0 + 6u * h + k)] = amp * sc.x - mekfs[i].lf_a[3u * h + k];
-        work[wk(i, RUN_WORK_E + MEKF_LF0 + 6u * h + 3u + k)] = amp * sc.y - mekfs[i].lf_b[3u * h + k];
+        work[wk(i, RUN_WORK_E + MEKF_LF0 + 6u * h + k)] = (amp * sc.x - mekfs[i].lf_a[3u * h + k]) - mekfs[i].lf_a_lo[3u * h + k];
+        work[wk(i, RUN_WORK_E + MEKF_LF0 + 6u * h + 3u + k)] = (amp * sc.y - mekfs[i].lf_b[3u * h + k]) - mekfs[i].lf_b_lo[3u * h + k];
     }
     return dm;
 }
@@ -259,8 +259,9 @@ fn run_metrics(i: u32, p: TruthParamsGpu, c: TruthCarry, step: u32, nan: real) -
         m[6] = quat_angle(rel) * ARCSEC_PER_RAD;
         m[7] = norm3(v3(mekfs[i].w) - c.w) * to_deg_h;
         let dth = -quat_to_rotvec(rel);
-        let db = c.bias - v3(mekfs[i].bias);
-        let dk = v3(p.scale_factor) - v3(mekfs[i].scale);
+        // Errors of the compensated pairs: (truth − hi) − lo (run.rs `metrics_at`).
+        let db = (c.bias - v3(mekfs[i].bias)) - v3(mekfs[i].bias_lo);
+        let dk = (v3(p.scale_factor) - v3(mekfs[i].scale)) - v3(mekfs[i].scale_lo);
         for (var k = 0u; k < MEKF_N; k = k + 1u) {
             work[wk(i, RUN_WORK_E + k)] = 0.0;
         }

@@ -385,8 +385,12 @@ mod tests {
         let stages = STAGES.iter().filter(|s| s.name != RUN.name).map(|s| (s.name, s.source));
         for (name, src) in SHARED.iter().copied().chain(stages) {
             // `m` is the MekfGpu pointer in mekf*.wgsl, `f` the 7-state filters' (Filter7Gpu).
-            for (k, _) in src.match_indices("(*m).p[").chain(src.match_indices("(*f).p[")) {
-                let rest = &src[k + 7..];
+            let hits = src
+                .match_indices("(*m).p[")
+                .chain(src.match_indices("(*m).p_lo["))
+                .chain(src.match_indices("(*f).p["));
+            for (k, pat) in hits {
+                let rest = &src[k + pat.len()..];
                 let end = rest.find(']').expect("closing bracket");
                 let index = &rest[..end];
                 let is_literal = index.strip_suffix('u').is_some_and(|d| d.parse::<u32>().is_ok());
@@ -449,9 +453,9 @@ mod tests {
         }
         assert!(!smo.contains("mekfs") && !smo.contains("filters"));
         let full = compose(&PIPELINE, Precision::F32).unwrap();
-        // Measured: 901 220 bytes against 48 237 (18.7×); the MEKF's generated covariance algebra
+        // Measured: 749 225 bytes against 50 324 (14.9×); the MEKF's generated covariance algebra
         // is most of the full kernel.
-        assert!(full.len() > 15 * smo.len(), "full {} bytes, SMO alone {}", full.len(), smo.len());
+        assert!(full.len() > 10 * smo.len(), "full {} bytes, SMO alone {}", full.len(), smo.len());
         // The run stage reads the MEKF's state but composes none of its covariance algebra.
         let run = compose(&RUN, Precision::F32).unwrap();
         assert!(run.contains("shared/mekf_state.wgsl") && !run.contains("shared/mekf_cov.wgsl"));

@@ -89,10 +89,22 @@ pub struct MekfGpu<R> {
     pub lf_a: [R; 6],
     /// Oscillator b, head-major.
     pub lf_b: [R; 6],
+    /// Bias, low part.
+    pub bias_lo: [R; 3],
+    /// Scale factors, low part.
+    pub scale_lo: [R; 3],
+    /// Misalignments, low part.
+    pub mis_lo: [R; 6],
+    /// Oscillator a, low part.
+    pub lf_a_lo: [R; 6],
+    /// Oscillator b, low part.
+    pub lf_b_lo: [R; 6],
     /// Last corrected rate.
     pub w: [R; 3],
-    /// Covariance, row-major 27×27.
+    /// Covariance, high part, row-major 27×27.
     pub p: [R; MEKF_P_LEN as usize],
+    /// Covariance, low part (P = p + p_lo), row-major 27×27.
+    pub p_lo: [R; MEKF_P_LEN as usize],
 }
 
 real_pod!(EstimatorParamsGpu, Filter7Gpu, SmoGpu, MekfGpu);
@@ -147,8 +159,14 @@ fn mekf<R: Real>(m: &Mekf) -> MekfGpu<R> {
         mis: std::array::from_fn(|k| r(m.mis[k / 3][k % 3])),
         lf_a: std::array::from_fn(|k| r(m.lf[k / 3].0[k % 3])),
         lf_b: std::array::from_fn(|k| r(m.lf[k / 3].1[k % 3])),
+        bias_lo: [m.bias_lo.x, m.bias_lo.y, m.bias_lo.z].map(r),
+        scale_lo: [m.scale_lo.x, m.scale_lo.y, m.scale_lo.z].map(r),
+        mis_lo: std::array::from_fn(|k| r(m.mis_lo[k / 3][k % 3])),
+        lf_a_lo: std::array::from_fn(|k| r(m.lf_lo[k / 3].0[k % 3])),
+        lf_b_lo: std::array::from_fn(|k| r(m.lf_lo[k / 3].1[k % 3])),
         w: [m.w.x, m.w.y, m.w.z].map(r),
         p: std::array::from_fn(|k| r(m.p[(k / N, k % N)])),
+        p_lo: std::array::from_fn(|k| r(m.p_lo[(k / N, k % N)])),
     }
 }
 
@@ -421,7 +439,12 @@ impl<R: Real> MekfGpu<R> {
             scale: v3(&self.scale, 0),
             mis: std::array::from_fn(|h| v3(&self.mis, 3 * h)),
             lf: std::array::from_fn(|h| (v3(&self.lf_a, 3 * h), v3(&self.lf_b, 3 * h))),
+            bias_lo: v3(&self.bias_lo, 0),
+            scale_lo: v3(&self.scale_lo, 0),
+            mis_lo: std::array::from_fn(|h| v3(&self.mis_lo, 3 * h)),
+            lf_lo: std::array::from_fn(|h| (v3(&self.lf_a_lo, 3 * h), v3(&self.lf_b_lo, 3 * h))),
             p: attmc_reference::nalgebra::SMatrix::from_fn(|i, j| self.p[i * N + j].to_f64()),
+            p_lo: attmc_reference::nalgebra::SMatrix::from_fn(|i, j| self.p_lo[i * N + j].to_f64()),
             w: v3(&self.w, 0),
         }
     }
@@ -500,7 +523,24 @@ mod tests {
                 MekfGpu<$r>,
                 "MekfGpu",
                 $p,
-                [initialised, q, q_lo, bias, scale, mis, lf_a, lf_b, w, p]
+                [
+                    initialised,
+                    q,
+                    q_lo,
+                    bias,
+                    scale,
+                    mis,
+                    lf_a,
+                    lf_b,
+                    bias_lo,
+                    scale_lo,
+                    mis_lo,
+                    lf_a_lo,
+                    lf_b_lo,
+                    w,
+                    p,
+                    p_lo
+                ]
             );
         };
     }

@@ -72,8 +72,16 @@ pub struct MekfCal {
 
 impl MekfCal {
     /// From the estimates (bias, scale, misalignments: `3 · CAL_GROUPS` reals in mekf.rs state
-    /// order), the variances at the same rows, and the truth.
-    fn new(p: &InstanceParams, gyro_bias: &Vector3<f64>, est: &[f64], var: &[f64]) -> Self {
+    /// order), their low parts where known (the reference's compensated pairs; a GPU trace
+    /// carries the high parts), the variances at the same rows, and the truth. The error is
+    /// −((truth − hi) − lo), as run.rs `metrics_at` forms it.
+    fn new(
+        p: &InstanceParams,
+        gyro_bias: &Vector3<f64>,
+        est: &[f64],
+        lo: Option<&[f64]>,
+        var: &[f64],
+    ) -> Self {
         let truth = |g: usize| match g {
             CAL_BIAS => *gyro_bias,
             CAL_SCALE => p.gyro.scale_factor,
@@ -83,7 +91,10 @@ impl MekfCal {
         // A head the scenario lacks has neither error nor σ (stats.csv leaves both out).
         let has = |g: usize| g < CAL_MIS0 || g - CAL_MIS0 < p.star_tracker.n_heads as usize;
         Self {
-            err: std::array::from_fn(|g| v3(est, 3 * g as u32) - truth(g)),
+            err: std::array::from_fn(|g| {
+                let lo = lo.map_or_else(Vector3::zeros, |l| v3(l, 3 * g as u32));
+                -((truth(g) - v3(est, 3 * g as u32)) - lo)
+            }),
             var: std::array::from_fn(
                 |g| if has(g) { v3(var, 3 * g as u32) } else { Vector3::repeat(f64::NAN) },
             ),
@@ -94,7 +105,10 @@ impl MekfCal {
     fn of_bank(p: &InstanceParams, gyro_bias: &Vector3<f64>, b: &Bank) -> Option<Self> {
         b.mekf.initialised.then(|| {
             let (est, var) = mekf_cal_reals(b);
-            Self::new(p, gyro_bias, &est, &var)
+            let k = &b.mekf;
+            let mut lo: Vec<f64> = k.bias_lo.iter().chain(k.scale_lo.iter()).copied().collect();
+            lo.extend(k.mis_lo.iter().flat_map(|m| m.iter().copied()));
+            Self::new(p, gyro_bias, &est, Some(&lo), &var)
         })
     }
 
@@ -235,7 +249,7 @@ impl TraceStep {
             ],
             mekf_cal: mekf_on.then(|| {
                 let (a, b) = (EST_MEKF_CAL as usize, EST_MEKF_CAL_VAR as usize);
-                MekfCal::new(p, &s.gyro_bias, &e[a..a + 3 * CAL_GROUPS], &e[b..b + 3 * CAL_GROUPS])
+                MekfCal::new(p, &s.gyro_bias, &e[a..a + 3 * CAL_GROUPS], None, &e[b..b + 3 * CAL_GROUPS])
             }),
         }
     }
@@ -474,6 +488,8 @@ mod tests {
 
     /// A reference step encoded in the GPU's record layout (`pipeline_record`) decodes to the
     /// same step; the GPU parity tests compare the WGSL writers' records with the same encoder.
+    /// The record carries the calibration states' high parts (as the shader writes them), so
+    /// the step is compared with their low parts zeroed.
     #[test]
     fn a_record_in_the_pipeline_layout_decodes_to_the_reference_step() {
         let s = crate::scenario::Scenario::load("thesis-case1").unwrap();
@@ -485,7 +501,15 @@ mod tests {
                 return;
             }
             let rec = pipeline_record(v.bank, v.truth, v.control_nm, v.meas);
-            assert_eq!(TraceStep::from_pipeline_record(&p, v.truth.step, &rec), TraceStep::from_view(&p, v));
+            let mut hi = *v.bank;
+            hi.mekf.bias_lo = Vector3::zeros();
+            hi.mekf.scale_lo = Vector3::zeros();
+            hi.mekf.mis_lo = [Vector3::zeros(); attmc_reference::mekf::CALIBRATED_HEADS];
+            let view = attmc_reference::run::StepView { bank: &hi, ..*v };
+            assert_eq!(
+                TraceStep::from_pipeline_record(&p, v.truth.step, &rec),
+                TraceStep::from_view(&p, &view)
+            );
             checked += 1;
         });
         assert_eq!(checked, 200);

@@ -94,6 +94,13 @@ fn two_sum4(a: vec4<real>, b: vec4<real>, unit: real) -> array<vec4<real>, 2> {
     return array<vec4<real>, 2>(s, (a - (s - bb) * unit) + (b - bb));
 }
 
+/// two_sum4 for one real: (a + b, e) as a vec2; the same run-time `unit` against folding.
+fn two_sum_real(a: real, b: real, unit: real) -> vec2<real> {
+    let s = (a + b) * unit;
+    let bb = (s - a) * unit;
+    return vec2<real>(s, (a - (s - bb) * unit) + (b - bb));
+}
+
 /// (sin x, cos x) for |x| ≤ 200 rad: Cody–Waite reduction by π/2 in three parts.
 fn sincos_real(x: real) -> vec2<real> {
     let k = floor(x * TWO_OVER_PI + 0.5);

@@ -1,7 +1,8 @@
 // Multiplicative EKF with star-tracker calibration, 27 error states (SPEC §4; Markley &
 // Crassidis 2014). Twin of cpu-reference/src/mekf.rs: δθ (0..3), δβ (3..6), δk (6..9),
 // misalignment of heads 1, 2 (9..15), low-frequency oscillators (a, b) of heads 1, 2 (15..27).
-// Every access to P is in mekf_cov.wgsl, generated with literal indices (shaders/codegen/).
+// Every access to P (the compensated pair p, p_lo) is in mekf_cov.wgsl, generated with literal
+// indices (shaders/codegen/).
 #import estimator
 #import star_tracker
 #import mekf_state
@@ -55,10 +56,13 @@ fn mekf_head_residual(m: ptr<function, MekfGpu>, p: TruthParamsGpu, h: u32, q_si
     if (cal) {
         corr = quat_mul(quat_from_rotvec(mekf_lf_a(m, h)), quat_from_rotvec(mekf_mis(m, h)));
     }
-    let cm = quat_mul(corr, v4(p.heads[h].q_s0b));
-    let predicted = quat_mul(cm, v4((*m).q));
+    let mount = v4(p.heads[h].q_s0b);
+    let cm = quat_mul(corr, mount);
     var r: MekfResidual;
-    r.z = quat_to_rotvec(quat_relative(q_si, QUAT_ZERO, predicted, QUAT_ZERO));
+    // mekf.rs `head_update_terms`: z = rotvec(r₀ ⊗ corr⁻¹), r₀ = q_SI ⊗ (mount ⊗ q̂)⁻¹ from the
+    // difference: two small rotations, no rounding of the slowly varying corr ⊗ mount in z.
+    let r0 = quat_relative(q_si, QUAT_ZERO, quat_mul(mount, v4((*m).q)), quat_mul(mount, v4((*m).q_lo)));
+    r.z = quat_to_rotvec(quat_mul(r0, quat_conj(corr)));
     // M = A(corr ⊗ mount), row-major.
     for (var c = 0u; c < 3u; c = c + 1u) {
         var e = vec3<real>(0.0, 0.0, 0.0);
@@ -73,19 +77,31 @@ fn mekf_head_residual(m: ptr<function, MekfGpu>, p: TruthParamsGpu, h: u32, q_si
 }
 
 /// Apply a head's correction K z (from mekf_cov_update_h*, the Joseph form
-/// P − KHP − (KHP)ᵀ + K S Kᵀ) to the state and reset it.
+/// P − KHP − (KHP)ᵀ + K S Kᵀ as a compensated increment) to the state and reset it.
 fn mekf_correct(m: ptr<function, MekfGpu>, dx: array<real, 27>, unit: real) {
     let dth = vec3<real>(dx[0], dx[1], dx[2]);
     mekf_rotate(m, dth, unit);
+    // mekf.rs `apply`: each state a compensated pair (add_compensated3).
     for (var i = 0u; i < 3u; i = i + 1u) {
-        (*m).bias[i] = (*m).bias[i] + dx[3u + i];
-        (*m).scale[i] = (*m).scale[i] + dx[6u + i];
+        let tb = two_sum_real((*m).bias[i], (*m).bias_lo[i] + dx[3u + i], unit);
+        (*m).bias[i] = tb.x;
+        (*m).bias_lo[i] = tb.y;
+        let ts = two_sum_real((*m).scale[i], (*m).scale_lo[i] + dx[6u + i], unit);
+        (*m).scale[i] = ts.x;
+        (*m).scale_lo[i] = ts.y;
     }
     for (var hh = 0u; hh < MEKF_CAL_HEADS; hh = hh + 1u) {
         for (var i = 0u; i < 3u; i = i + 1u) {
-            (*m).mis[3u * hh + i] = (*m).mis[3u * hh + i] + dx[9u + 3u * hh + i];
-            (*m).lf_a[3u * hh + i] = (*m).lf_a[3u * hh + i] + dx[MEKF_LF0 + 6u * hh + i];
-            (*m).lf_b[3u * hh + i] = (*m).lf_b[3u * hh + i] + dx[MEKF_LF0 + 6u * hh + 3u + i];
+            let k = 3u * hh + i;
+            let tm = two_sum_real((*m).mis[k], (*m).mis_lo[k] + dx[9u + k], unit);
+            (*m).mis[k] = tm.x;
+            (*m).mis_lo[k] = tm.y;
+            let ta = two_sum_real((*m).lf_a[k], (*m).lf_a_lo[k] + dx[MEKF_LF0 + 6u * hh + i], unit);
+            (*m).lf_a[k] = ta.x;
+            (*m).lf_a_lo[k] = ta.y;
+            let tl = two_sum_real((*m).lf_b[k], (*m).lf_b_lo[k] + dx[MEKF_LF0 + 6u * hh + 3u + i], unit);
+            (*m).lf_b[k] = tl.x;
+            (*m).lf_b_lo[k] = tl.y;
         }
     }
 }
@@ -101,21 +117,28 @@ fn mekf_step(m: ptr<function, MekfGpu>, p: TruthParamsGpu, e: EstimatorParamsGpu
         let w = (inp.gyro - v3((*m).bias)) / (vec3<real>(1.0, 1.0, 1.0) + v3((*m).scale));
         (*m).w = a3(w);
         mekf_rotate(m, w * dt, p.unit);
-        let sc = sincos_real(p.lf_omega * dt);
+        // mekf::rotate_oscillators: increments with c − 1 = −2 sin²(θ/2), compensated.
+        let sc = sincos_real(0.5 * p.lf_omega * dt);
+        let s = 2.0 * sc.x * sc.y;
+        let cm1 = -2.0 * sc.x * sc.x;
         for (var i = 0u; i < 6u; i = i + 1u) {
             let a = (*m).lf_a[i];
             let b = (*m).lf_b[i];
-            (*m).lf_a[i] = a * sc.y + b * sc.x;
-            (*m).lf_b[i] = b * sc.y - a * sc.x;
+            let ta = two_sum_real(a, (*m).lf_a_lo[i] + (a * cm1 + b * s), p.unit);
+            let tb = two_sum_real(b, (*m).lf_b_lo[i] + (b * cm1 - a * s), p.unit);
+            (*m).lf_a[i] = ta.x;
+            (*m).lf_a_lo[i] = ta.y;
+            (*m).lf_b[i] = tb.x;
+            (*m).lf_b_lo[i] = tb.y;
         }
-        // Φ's attitude block (generated: mekf_cov.wgsl).
-        let blk = mekf_phi_block(w, dt);
+        // D = Φ − I's attitude block and Φ P Φᵀ + Q (generated: mekf_cov.wgsl).
+        let dblk = mekf_phi_block(w, dt);
         let w0 = p.lf_omega;
-        mekf_cov_propagate(m, blk, 1.0 - 0.5 * w0 * w0 * dt * dt, w0 * dt);
         let sv2 = p.sigma_v * p.sigma_v;
         let su2 = p.sigma_u * p.sigma_u;
         let qm = e.mekf_q_mis * dt;
-        mekf_cov_add_q(m, sv2 * dt + su2 * dt * dt * dt / 3.0, -0.5 * su2 * dt * dt, su2 * dt, qm);
+        mekf_cov_propagate(m, dblk, -0.5 * w0 * w0 * dt * dt, w0 * dt,
+            sv2 * dt + su2 * dt * dt * dt / 3.0, -0.5 * su2 * dt * dt, su2 * dt, qm, p.unit);
     }
     let rate = norm3(v3((*m).w));
     // Heads 0, 1, 2 written out, each head index a literal (see truth_advance), each calling
@@ -125,14 +148,14 @@ fn mekf_step(m: ptr<function, MekfGpu>, p: TruthParamsGpu, e: EstimatorParamsGpu
     let nh = min(u32(p.n_heads), 3u);
     if (nh > 0u && inp.has_head[0]) {
         let r = mekf_head_residual(m, p, 0u, inp.heads[0], rate);
-        mekf_correct(m, mekf_cov_update_h0(m, r.mm, r.sigma, r.z), p.unit);
+        mekf_correct(m, mekf_cov_update_h0(m, r.mm, r.sigma, r.z, p.unit), p.unit);
     }
     if (nh > 1u && inp.has_head[1]) {
         let r = mekf_head_residual(m, p, 1u, inp.heads[1], rate);
-        mekf_correct(m, mekf_cov_update_h1(m, r.mm, r.sigma, r.z), p.unit);
+        mekf_correct(m, mekf_cov_update_h1(m, r.mm, r.sigma, r.z, p.unit), p.unit);
     }
     if (nh > 2u && inp.has_head[2]) {
         let r = mekf_head_residual(m, p, 2u, inp.heads[2], rate);
-        mekf_correct(m, mekf_cov_update_h2(m, r.mm, r.sigma, r.z), p.unit);
+        mekf_correct(m, mekf_cov_update_h2(m, r.mm, r.sigma, r.z, p.unit), p.unit);
     }
 }

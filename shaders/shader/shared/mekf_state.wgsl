@@ -12,7 +12,13 @@ struct MekfGpu {
     mis: array<real, 6>,
     lf_a: array<real, 6>,
     lf_b: array<real, 6>,
+    bias_lo: array<real, 3>,
+    scale_lo: array<real, 3>,
+    mis_lo: array<real, 6>,
+    lf_a_lo: array<real, 6>,
+    lf_b_lo: array<real, 6>,
     w: array<real, 3>,
     p: array<real, MEKF_P_LEN>,
+    p_lo: array<real, MEKF_P_LEN>,
 }
 
