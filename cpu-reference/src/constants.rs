@@ -265,6 +265,21 @@ shared_constants! {
 /// the per-run streams 0 … STREAM_STR_HEAD0 + MAX_HEADS − 1.
 pub const STREAM_SWEEP_LHS: u32 = 16;
 
+/// Whether the MEKF's D = Φ − I moves state i's row: δθ (0..3) and the oscillators
+/// (MEKF_LF0..MEKF_N). Shared with the covariance generator (shaders/codegen/mekf_cov.rs).
+pub fn mekf_moved_by_propagation(i: usize) -> bool {
+    !(3..MEKF_LF0 as usize).contains(&i)
+}
+
+/// Whether the MEKF's propagation increment has a term at (i, j): a row or column D moves, or
+/// a diagonal of Q (bias 3..6, misalignments 9..MEKF_LF0) outside them; the entries its TwoSum
+/// visits (mekf.rs `propagation_increment`, the generated `mekf_cov_propagate`).
+pub fn mekf_propagation_touches(i: usize, j: usize) -> bool {
+    mekf_moved_by_propagation(i)
+        || mekf_moved_by_propagation(j)
+        || (i == j && ((3..6).contains(&i) || (9..MEKF_LF0 as usize).contains(&i)))
+}
+
 /// Gravitational parameter of the Earth, m³/s² (SPEC §2).
 pub const EARTH_MU_M3_S2: f64 = 3.986004418e14;
 /// Equatorial radius of the Earth, m (SPEC §2).

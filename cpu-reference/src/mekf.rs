@@ -190,19 +190,9 @@ pub fn transition_blocks(p: &InstanceParams, w: &Vector3<f64>, dt: f64) -> (SMat
     (dblk, -0.5 * w0 * w0 * dt * dt, w0 * dt)
 }
 
-/// Whether D = Φ − I moves state i's row: δθ (0..3) and the oscillators (LF0..N).
-pub fn moved_by_propagation(i: usize) -> bool {
-    !(3..LF0).contains(&i)
-}
-
-/// Whether the propagation's increment has a term at (i, j): a row or column D moves, or a
-/// diagonal of Q (bias, misalignments) outside them. The entries its TwoSum visits.
-pub fn propagation_touches(i: usize, j: usize) -> bool {
-    moved_by_propagation(i)
-        || moved_by_propagation(j)
-        || (i == j && (3..6).contains(&i))
-        || (i == j && (9..LF0).contains(&i))
-}
+pub use crate::constants::{
+    mekf_moved_by_propagation as moved_by_propagation, mekf_propagation_touches as propagation_touches,
+};
 
 /// The increment Φ P Φᵀ + Q − P, using Φ's structure (D = Φ − I non-zero only in the attitude
 /// rows and the oscillator pairs): with E = D P, the increment is E + Eᵀ + E Dᵀ + Q, O(N²).

@@ -108,10 +108,8 @@ pub fn generate() -> String {
         "fn mekf_cov_propagate(m: ptr<function, MekfGpu>, dblk: array<real, 27>, am1: real, beta: real, q_att: real, q_cross: real, q_bias: real, qm: real, unit: real) {{"
     )
     .unwrap();
-    let moved = |i: usize| !(3..LF0).contains(&i);
-    let touches = |i: usize, j: usize| {
-        moved(i) || moved(j) || (i == j && (3..6).contains(&i)) || (i == j && (9..LF0).contains(&i))
-    };
+    let moved = crate::constants::mekf_moved_by_propagation;
+    let touches = crate::constants::mekf_propagation_touches;
     for i in (0..N).filter(|&i| moved(i)) {
         for j in 0..N {
             let v = if i < 3 {
