@@ -20,18 +20,19 @@ const LF0: usize = crate::constants::MEKF_LF0 as usize;
 const CAL_HEADS: usize = crate::constants::MEKF_CAL_HEADS as usize;
 const MAX_HEADS: usize = crate::constants::MAX_HEADS as usize;
 
+/// P(i, j), read from the upper triangle: P is exactly symmetric (every update adds the same
+/// rounded value at (i, j) and (j, i), mekf::add_increment), so the kernel keeps only the upper
+/// triangle live and `mekf_cov_mirror` writes the lower one before the state is stored.
 fn p(i: usize, j: usize) -> String {
-    format!("(*m).p[{}u]", i * N + j)
+    format!("(*m).p[{}u]", i.min(j) * N + i.max(j))
 }
 
-/// (p, p_lo)(i, j) += `v` by TwoSum, mirrored to (j, i) (twin: mekf::add_increment).
+/// (p, p_lo)(i, j) += `v` by TwoSum, j ≥ i, on the upper triangle only (twin:
+/// mekf::add_increment, which also writes (j, i): `mekf_cov_mirror` does that here).
 fn add_pair(o: &mut String, i: usize, j: usize, v: &str) {
-    let (k, t) = (i * N + j, j * N + i);
-    write!(o, "    {{ let v = {v}; let t = two_sum_real((*m).p[{k}u], (*m).p_lo[{k}u] + v, unit); (*m).p[{k}u] = t.x; (*m).p_lo[{k}u] = t.y;").unwrap();
-    if t != k {
-        write!(o, " (*m).p[{t}u] = t.x; (*m).p_lo[{t}u] = t.y;").unwrap();
-    }
-    writeln!(o, " }}").unwrap();
+    debug_assert!(j >= i);
+    let k = i * N + j;
+    writeln!(o, "    {{ let v = {v}; let t = two_sum_real((*m).p[{k}u], (*m).p_lo[{k}u] + v, unit); (*m).p[{k}u] = t.x; (*m).p_lo[{k}u] = t.y; }}").unwrap();
 }
 
 /// The WGSL source of module `mekf_cov`.
@@ -46,9 +47,11 @@ pub fn generate() -> String {
     // Initial covariance (mekf_initialise).
     writeln!(o, "/// P0: zero, then the diagonal of SPEC §4's initial variances.").unwrap();
     writeln!(o, "fn mekf_cov_init(m: ptr<function, MekfGpu>, e: EstimatorParamsGpu) {{").unwrap();
-    for k in 0..N * N {
-        writeln!(o, "    (*m).p[{k}u] = 0.0;").unwrap();
-        writeln!(o, "    (*m).p_lo[{k}u] = 0.0;").unwrap();
+    for i in 0..N {
+        for j in i..N {
+            writeln!(o, "    (*m).p[{}u] = 0.0;", i * N + j).unwrap();
+            writeln!(o, "    (*m).p_lo[{}u] = 0.0;", i * N + j).unwrap();
+        }
     }
     for i in 0..3 {
         writeln!(o, "    {} = e.mekf_p0_attitude * e.mekf_p0_attitude;", p(i, i)).unwrap();
@@ -60,6 +63,23 @@ pub fn generate() -> String {
             let a = LF0 + 6 * hh + i;
             writeln!(o, "    {} = e.mekf_lf_variance[{}u];", p(a, a), 3 * hh + i).unwrap();
             writeln!(o, "    {} = e.mekf_lf_variance[{}u];", p(a + 3, a + 3), 3 * hh + i).unwrap();
+        }
+    }
+    writeln!(o, "}}\n").unwrap();
+
+    // The lower triangle, written once before the state is stored.
+    writeln!(
+        o,
+        "/// P's lower triangle from its upper one, both halves of the pair: the stored state holds the\n\
+         /// full symmetric matrix, as the reference's (call before storing a state that was stepped)."
+    )
+    .unwrap();
+    writeln!(o, "fn mekf_cov_mirror(m: ptr<function, MekfGpu>) {{").unwrap();
+    for i in 0..N {
+        for j in i + 1..N {
+            let (k, t) = (i * N + j, j * N + i);
+            writeln!(o, "    (*m).p[{t}u] = (*m).p[{k}u];").unwrap();
+            writeln!(o, "    (*m).p_lo[{t}u] = (*m).p_lo[{k}u];").unwrap();
         }
     }
     writeln!(o, "}}\n").unwrap();

@@ -229,6 +229,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     smos[i] = smo;
 #endif
 #if mekf
+    mekf_cov_mirror(&mk);
     mekfs[i] = mk;
 #endif
     if (window) {

@@ -403,6 +403,37 @@ mod tests {
         assert!(literal > 10_000, "only {literal} literal accesses: is mekf_cov.wgsl in SHARED?");
     }
 
+    /// The MEKF's step keeps only the upper triangle of P's pair live (codegen/mekf_cov.rs `p`,
+    /// `add_pair`): outside `mekf_cov_mirror` no access touches the lower triangle, which is
+    /// written there only, and every kernel that stores a stepped MEKF state mirrors it first.
+    #[test]
+    fn the_mekf_step_touches_only_p_upper_triangle_and_mirrors_before_storing() {
+        let n = attmc_reference::constants::MEKF_N as usize;
+        let mut upper = 0;
+        let stages = STAGES.iter().filter(|s| s.name != RUN.name).map(|s| (s.name, s.source));
+        for (name, src) in SHARED.iter().copied().chain(stages) {
+            let mirror = src.find("fn mekf_cov_mirror(").map(|a| a..a + src[a..].find("\n}\n").expect("end"));
+            let hits =
+                ["(*m).p[", "(*m).p_lo[", "mk.p[", "mk.p_lo["].into_iter().flat_map(|p| src.match_indices(p));
+            for (k, pat) in hits {
+                if mirror.as_ref().is_some_and(|r| r.contains(&k)) {
+                    continue;
+                }
+                let rest = &src[k + pat.len()..];
+                let index: usize = rest[..rest.find("u]").expect("literal index")].parse().expect("literal");
+                let line = src[..k].lines().count();
+                assert!(index / n <= index % n, "{name}.wgsl line {line}: P's lower triangle at {index}");
+                upper += 1;
+            }
+            for (k, _) in src.match_indices("mekfs[i] = mk;") {
+                let before = src[..k].trim_end();
+                assert!(before.ends_with("mekf_cov_mirror(&mk);"), "{name}.wgsl: stores the MEKF unmirrored");
+            }
+        }
+        // P0, Φ P Φᵀ + Q and three head updates: 9 000 accesses to the upper triangle.
+        assert!(upper > 5_000, "only {upper} accesses to P: is mekf_cov.wgsl in SHARED?");
+    }
+
     /// No stage reads a uniform buffer: lavapipe (Mesa 22.3) inlines uniform-buffer values into
     /// a kernel and recompiles it whenever the uniform binding changes, i.e. at every dispatch
     /// (attmc's constants change per dispatch); the constants are read-only storage buffers.
