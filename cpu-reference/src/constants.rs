@@ -223,13 +223,12 @@ shared_constants! {
     /// Reals per instance-step in the pipeline stage's trace: the estimates, then the truth
     /// record of the same step.
     u32 PIPELINE_TRACE_WIDTH = ESTIMATES_TRACE_WIDTH + TRACE_WIDTH;
-    /// Storage workspace reals per instance of the 27-state NEES solve: a 27×27 matrix, the
-    /// error vector and the solution (the host sizes the buffer with it).
-    u32 RUN_WORK = RUN_WORK_X + MEKF_N;
+    /// Storage workspace reals per instance of the 27-state NEES solve: a 27×27 matrix (the
+    /// entries below the first block of rows, updated) and the error vector (the host sizes
+    /// the buffer with it).
+    u32 RUN_WORK = RUN_WORK_E + MEKF_N;
     /// Offset of the error vector in the NEES workspace (after the matrix).
     u32 RUN_WORK_E = MEKF_P_LEN;
-    /// Offset of the solution in the NEES workspace (after the error vector).
-    u32 RUN_WORK_X = RUN_WORK_E + MEKF_N;
     /// Metric columns per logged sample (run.rs `N_METRICS`): attitude error, rate error and
     /// NEES of each estimator, the MEKF's bias, scale-factor and misalignment errors and
     /// attitude NEES, the per-axis blocks of [`RUN_COL_AXES`] and [`RUN_COL_CAL`], then the

@@ -1,10 +1,10 @@
 //! Generator of `run_nees.wgsl`: the `run` stage's small NEES quadratic forms eᵀ A⁻¹ e (the
 //! 7-state filters' 6×6 and the MEKF's attitude 3×3) and the 7-state filters' finiteness check,
 //! written out with literal indices (llvmpipe addresses arrays indexed by a run-time value lane
-//! by lane in memory). The MEKF's 27×27 form is the same elimination as a loop over a
-//! structure-of-arrays storage workspace (run.wgsl `run_quadratic_form`): written out it made
-//! a lavapipe campaign slower (5.3–5.8 s against 2.9–4.1 s, 256 runs × 30 s f32) and its
-//! compile 3× longer. Twin: cpu-reference/src/run.rs (`nees7`, the attitude NEES of
+//! by lane in memory). The MEKF's 27×27 form is the same elimination blocked by rows
+//! (`form27_blocked`): written out whole (378 live values) it made a lavapipe campaign slower
+//! than a loop over a storage workspace (5.3–5.8 s against 2.9–4.1 s, 256 runs × 30 s f32) and
+//! its compile 3× longer; blocked, it makes a tenth of that loop's storage accesses. Twin: cpu-reference/src/run.rs (`nees7`, the attitude NEES of
 //! `metrics_at`, `RunAcc::note_finite`).
 //!
 //! eᵀ A⁻¹ e of a symmetric A by elimination without pivoting on its upper triangle:
@@ -27,6 +27,7 @@ pub fn generate() -> String {
     writeln!(o, "fn run_form3_mekf(i: u32, e: vec3<real>) -> real {{").unwrap();
     let xyz = ["x", "y", "z"];
     form(o, 3, &|r, c| format!("mekfs[i].p[{}u]", r * 27 + c), &|k| format!("e.{}", xyz[k]));
+    form27_blocked(o);
     writeln!(o, "#endif\n#if kf|ekf").unwrap();
     writeln!(o, "/// eᵀ A⁻¹ e of a symmetric 6×6 A (row-major): the 7-state filters' NEES (run.rs `nees7`).")
         .unwrap();
@@ -91,6 +92,81 @@ fn form(o: &mut String, n: usize, load: &dyn Fn(usize, usize) -> String, e: &dyn
                 writeln!(o, "            a[{}u] = a[{}u] - f * a[{}u];", u(r, k), u(r, k), u(c, k)).unwrap();
             }
             writeln!(o, "            y[{r}u] = y[{r}u] - f * y[{c}u];").unwrap();
+            writeln!(o, "        }}").unwrap();
+        }
+        writeln!(o, "    }}").unwrap();
+    }
+    writeln!(o, "    return q;\n}}\n").unwrap();
+}
+
+/// Rows per block of the 27-state form.
+const BLOCK: usize = 9;
+
+/// The MEKF's 27-state NEES eᵀ P⁻¹ e, the same elimination as `form` (every entry updated by
+/// the pivots in the same order with the same expressions, so the same rounding), blocked by
+/// rows of [`BLOCK`]: a block row of P lives in registers while its own pivots are eliminated,
+/// then each later entry is loaded once, updated by the block's pivots and stored (the
+/// structure-of-arrays workspace `work`, `wk`). P is read in place (`mekfs[i].p`, its upper
+/// triangle), e from `work` at RUN_WORK_E. About 1 000 storage accesses instead of the
+/// ~10 000 of the elimination looping over the workspace, which llvmpipe makes lane by lane.
+fn form27_blocked(o: &mut String) {
+    let n = crate::constants::MEKF_N as usize;
+    let e0 = crate::constants::RUN_WORK_E as usize;
+    assert_eq!(n % BLOCK, 0, "27 states in whole blocks");
+    // Entry (r, k), r ≤ k: P itself until the first block's pivots have updated it, then the workspace.
+    let src = |blk: usize, r: usize, k: usize| {
+        if blk == 0 { format!("mekfs[i].p[{}u]", r * n + k) } else { format!("work[wk(i, {}u)]", r * n + k) }
+    };
+    writeln!(o, "/// The MEKF's 27-state NEES eᵀ P⁻¹ e (run.rs `metrics_at`): e at work[RUN_WORK_E …], the")
+        .unwrap();
+    writeln!(o, "/// elimination blocked by rows of {BLOCK} (generator: shaders/codegen/run_nees.rs `form27_blocked`).")
+        .unwrap();
+    writeln!(o, "fn run_form27_mekf(i: u32) -> real {{").unwrap();
+    for k in 0..n {
+        writeln!(o, "    var y{k} = work[wk(i, {}u)];", e0 + k).unwrap();
+    }
+    writeln!(o, "    var q: real = 0.0;").unwrap();
+    for blk in 0..n / BLOCK {
+        let rows = blk * BLOCK..(blk + 1) * BLOCK;
+        writeln!(o, "    {{").unwrap();
+        // The block row in registers.
+        for r in rows.clone() {
+            for k in r..n {
+                writeln!(o, "        var a{r}_{k} = {};", src(blk, r, k)).unwrap();
+            }
+        }
+        // Its own pivots.
+        for c in rows.clone() {
+            writeln!(o, "        let inv{c} = 1.0 / a{c}_{c};").unwrap();
+            writeln!(o, "        q = q + y{c} * y{c} * inv{c};").unwrap();
+            for r in c + 1..rows.end {
+                writeln!(o, "        {{").unwrap();
+                writeln!(o, "            let f = a{c}_{r} * inv{c};").unwrap();
+                for k in r..n {
+                    writeln!(o, "            a{r}_{k} = a{r}_{k} - f * a{c}_{k};").unwrap();
+                }
+                writeln!(o, "            y{r} = y{r} - f * y{c};").unwrap();
+                writeln!(o, "        }}").unwrap();
+            }
+        }
+        // Every later entry: loaded once, updated by the block's pivots in order, stored.
+        for r in rows.end..n {
+            writeln!(o, "        {{").unwrap();
+            for c in rows.clone() {
+                writeln!(o, "            let f{c} = a{c}_{r} * inv{c};").unwrap();
+            }
+            for k in r..n {
+                let mut t = src(blk, r, k);
+                for c in rows.clone() {
+                    t = format!("({t} - f{c} * a{c}_{k})");
+                }
+                writeln!(o, "            work[wk(i, {}u)] = {t};", r * n + k).unwrap();
+            }
+            let mut t = format!("y{r}");
+            for c in rows.clone() {
+                t = format!("({t} - f{c} * y{c})");
+            }
+            writeln!(o, "            y{r} = {t};").unwrap();
             writeln!(o, "        }}").unwrap();
         }
         writeln!(o, "    }}").unwrap();

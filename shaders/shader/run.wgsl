@@ -6,10 +6,11 @@
 // every step; a NaN or infinity in a filter never returns to finite values through its
 // arithmetic, so the flag is the same).
 //
-// The MEKF state is read in place from its storage buffer and its 27-state NEES is solved in a
-// per-instance storage workspace: a function-scope copy of the 27×27 covariance makes llvmpipe's
-// JIT take minutes (docs/gpu.md). The small NEES forms and the filters' finiteness checks are
-// generated with literal indices (run_nees.wgsl). Composed, like the `pipeline` stage, with
+// The MEKF state is read in place from its storage buffer and its 27-state NEES is solved by
+// rows of 9 in registers, the later rows' entries updated in a per-instance storage workspace:
+// a function-scope copy of the 27×27 covariance makes llvmpipe's JIT take minutes (docs/gpu.md).
+// Those forms and the filters' finiteness checks are generated with literal indices
+// (run_nees.wgsl). Composed, like the `pipeline` stage, with
 // the campaign's estimators as defines: the metrics of an estimator not run stay NaN.
 #import run_acc
 #import run_nees
@@ -39,7 +40,7 @@ struct LogUniformGpu {
     in_window: u32,
 }
 
-/// Offsets in an instance's RUN_WORK workspace (shared constant): the matrix at 0, e, the solution.
+/// Offsets in an instance's RUN_WORK workspace (shared constants): the matrix at 0, e at RUN_WORK_E.
 /// Structure of arrays: element k of instance i at work[k · count + i] (`wk`), so that the
 /// invocations of a workgroup read and write neighbouring addresses.
 
@@ -94,7 +95,8 @@ fn smo_finite(o: SmoGpu) -> bool {
 
 #endif
 #if mekf
-/// mekf.rs `Mekf::is_finite` (q, bias, scale factors, P's pair) of instance i, in place.
+/// mekf.rs `Mekf::is_finite` (q, bias, scale factors, P's pair) of instance i, in place; P's
+/// upper triangle only, whose bit copy the lower one is (mekf_cov.wgsl `mekf_cov_mirror`).
 fn mekf_finite(i: u32) -> bool {
     var ok = true;
     for (var k = 0u; k < 4u; k = k + 1u) {
@@ -103,8 +105,10 @@ fn mekf_finite(i: u32) -> bool {
     for (var k = 0u; k < 3u; k = k + 1u) {
         ok = ok && is_finite_real(mekfs[i].bias[k]) && is_finite_real(mekfs[i].scale[k]);
     }
-    for (var k = 0u; k < MEKF_P_LEN; k = k + 1u) {
-        ok = ok && is_finite_real(mekfs[i].p[k]) && is_finite_real(mekfs[i].p_lo[k]);
+    for (var r = 0u; r < MEKF_N; r = r + 1u) {
+        for (var c = r; c < MEKF_N; c = c + 1u) {
+            ok = ok && is_finite_real(mekfs[i].p[r * MEKF_N + c]) && is_finite_real(mekfs[i].p_lo[r * MEKF_N + c]);
+        }
     }
     return ok;
 }
@@ -112,34 +116,6 @@ fn mekf_finite(i: u32) -> bool {
 /// Element k of instance i's workspace.
 fn wk(i: u32, k: u32) -> u32 {
     return k * lu.count + i;
-}
-
-/// eᵀ A⁻¹ e for instance i's n×n symmetric A (upper triangle at wk(i, r · n + c), c ≥ r) and e
-/// at wk(i, RUN_WORK_E + k), by the elimination of the generated small forms (run_nees.wgsl):
-/// A = L D Lᵀ without pivoting on the upper triangle, y = L⁻¹ e (at RUN_WORK_X), eᵀ A⁻¹ e =
-/// Σ y_c² / d_c. The reference inverts by LU with partial pivoting (run.rs); both are exact in
-/// exact arithmetic for any A with non-zero leading minors (every covariance) and agree to the
-/// conditioning of A times the rounding (attmc::validate OTHER_REL_*). A zero pivot gives ±∞
-/// or NaN where the reference's failed inverse gives NaN: not finite either way. The loop
-/// bounds are uniform across invocations, so every access is to neighbouring addresses.
-fn run_quadratic_form(i: u32, n: u32) -> real {
-    for (var k = 0u; k < n; k = k + 1u) {
-        work[wk(i, RUN_WORK_X + k)] = work[wk(i, RUN_WORK_E + k)];
-    }
-    var q: real = 0.0;
-    for (var c = 0u; c < n; c = c + 1u) {
-        let inv = 1.0 / work[wk(i, c * n + c)];
-        let yc = work[wk(i, RUN_WORK_X + c)];
-        q = q + yc * yc * inv;
-        for (var r = c + 1u; r < n; r = r + 1u) {
-            let f = work[wk(i, c * n + r)] * inv;
-            for (var k = r; k < n; k = k + 1u) {
-                work[wk(i, r * n + k)] = work[wk(i, r * n + k)] - f * work[wk(i, c * n + k)];
-            }
-            work[wk(i, RUN_WORK_X + r)] = work[wk(i, RUN_WORK_X + r)] - f * yc;
-        }
-    }
-    return q;
 }
 
 #endif
@@ -288,12 +264,7 @@ fn run_metrics(i: u32, p: TruthParamsGpu, c: TruthCarry, step: u32, nan: real) -
         run_put_axes(&m, RUN_COL_AXES + 12u, -dth, run_mekf_var(i, 0u), ARCSEC_PER_RAD);
         run_put_axes(&m, RUN_COL_CAL, -db, run_mekf_var(i, 3u), to_deg_h);
         run_put_axes(&m, RUN_COL_CAL + 6u, -dk, run_mekf_var(i, 6u), 1e6);
-        for (var r = 0u; r < MEKF_N; r = r + 1u) {
-            for (var c = r; c < MEKF_N; c = c + 1u) {
-                work[wk(i, r * MEKF_N + c)] = mekfs[i].p[r * MEKF_N + c];
-            }
-        }
-        m[8] = run_quadratic_form(i, MEKF_N);
+        m[8] = run_form27_mekf(i);
         m[12] = norm3(db) * to_deg_h;
         m[13] = norm3(dk) * 1e6;
         m[14] = mis_err[0];
