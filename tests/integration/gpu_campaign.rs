@@ -240,7 +240,7 @@ fn gpu_auto_takes_a_software_adapter_only_for_a_large_f32_campaign() {
     let small = if software { attmc::Backend::Cpu } else { attmc::Backend::Gpu };
     assert_eq!(chosen(1, Precision::F32), small);
     assert_eq!(chosen(1, Precision::F64), small);
-    // 100 000 runs × 36 000 steps: 3.6e9 instance-steps, above the break-even on up to ~300 cores.
+    // 100 000 runs × 36 000 steps: 3.6e9 instance-steps, above the break-even on up to ~270 cores.
     assert_eq!(chosen(100_000, Precision::F32), attmc::Backend::Gpu);
     assert_eq!(chosen(100_000, Precision::F64), small);
 }

@@ -47,17 +47,18 @@ pub struct SoftwareGpuCost {
     pub gpu_per_core: f64,
 }
 
-/// A campaign with the MEKF (all four estimators measured): cold start 206 s; 512 runs ×
-/// 300 s took 53.6 s on the CPU (2.87e4 instance-steps/s on 2 cores) and 36.2 s on lavapipe, of
-/// which 15.9 s warm start (7.55e4/s after it).
+/// A campaign with the MEKF (all four estimators measured, release build, one sitting, each
+/// twice): cold start (`attmc run --backend gpu --runs 8 --duration 2`, empty Mesa cache)
+/// 158.8 s; 512 runs × 300 s took 14.2 s on the CPU (1.08e5 instance-steps/s on 2 cores) and
+/// 13.0 s on lavapipe, of which 8.2 s warm start (6.5–9.9 s; 3.20e5/s after it).
 pub const SOFTWARE_GPU_WITH_MEKF: SoftwareGpuCost =
-    SoftwareGpuCost { cold_start_s: 206.0, cpu_per_core: 1.433e4, gpu_per_core: 3.774e4 };
+    SoftwareGpuCost { cold_start_s: 158.8, cpu_per_core: 5.400e4, gpu_per_core: 1.602e5 };
 
-/// A campaign without the MEKF (KF, EKF and SMO measured): cold start 26.6 s; 512 runs × 300 s
-/// took 13.3 s on the CPU (1.15e5/s on 2 cores) and 8.97 s on lavapipe, of which 4.6 s warm
-/// start (3.51e5/s after it).
+/// A campaign without the MEKF (KF, EKF and SMO measured, the same sitting): cold start 8.15 s;
+/// 512 runs × 300 s took 3.77 s on the CPU (4.07e5/s on 2 cores) and 2.67 s on lavapipe, of
+/// which 1.22 s warm start (1.06e6/s after it).
 pub const SOFTWARE_GPU_WITHOUT_MEKF: SoftwareGpuCost =
-    SoftwareGpuCost { cold_start_s: 26.6, cpu_per_core: 5.77e4, gpu_per_core: 1.757e5 };
+    SoftwareGpuCost { cold_start_s: 8.152, cpu_per_core: 2.036e5, gpu_per_core: 5.312e5 };
 
 impl SoftwareGpuCost {
     /// Instance-steps above which the adapter with a cold cache finishes first on `cores`
@@ -267,7 +268,7 @@ mod tests {
     fn software_break_even_is_the_cold_start_over_the_time_saved() {
         let c = SOFTWARE_GPU_WITH_MEKF;
         let two = c.break_even_instance_steps(2);
-        let expect = 206.0 / (1.0 / 2.866e4 - 1.0 / 7.548e4);
+        let expect = 158.8 / (1.0 / 1.080e5 - 1.0 / 3.204e5);
         assert!((two / expect - 1.0).abs() < 1e-3, "{two:e} against {expect:e}");
         assert!((c.break_even_instance_steps(4) / two - 2.0).abs() < 1e-12);
         // Without the MEKF the kernels compile in seconds: a smaller campaign already wins.
