@@ -16,7 +16,7 @@ OUT = sys.argv[1] if len(sys.argv) > 1 else "/tmp/attmc-probes"
 os.makedirs(OUT, exist_ok=True)
 N=27; MIS0=9; LF0=15
 hdr = """
-@group(0) @binding(0) var<uniform> u: vec4<u32>;
+@group(0) @binding(0) var<storage, read> u: vec4<u32>;
 @group(0) @binding(1) var<storage, read_write> pbuf: array<f32>;
 """
 A = hdr + """

@@ -1,6 +1,7 @@
 //! Times a standalone WGSL compute kernel on the selected adapter: its JIT compilation (the
 //! first dispatch, which llvmpipe compiles at) and then `--dispatches` timed dispatches.
-//! The kernel's interface: binding 0 a uniform `vec4<u32>(n, reps, 0, 0)`, binding 1 a
+//! The kernel's interface: binding 0 a read-only storage `vec4<u32>(n, reps, 0, 0)` (attmc's
+//! constants are never uniform buffers: docs/gpu.md), binding 1 a
 //! read-write storage `array<f32>` of `n × --reals` values (initialised to a symmetric
 //! positive-definite 27×27 pattern when `--reals 729`); entry point `main`, 64 invocations
 //! per workgroup. Used for the llvmpipe probes in benchmarks/README.md.
