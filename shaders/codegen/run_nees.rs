@@ -1,11 +1,11 @@
 //! Generator of `run_nees.wgsl`: the `run` stage's small NEES quadratic forms eᵀ A⁻¹ e (the
 //! 7-state filters' 6×6 and the MEKF's attitude 3×3) and the 7-state filters' finiteness check,
 //! written out with literal indices (llvmpipe addresses arrays indexed by a run-time value lane
-//! by lane in memory). The MEKF's 27×27 form is the same elimination blocked by rows
-//! (`form27_blocked`): written out whole (378 live values) it made a lavapipe campaign slower
-//! than a loop over a storage workspace (5.3–5.8 s against 2.9–4.1 s, 256 runs × 30 s f32) and
-//! its compile 3× longer; blocked, it makes a tenth of that loop's storage accesses. Twin: cpu-reference/src/run.rs (`nees7`, the attitude NEES of
-//! `metrics_at`, `RunAcc::note_finite`).
+//! by lane in memory). The MEKF's 27×27 form is the same elimination blocked by rows of
+//! [`BLOCK`]: written out whole (378 live values) it made a lavapipe campaign slower than a
+//! loop over a storage workspace (5.3–5.8 s against 2.9–4.1 s, 256 runs × 30 s f32) and its
+//! compile 3× longer; blocked, it makes a tenth of that loop's storage accesses. Twin:
+//! cpu-reference/src/run.rs (`nees7`, the attitude NEES of `metrics_at`, `RunAcc::note_finite`).
 //!
 //! eᵀ A⁻¹ e of a symmetric A by elimination without pivoting on its upper triangle:
 //! A = L D Lᵀ, y = L⁻¹ e, eᵀ A⁻¹ e = Σ y_c² / d_c. The reference inverts by LU with partial
@@ -26,13 +26,29 @@ pub fn generate() -> String {
     writeln!(o, "/// Attitude NEES of the MEKF: δθᵀ P₃₃⁻¹ δθ on the leading 3×3 block of P.").unwrap();
     writeln!(o, "fn run_form3_mekf(i: u32, e: vec3<real>) -> real {{").unwrap();
     let xyz = ["x", "y", "z"];
-    form(o, 3, &|r, c| format!("mekfs[i].p[{}u]", r * 27 + c), &|k| format!("e.{}", xyz[k]));
-    form27_blocked(o);
+    form(o, 3, 3, &|r, c| format!("mekfs[i].p[{}u]", r * 27 + c), &|_| unreachable!(), &|k| {
+        format!("e.{}", xyz[k])
+    });
+    // The 27-state NEES: P in place, e and the updated entries in the structure-of-arrays
+    // workspace (run.wgsl `work`, `wk`).
+    let (n, e0) = (crate::constants::MEKF_N as usize, crate::constants::RUN_WORK_E as usize);
+    writeln!(o, "/// The MEKF's 27-state NEES eᵀ P⁻¹ e (run.rs `metrics_at`): e at work[RUN_WORK_E …], the")
+        .unwrap();
+    writeln!(o, "/// elimination blocked by rows of {BLOCK} (shaders/codegen/run_nees.rs `form`).").unwrap();
+    writeln!(o, "fn run_form27_mekf(i: u32) -> real {{").unwrap();
+    form(
+        o,
+        n,
+        BLOCK,
+        &|r, c| format!("mekfs[i].p[{}u]", r * n + c),
+        &|k| format!("work[wk(i, {k}u)]"),
+        &|k| format!("work[wk(i, {}u)]", e0 + k),
+    );
     writeln!(o, "#endif\n#if kf|ekf").unwrap();
     writeln!(o, "/// eᵀ A⁻¹ e of a symmetric 6×6 A (row-major): the 7-state filters' NEES (run.rs `nees7`).")
         .unwrap();
     writeln!(o, "fn run_form6(s: array<real, 36>, e: array<real, 6>) -> real {{").unwrap();
-    form(o, 6, &|r, c| format!("s[{}u]", r * 6 + c), &|k| format!("e[{k}u]"));
+    form(o, 6, 6, &|r, c| format!("s[{}u]", r * 6 + c), &|_| unreachable!(), &|k| format!("e[{k}u]"));
     // T P Tᵀ (ekf.rs `angle_rate_covariance`), T 6×7 row-major.
     writeln!(o, "/// T P Tᵀ of a 7-state filter (ekf.rs `angle_rate_covariance`), T 6×7 row-major.").unwrap();
     writeln!(o, "fn run_cov6(f: ptr<function, Filter7Gpu>, t: array<real, 42>) -> array<real, 36> {{")
@@ -69,73 +85,41 @@ pub fn generate() -> String {
     w
 }
 
-/// The body of an n×n form: the upper triangle loaded by `load(r, c)` (r ≤ c), e by `e(k)`.
-fn form(o: &mut String, n: usize, load: &dyn Fn(usize, usize) -> String, e: &dyn Fn(usize) -> String) {
-    let u = |r: usize, c: usize| r * n + c;
-    writeln!(o, "    var a: array<real, {}>;", n * n).unwrap();
-    writeln!(o, "    var y: array<real, {n}>;").unwrap();
-    for r in 0..n {
-        for c in r..n {
-            writeln!(o, "    a[{}u] = {};", u(r, c), load(r, c)).unwrap();
-        }
-        writeln!(o, "    y[{r}u] = {};", e(r)).unwrap();
-    }
-    writeln!(o, "    var q: real = 0.0;").unwrap();
-    for c in 0..n {
-        writeln!(o, "    {{").unwrap();
-        writeln!(o, "        let inv = 1.0 / a[{}u];", u(c, c)).unwrap();
-        writeln!(o, "        q = q + y[{c}u] * y[{c}u] * inv;").unwrap();
-        for r in c + 1..n {
-            writeln!(o, "        {{").unwrap();
-            writeln!(o, "            let f = a[{}u] * inv;", u(c, r)).unwrap();
-            for k in r..n {
-                writeln!(o, "            a[{}u] = a[{}u] - f * a[{}u];", u(r, k), u(r, k), u(c, k)).unwrap();
-            }
-            writeln!(o, "            y[{r}u] = y[{r}u] - f * y[{c}u];").unwrap();
-            writeln!(o, "        }}").unwrap();
-        }
-        writeln!(o, "    }}").unwrap();
-    }
-    writeln!(o, "    return q;\n}}\n").unwrap();
-}
-
-/// Rows per block of the 27-state form.
+/// Rows per block of the 27-state form: a block row (≤ 9 × 27 entries) in registers.
 const BLOCK: usize = 9;
 
-/// The MEKF's 27-state NEES eᵀ P⁻¹ e, the same elimination as `form` (every entry updated by
-/// the pivots in the same order with the same expressions, so the same rounding), blocked by
-/// rows of [`BLOCK`]: a block row of P lives in registers while its own pivots are eliminated,
-/// then each later entry is loaded once, updated by the block's pivots and stored (the
-/// structure-of-arrays workspace `work`, `wk`). P is read in place (`mekfs[i].p`, its upper
-/// triangle), e from `work` at RUN_WORK_E. About 1 000 storage accesses instead of the
-/// ~10 000 of the elimination looping over the workspace, which llvmpipe makes lane by lane.
-fn form27_blocked(o: &mut String) {
-    let n = crate::constants::MEKF_N as usize;
-    let e0 = crate::constants::RUN_WORK_E as usize;
-    assert_eq!(n % BLOCK, 0, "27 states in whole blocks");
-    // Entry (r, k), r ≤ k: P itself until the first block's pivots have updated it, then the workspace.
-    let src = |blk: usize, r: usize, k: usize| {
-        if blk == 0 { format!("mekfs[i].p[{}u]", r * n + k) } else { format!("work[wk(i, {}u)]", r * n + k) }
-    };
-    writeln!(o, "/// The MEKF's 27-state NEES eᵀ P⁻¹ e (run.rs `metrics_at`): e at work[RUN_WORK_E …], the")
-        .unwrap();
-    writeln!(o, "/// elimination blocked by rows of {BLOCK} (generator: shaders/codegen/run_nees.rs `form27_blocked`).")
-        .unwrap();
-    writeln!(o, "fn run_form27_mekf(i: u32) -> real {{").unwrap();
+/// The body of an n×n form eᵀ A⁻¹ e: the upper triangle of A loaded by `load(r, c)` (r ≤ c),
+/// e by `e(k)`. Elimination without pivoting, blocked by rows of `block` (`block` = n: all of A
+/// in registers): a block row lives in registers while its own pivots are eliminated, then
+/// each later entry is loaded once (from A for the first block, then from the workspace
+/// element `work(r · n + c)`), updated by the block's pivots in order and stored back to the
+/// workspace. Every entry sees the same pivots in the same order with the same expressions as
+/// unblocked, so the rounding does not depend on `block`; blocked, the 27-state form makes
+/// ~1 000 storage accesses against ~10 000 for a loop over the workspace, which llvmpipe makes
+/// lane by lane.
+fn form(
+    o: &mut String,
+    n: usize,
+    block: usize,
+    load: &dyn Fn(usize, usize) -> String,
+    work: &dyn Fn(usize) -> String,
+    e: &dyn Fn(usize) -> String,
+) {
+    assert_eq!(n % block, 0, "whole blocks");
+    let src = |blk: usize, r: usize, k: usize| if blk == 0 { load(r, k) } else { work(r * n + k) };
     for k in 0..n {
-        writeln!(o, "    var y{k} = work[wk(i, {}u)];", e0 + k).unwrap();
+        writeln!(o, "    var y{k} = {};", e(k)).unwrap();
     }
     writeln!(o, "    var q: real = 0.0;").unwrap();
-    for blk in 0..n / BLOCK {
-        let rows = blk * BLOCK..(blk + 1) * BLOCK;
+    for blk in 0..n / block {
+        let rows = blk * block..(blk + 1) * block;
         writeln!(o, "    {{").unwrap();
-        // The block row in registers.
         for r in rows.clone() {
             for k in r..n {
                 writeln!(o, "        var a{r}_{k} = {};", src(blk, r, k)).unwrap();
             }
         }
-        // Its own pivots.
+        // The block's own pivots.
         for c in rows.clone() {
             writeln!(o, "        let inv{c} = 1.0 / a{c}_{c};").unwrap();
             writeln!(o, "        q = q + y{c} * y{c} * inv{c};").unwrap();
@@ -160,7 +144,7 @@ fn form27_blocked(o: &mut String) {
                 for c in rows.clone() {
                     t = format!("({t} - f{c} * a{c}_{k})");
                 }
-                writeln!(o, "            work[wk(i, {}u)] = {t};", r * n + k).unwrap();
+                writeln!(o, "            {} = {t};", work(r * n + k)).unwrap();
             }
             let mut t = format!("y{r}");
             for c in rows.clone() {
