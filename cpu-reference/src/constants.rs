@@ -109,6 +109,21 @@ shared_constants! {
     /// sin Taylor coefficient of x^17: (−1)^8/17!.
     f64 SIN_C17 = 2.8114572543455206e-15;
 
+    // ---- Small rotations (quaternion::rotvec_parts, quaternion::rotate_compensated) ----
+    /// Squared size below which a small rotation's factors near 1 come from their series: |v|²
+    /// (= sin²(θ/2)) of a rotation quaternion in `rotvec_parts`, |φ|² in `rotate_compensated`.
+    /// At the limit (θ ≈ 0.02 rad, |φ| = 0.01 rad) the first term left out is below 1e-21 of
+    /// the factor: f64-exact.
+    f64 SMALL_ROTATION_MAX_SQ = 1e-4;
+    /// asin Taylor coefficient of x^3: 1/6 (asin x / x − 1 = x²/6 + 3x⁴/40 + 5x⁶/112 + 35x⁸/1152 + …).
+    f64 ASIN_C3 = 0.16666666666666666;
+    /// asin Taylor coefficient of x^5: 3/40.
+    f64 ASIN_C5 = 0.075;
+    /// asin Taylor coefficient of x^7: 5/112.
+    f64 ASIN_C7 = 0.044642857142857144;
+    /// asin Taylor coefficient of x^9: 35/1152.
+    f64 ASIN_C9 = 0.030381944444444444;
+
     // ---- exp: Taylor coefficients 1/n! ----
     /// exp Taylor coefficient 1/2!.
     f64 EXP_C2 = 0.5;

@@ -2,6 +2,9 @@
 //! (eq 2.32), product of eq 2.30 so that `A(q ⊗ p) = A(q) A(p)`, and `q_C←A = q_C←B ⊗ q_B←A`.
 //! Twin: `shaders/shader/shared/quaternion.wgsl`.
 
+use crate::constants::{
+    ASIN_C3, ASIN_C5, ASIN_C7, ASIN_C9, COS_C2, COS_C4, COS_C6, SIN_C3, SIN_C5, SIN_C7, SMALL_ROTATION_MAX_SQ,
+};
 use crate::mathfn;
 use nalgebra::{Matrix3, Vector3};
 
@@ -107,6 +110,28 @@ impl Quat {
         v * (2.0 * mathfn::atan2_pos(n, q.scalar()) / n)
     }
 
+    /// The rotation vector of a rotation quaternion (unit, any hemisphere) as two parts (2v,
+    /// 2v·δ), δ = θ/(2|v|) − 1, whose sum is [`Quat::to_rotvec`]. 2v is exact; δ (|v|²/6 for a
+    /// small rotation) comes from the series of asin x / x − 1 below
+    /// [`SMALL_ROTATION_MAX_SQ`] instead of a factor 2θ/(2|v|) ≈ 2 rounded whole: for a slowly
+    /// varying rotation (a gyro's interval during a slew) that factor's rounding stays put from
+    /// sample to sample, in f32 a scale error of up to 6e-8 that the MEKF read as a
+    /// scale-factor and misalignment offset common to every run (docs/validation.md). Twin:
+    /// `quat_rotvec_parts` in quaternion.wgsl.
+    pub fn rotvec_parts(&self) -> (Vector3<f64>, Vector3<f64>) {
+        let q = self.canonical();
+        let v = q.vector();
+        let n2 = v.norm_squared();
+        let main = v * 2.0;
+        let d = if n2 < SMALL_ROTATION_MAX_SQ {
+            n2 * (ASIN_C3 + n2 * (ASIN_C5 + n2 * (ASIN_C7 + n2 * ASIN_C9)))
+        } else {
+            let n = n2.sqrt();
+            mathfn::atan2_pos(n, q.scalar()) / n - 1.0
+        };
+        (main, main * d)
+    }
+
     /// Kinematics, eq 2.34–2.36: `q̇ = ½ Ω(ω) q = ½ [0; ω] ⊗ q`, ω in the body (target) axes.
     pub fn derivative(&self, omega: &Vector3<f64>) -> Quat {
         let w = Quat::from_parts(0.0, *omega);
@@ -173,19 +198,26 @@ pub fn add_compensated(hi: &mut Quat, lo: &mut Quat, delta: &Quat) {
 /// 1e-7-rad correction is below half an ulp of a component of 0.5); with this form they agree
 /// to a few 1e-3 (docs/validation.md). Twin: `quat_rotate_compensated` in quaternion.wgsl.
 pub fn rotate_compensated(hi: &mut Quat, lo: &mut Quat, phi: &Vector3<f64>) {
-    let a = phi.norm();
-    let (sv, cm1) = if a == 0.0 {
-        (Vector3::zeros(), 0.0)
+    // δq(φ) = [1 + (c − 1); ½φ + kφ], k = sin(|φ|/2)/|φ| − ½: the exact ½φ and the small kφ
+    // enter the increment apart. Rounded together, s u = ½φ(1 − |φ|²/24) is ½φ plus a few ulps
+    // whose fraction hardly changes between gyro samples of a slew, a rotation 5e-8 too large in
+    // f32 at 3.5e-3 rad a step; kept apart, 3e-9.
+    let a2 = phi.norm_squared();
+    let (k, cm1) = if a2 < SMALL_ROTATION_MAX_SQ {
+        let x2 = 0.25 * a2;
+        (0.5 * x2 * (SIN_C3 + x2 * (SIN_C5 + x2 * SIN_C7)), x2 * (COS_C2 + x2 * (COS_C4 + x2 * COS_C6)))
     } else {
+        let a = a2.sqrt();
         let (s4, c4) = mathfn::sincos(0.25 * a);
-        (phi * (2.0 * s4 * c4 / a), -2.0 * s4 * s4)
+        (2.0 * s4 * c4 / a - 0.5, -2.0 * s4 * s4)
     };
-    let delta = |q: &Quat| {
+    let delta = |q: &Quat, sv: &Vector3<f64>, cm1: f64| {
         let (q0, w) = (q.scalar(), q.vector());
         Quat::from_parts(cm1 * q0 - sv.dot(&w), w * cm1 + sv * q0 - sv.cross(&w))
     };
-    let (dh, dl) = (delta(hi), delta(lo));
-    add_compensated(hi, lo, &Quat(std::array::from_fn(|i| dh.0[i] + dl.0[i])));
+    let half = phi * 0.5;
+    let (dh, dl, dk) = (delta(hi, &half, cm1), delta(lo, &half, cm1), delta(hi, &(phi * k), 0.0));
+    add_compensated(hi, lo, &Quat(std::array::from_fn(|i| (dh.0[i] + dl.0[i]) + dk.0[i])));
 }
 
 #[cfg(test)]
@@ -274,6 +306,19 @@ mod tests {
             let q = Quat::from_rotvec(&phi);
             prop_assert!((q.norm() - 1.0).abs() < ALGEBRA_EPS);
             prop_assert!((q.to_rotvec() - phi).norm() < 1e-13);
+        }
+
+        /// The two parts sum to the rotation vector on both sides of SMALL_ROTATION_MAX_SQ
+        /// (|v| = 0.01, θ ≈ 0.02 rad): rotvec(0.02) reaches |φ| = 0.035, past it.
+        #[test]
+        fn rotvec_parts_sum_to_the_rotation_vector(phi in rotvec(0.02), big in rotvec(1.8)) {
+            for phi in [phi, big] {
+                let q = Quat::from_rotvec(&phi);
+                let (main, small) = q.rotvec_parts();
+                prop_assert_eq!(main, q.canonical().vector() * 2.0);
+                let want = q.to_rotvec();
+                prop_assert!((main + small - want).norm() <= ALGEBRA_EPS * want.norm().max(1e-300), "{} {}", main + small, want);
+            }
         }
 
         /// Eq 3.61's composition order: each factor is applied after the one on its right, so

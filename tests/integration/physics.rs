@@ -241,7 +241,7 @@ fn gyro_allan_deviation_matches_sigma_v_and_sigma_u() {
     let mut bias = p.bias0_rad_s;
     let mut err: [Vec<f64>; 3] = Default::default();
     for k in 1..=n {
-        let (w_m, b) = gyro::sample(&p, tau0, &w_true, &bias, &rng, k);
+        let (w_m, b) = gyro::sample(&p, tau0, &(w_true, Vector3::zeros()), &bias, &rng, k);
         bias = b;
         let e = w_m - (w_true + p.scale_factor.component_mul(&w_true));
         for a in 0..3 {

@@ -72,15 +72,24 @@ fn quat_small_delta(q: vec4<real>, sv: vec3<real>, cm1: real) -> vec4<real> {
 /// so the rounding of hi never walks it; returns (hi, lo). Twin of
 /// quaternion::rotate_compensated.
 fn quat_rotate_compensated(hi: vec4<real>, lo: vec4<real>, phi: vec3<real>, unit: real) -> array<vec4<real>, 2> {
-    let a = norm3(phi);
-    var sv = vec3<real>(0.0, 0.0, 0.0);
-    var cm1: real = 0.0;
-    if (a != 0.0) {
+    // δq(φ) = [1 + (c − 1); ½φ + kφ], k = sin(|φ|/2)/|φ| − ½, the exact ½φ and the small kφ
+    // apart (quaternion::rotate_compensated says why).
+    let a2 = dot(phi, phi);
+    var k: real;
+    var cm1: real;
+    if (a2 < SMALL_ROTATION_MAX_SQ) {
+        let x2 = 0.25 * a2;
+        k = 0.5 * x2 * (SIN_C3 + x2 * (SIN_C5 + x2 * SIN_C7));
+        cm1 = x2 * (COS_C2 + x2 * (COS_C4 + x2 * COS_C6));
+    } else {
+        let a = sqrt(a2);
         let sc = sincos_real(0.25 * a);
-        sv = phi * (2.0 * sc.x * sc.y / a);
+        k = 2.0 * sc.x * sc.y / a - 0.5;
         cm1 = -2.0 * sc.x * sc.x;
     }
-    return quat_add_compensated(hi, lo, quat_small_delta(hi, sv, cm1) + quat_small_delta(lo, sv, cm1), unit);
+    let half = 0.5 * phi;
+    let delta = (quat_small_delta(hi, half, cm1) + quat_small_delta(lo, half, cm1)) + quat_small_delta(hi, phi * k, 0.0);
+    return quat_add_compensated(hi, lo, delta, unit);
 }
 
 /// (hi, lo) + δ for a small increment δ, added by TwoSum with the norm held by a radial term;
@@ -101,6 +110,23 @@ fn quat_to_rotvec(q_in: vec4<real>) -> vec3<real> {
         return vec3<real>(0.0, 0.0, 0.0);
     }
     return v * (2.0 * atan2_pos(n, q.x) / n);
+}
+
+/// The rotation vector of a rotation quaternion as (2v, 2v δ), δ = θ/(2|v|) − 1 from the series
+/// of asin x / x − 1 for a small rotation. Twin of Quat::rotvec_parts (which says why).
+fn quat_rotvec_parts(q_in: vec4<real>) -> array<vec3<real>, 2> {
+    let q = quat_canonical(q_in);
+    let v = q.yzw;
+    let n2 = dot(v, v);
+    var d: real;
+    if (n2 < SMALL_ROTATION_MAX_SQ) {
+        d = n2 * (ASIN_C3 + n2 * (ASIN_C5 + n2 * (ASIN_C7 + n2 * ASIN_C9)));
+    } else {
+        let n = sqrt(n2);
+        d = atan2_pos(n, q.x) / n - 1.0;
+    }
+    let main = 2.0 * v;
+    return array<vec3<real>, 2>(main, main * d);
 }
 
 /// Kinematics eq 2.34: q̇ = ½ [0; ω] ⊗ q.
