@@ -323,6 +323,18 @@ fn set_overrides_equal_an_edited_file() {
         assert_eq!(attmc(&args), 2, "--set {bad}");
         assert!(!out.exists(), "--set {bad} wrote {:?}", files_in(&out));
     }
+    // --duration and --set are checked together: half a second logged every 0.1 s.
+    let short = d.join("short");
+    let args = ["run", "--backend", "cpu", "--runs", "2", "--duration", "0.5", "--set", "log_interval_s=0.1"];
+    let mut args = args.to_vec();
+    args.extend(["--quiet", "--out", short.to_str().unwrap()]);
+    assert_eq!(attmc(&args), 0);
+    let stats = std::fs::read_to_string(short.join("stats.csv")).unwrap();
+    let times: Vec<f64> = stats.lines().skip(1).filter_map(|l| l.split(',').next()?.parse().ok()).collect();
+    assert!(
+        times.iter().any(|&t| (t - 0.1).abs() < 1e-9) && times.iter().any(|&t| (t - 0.5).abs() < 1e-9),
+        "{times:?}"
+    );
 }
 
 /// An output directory is never overwritten by surprise: a different campaign's result needs

@@ -275,19 +275,20 @@ fn load_scenario(
     })
 }
 
-/// A preset or file with `--duration` and then every `--set` applied, each checked.
+/// A preset or file with `--duration` and then every `--set` applied, checked once with all of
+/// them in (so `--duration 0.5 --set log_interval_s=0.1` is the file with both edited).
 fn load_scenario_set(name: &str, duration: Option<f64>, set: &[String]) -> Result<Scenario, CliError> {
     let mut scenario = Scenario::load(name)?;
-    if let Some(d) = duration {
-        scenario.duration_s = d;
-        scenario.validate(&format!("{name} with --duration {d}")).map_err(|e| {
-            CliError::Input(e.to_string().replace("`duration_s`", "`duration_s` (--duration)"))
-        })?;
-    }
-    for s in set {
-        scenario = scenario.with_setting(s)?;
-    }
-    Ok(scenario)
+    let Some(d) = duration else {
+        return Ok(scenario.with_settings(set)?);
+    };
+    scenario.duration_s = d;
+    let checked = if set.is_empty() {
+        scenario.validate(&format!("{name} with --duration {d}")).map(|()| scenario)
+    } else {
+        scenario.with_settings(set)
+    };
+    checked.map_err(|e| CliError::Input(e.to_string().replace("`duration_s`", "`duration_s` (--duration)")))
 }
 
 /// A progress bar on stderr (runs done, instance-steps/s, ETA), shown once the work has taken

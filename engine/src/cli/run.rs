@@ -113,10 +113,7 @@ pub(super) fn run(a: RunArgs) -> Result<(), CliError> {
             if a.duration.is_some() {
                 agree("--duration", a.duration, job.campaign.scenario.duration_s, rdir)?;
             }
-            let mut s = job.campaign.scenario.clone();
-            for x in &a.set {
-                s = s.with_setting(x)?;
-            }
+            let mut s = job.campaign.scenario.with_settings(&a.set)?;
             if let Some(list) = &a.estimators {
                 s = s.with_estimators(list)?;
             }

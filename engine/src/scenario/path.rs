@@ -147,6 +147,29 @@ impl Scenario {
     /// field without `[i]` goes to every element. The result is checked as a file would be;
     /// errors name the path and the reason.
     pub fn with_setting(&self, setting: &str) -> Result<Scenario, ScenarioError> {
+        self.with_settings(&[setting.to_string()])
+    }
+
+    /// The scenario with every `PATH=VALUE` override applied in order ([`Scenario::with_setting`])
+    /// and then checked once, as a file with all of them written in would be: settings that
+    /// only agree together (`duration_s` and `log_interval_s` both shortened) are accepted.
+    pub fn with_settings(&self, settings: &[String]) -> Result<Scenario, ScenarioError> {
+        if settings.is_empty() {
+            return Ok(self.clone());
+        }
+        let mut tree = toml::Value::try_from(self).expect("a scenario serialises");
+        let mut applied = Vec::with_capacity(settings.len());
+        for setting in settings {
+            applied.push(self.apply_setting(&mut tree, setting)?);
+        }
+        let text = toml::to_string(&tree).expect("a TOML tree serialises");
+        let with: Vec<String> = applied.iter().map(|a| format!("--set {a}")).collect();
+        Scenario::from_toml_str(&text, &format!("{} with {}", self.name, with.join(" ")))
+    }
+
+    /// One `PATH=VALUE` written into `tree` (this scenario's TOML, perhaps edited already);
+    /// returns the setting with its path resolved, for messages.
+    fn apply_setting(&self, tree: &mut toml::Value, setting: &str) -> Result<String, ScenarioError> {
         let bad = |field: &str, reason: String| ScenarioError::one(&self.name, field.to_string(), reason);
         let Some((path_text, value_text)) = setting.split_once('=') else {
             return Err(bad("--set", format!("`{setting}`: expected PATH=VALUE")));
@@ -168,8 +191,7 @@ impl Scenario {
                 _ => v.clone(),
             }
         };
-        let mut tree = toml::Value::try_from(self).expect("a scenario serialises");
-        let mut node = &mut tree;
+        let mut node = tree;
         for seg in path.field.split('.') {
             let (key, index) = segment(seg);
             node = node.get_mut(key).ok_or_else(|| bad(&path.field, format!("`{key}` not found")))?;
@@ -178,7 +200,18 @@ impl Scenario {
             }
         }
         match (node, path.index) {
-            (toml::Value::Array(a), Some(i)) => a[i] = fit(&a[i], &value),
+            // In range of this scenario's array (resolve_field) but perhaps not of one an earlier
+            // setting shortened.
+            (toml::Value::Array(a), Some(i)) => {
+                let n = a.len();
+                let slot = a.get_mut(i).ok_or_else(|| {
+                    bad(
+                        &path.to_string(),
+                        format!("index {i} is out of range (an earlier --set left {n} elements)"),
+                    )
+                })?;
+                *slot = fit(slot, &value);
+            }
             // A list of names (estimators.run) from a comma list: `--set estimators.run=kf,smo`.
             (toml::Value::Array(a), None) if a.first().is_some_and(toml::Value::is_str) && value.is_str() => {
                 let list = value.as_str().unwrap_or_default();
@@ -189,8 +222,7 @@ impl Scenario {
             }
             (slot, _) => *slot = fit(slot, &value),
         }
-        let text = toml::to_string(&tree).expect("a TOML tree serialises");
-        Scenario::from_toml_str(&text, &format!("{} with --set {path}={value_text}", self.name))
+        Ok(format!("{path}={value_text}"))
     }
 
     /// The scenario with `path` set to `value` (every element of an array field when no index
@@ -299,5 +331,28 @@ mod tests {
         assert!(e.contains("torques.drag.enabled"), "{e}");
         let e = s.with_setting("gyro.rate_hz").unwrap_err().to_string();
         assert!(e.contains("PATH=VALUE"), "{e}");
+    }
+
+    /// Settings are checked together: a shorter duration with a shorter log interval is valid
+    /// although the duration alone is not (its 1-s log interval would be longer).
+    #[test]
+    fn settings_are_checked_together_once() {
+        let s = case1();
+        let alone = s.with_setting("duration_s=0.5").unwrap_err().to_string();
+        assert!(alone.contains("log_interval_s"), "{alone}");
+        let both = ["duration_s=0.5".to_string(), "log_interval_s=0.1".to_string()];
+        let t = s.with_settings(&both).unwrap();
+        assert_eq!((t.duration_s, t.log_interval_s), (0.5, 0.1));
+        // Still checked: a bad one among them names its field and the settings.
+        let bad = ["log_interval_s=0.1".to_string(), "gyro.rate_hz=-1".to_string()];
+        let e = s.with_settings(&bad).unwrap_err().to_string();
+        assert!(
+            e.contains("gyro.rate_hz") && e.contains("--set log_interval_s=0.1 --set gyro.rate_hz=-1"),
+            "{e}"
+        );
+        // An index past an array an earlier setting shortened is an error, not a panic.
+        let short = ["estimators.run=kf".to_string(), "estimators.run[1]=smo".to_string()];
+        let e = s.with_settings(&short).unwrap_err().to_string();
+        assert!(e.contains("out of range"), "{e}");
     }
 }
