@@ -26,6 +26,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     filters[2u * i] = kf;
     filters[2u * i + 1u] = ekf;
     smos[i] = smo;
-    mekf_cov_mirror(&mk);
     mekfs[i] = mk;
 }

@@ -14,6 +14,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     for (var j = 0u; j < u.n_steps; j = j + 1u) {
         mekf_step(&mk, p, e, recorded_inputs(p, i, j));
     }
-    mekf_cov_mirror(&mk);
     mekfs[i] = mk;
 }

@@ -188,8 +188,10 @@ shared_constants! {
     u32 MEKF_CAL_HEADS = 2;
     /// First low-frequency oscillator state (head h's six start at MEKF_LF0 + 6 h).
     u32 MEKF_LF0 = 9 + 3 * MEKF_CAL_HEADS;
-    /// Entries of the MEKF covariance, row-major.
-    u32 MEKF_P_LEN = MEKF_N * MEKF_N;
+    /// Entries of the MEKF covariance as the GPU stores it: the upper triangle, packed by rows
+    /// ([`mekf_p_index`]); P is exactly symmetric (mekf::add_increment adds the same rounded
+    /// value at (i, j) and (j, i)), so the lower triangle is never stored.
+    u32 MEKF_P_LEN = MEKF_N * (MEKF_N + 1) / 2;
 
     // ---- GPU stage buffers (shaders/*.wgsl; the host sizes and reads them with these) ----
     /// Truth record (truth_step.wgsl `truth_record`, the truth stage's trace, the tail of a
@@ -238,9 +240,9 @@ shared_constants! {
     /// Reals per instance-step in the pipeline stage's trace: the estimates, then the truth
     /// record of the same step.
     u32 PIPELINE_TRACE_WIDTH = ESTIMATES_TRACE_WIDTH + TRACE_WIDTH;
-    /// Storage workspace reals per instance of the 27-state NEES solve: a 27×27 matrix (the
-    /// entries below the first block of rows, updated) and the error vector (the host sizes
-    /// the buffer with it).
+    /// Storage workspace reals per instance of the 27-state NEES solve: the packed upper
+    /// triangle of a 27×27 matrix ([`mekf_p_index`]; the entries below the first block of rows,
+    /// updated) and the error vector (the host sizes the buffer with it).
     u32 RUN_WORK = RUN_WORK_E + MEKF_N;
     /// Offset of the error vector in the NEES workspace (after the matrix).
     u32 RUN_WORK_E = MEKF_P_LEN;
@@ -278,6 +280,15 @@ shared_constants! {
 /// Stream of a sweep's Latin-hypercube draws (host only: the shaders never read it), clear of
 /// the per-run streams 0 … STREAM_STR_HEAD0 + MAX_HEADS − 1.
 pub const STREAM_SWEEP_LHS: u32 = 16;
+
+/// Index of P(i, j) (either order) in the packed upper triangle of [`MEKF_P_LEN`] entries: row
+/// r holds P(r, r … N−1) and starts at r (2N − r + 1) / 2. The layout of `MekfGpu` (p, p_lo),
+/// of the generated covariance algebra (shaders/codegen/mekf_cov.rs) and of the run stage's
+/// NEES workspace (shaders/codegen/run_nees.rs); WGSL twin `mekf_p_index` (mekf_state.wgsl).
+pub const fn mekf_p_index(i: usize, j: usize) -> usize {
+    let (r, c) = if i <= j { (i, j) } else { (j, i) };
+    r * (2 * MEKF_N as usize - r + 1) / 2 + (c - r)
+}
 
 /// Whether the MEKF's D = Φ − I moves state i's row: δθ (0..3) and the oscillators
 /// (MEKF_LF0..MEKF_N). Shared with the covariance generator (shaders/codegen/mekf_cov.rs).
@@ -322,6 +333,22 @@ mod tests {
         }
         let hi_bits = LN2_HI.to_bits() & ((1u64 << 52) - 1);
         assert!(hi_bits.trailing_zeros() >= 52 - 16);
+    }
+
+    /// The packed index visits 0 … MEKF_P_LEN − 1 once each, in row order over the upper
+    /// triangle, and is symmetric.
+    #[test]
+    fn packed_covariance_index_is_a_bijection_onto_the_upper_triangle() {
+        let n = MEKF_N as usize;
+        let mut next = 0;
+        for i in 0..n {
+            for j in i..n {
+                assert_eq!(mekf_p_index(i, j), next, "({i}, {j})");
+                assert_eq!(mekf_p_index(j, i), next);
+                next += 1;
+            }
+        }
+        assert_eq!(next, MEKF_P_LEN as usize);
     }
 
     #[test]

@@ -13,6 +13,7 @@
 //! pairs 15..27; heads 0 and 1 are calibrated, head 2 is not.
 
 use crate::common::acc;
+use crate::constants::mekf_p_index;
 use std::fmt::Write;
 
 const N: usize = crate::constants::MEKF_N as usize;
@@ -20,18 +21,18 @@ const LF0: usize = crate::constants::MEKF_LF0 as usize;
 const CAL_HEADS: usize = crate::constants::MEKF_CAL_HEADS as usize;
 const MAX_HEADS: usize = crate::constants::MAX_HEADS as usize;
 
-/// P(i, j), read from the upper triangle: P is exactly symmetric (every update adds the same
-/// rounded value at (i, j) and (j, i), mekf::add_increment), so the kernel keeps only the upper
-/// triangle live and `mekf_cov_mirror` writes the lower one before the state is stored.
+/// P(i, j) in the packed upper triangle (constants::mekf_p_index): P is exactly symmetric (every
+/// update adds the same rounded value at (i, j) and (j, i), mekf::add_increment), so only the
+/// upper triangle is stored and computed.
 fn p(i: usize, j: usize) -> String {
-    format!("(*m).p[{}u]", i.min(j) * N + i.max(j))
+    format!("(*m).p[{}u]", mekf_p_index(i, j))
 }
 
-/// (p, p_lo)(i, j) += `v` by TwoSum, j ≥ i, on the upper triangle only (twin:
-/// mekf::add_increment, which also writes (j, i): `mekf_cov_mirror` does that here).
+/// (p, p_lo)(i, j) += `v` by TwoSum, j ≥ i, on the packed upper triangle (twin:
+/// mekf::add_increment, which also writes (j, i) of the reference's full matrix).
 fn add_pair(o: &mut String, i: usize, j: usize, v: &str) {
     debug_assert!(j >= i);
-    let k = i * N + j;
+    let k = mekf_p_index(i, j);
     writeln!(o, "    {{ let v = {v}; let t = two_sum_real((*m).p[{k}u], (*m).p_lo[{k}u] + v, unit); (*m).p[{k}u] = t.x; (*m).p_lo[{k}u] = t.y; }}").unwrap();
 }
 
@@ -47,11 +48,9 @@ pub fn generate() -> String {
     // Initial covariance (mekf_initialise).
     writeln!(o, "/// P0: zero, then the diagonal of SPEC §4's initial variances.").unwrap();
     writeln!(o, "fn mekf_cov_init(m: ptr<function, MekfGpu>, e: EstimatorParamsGpu) {{").unwrap();
-    for i in 0..N {
-        for j in i..N {
-            writeln!(o, "    (*m).p[{}u] = 0.0;", i * N + j).unwrap();
-            writeln!(o, "    (*m).p_lo[{}u] = 0.0;", i * N + j).unwrap();
-        }
+    for k in 0..crate::constants::MEKF_P_LEN {
+        writeln!(o, "    (*m).p[{k}u] = 0.0;").unwrap();
+        writeln!(o, "    (*m).p_lo[{k}u] = 0.0;").unwrap();
     }
     for i in 0..3 {
         writeln!(o, "    {} = e.mekf_p0_attitude * e.mekf_p0_attitude;", p(i, i)).unwrap();
@@ -67,22 +66,17 @@ pub fn generate() -> String {
     }
     writeln!(o, "}}\n").unwrap();
 
-    // The lower triangle, written once before the state is stored.
+    // The variances the pipeline's trace records (pipeline.wgsl), at literal indices.
+    let traced = 9 + 3 * CAL_HEADS;
     writeln!(
         o,
-        "/// P's lower triangle from its upper one, both halves of the pair: the stored state holds the\n\
-         /// full symmetric matrix, as the reference's (call before storing a state that was stepped)."
+        "/// P's diagonal for states 0 … {} (attitude, bias, scale factors, misalignments): the trace's σ².",
+        traced - 1
     )
     .unwrap();
-    writeln!(o, "fn mekf_cov_mirror(m: ptr<function, MekfGpu>) {{").unwrap();
-    for i in 0..N {
-        for j in i + 1..N {
-            let (k, t) = (i * N + j, j * N + i);
-            writeln!(o, "    (*m).p[{t}u] = (*m).p[{k}u];").unwrap();
-            writeln!(o, "    (*m).p_lo[{t}u] = (*m).p_lo[{k}u];").unwrap();
-        }
-    }
-    writeln!(o, "}}\n").unwrap();
+    writeln!(o, "fn mekf_cov_diagonal(m: ptr<function, MekfGpu>) -> array<real, {traced}> {{").unwrap();
+    let d: Vec<String> = (0..traced).map(|i| p(i, i)).collect();
+    writeln!(o, "    return array<real, {traced}>({});\n}}\n", d.join(", ")).unwrap();
 
     // Φ's attitude block (mekf_step), written out as its loops computed it.
     writeln!(

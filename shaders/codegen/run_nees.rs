@@ -14,6 +14,7 @@
 //! either way the value is not finite and the statistics leave it out alike.
 
 use crate::common::acc;
+use crate::constants::mekf_p_index;
 use std::fmt::Write;
 
 /// The WGSL source of module `run_nees`.
@@ -26,7 +27,7 @@ pub fn generate() -> String {
     writeln!(o, "/// Attitude NEES of the MEKF: δθᵀ P₃₃⁻¹ δθ on the leading 3×3 block of P.").unwrap();
     writeln!(o, "fn run_form3_mekf(i: u32, e: vec3<real>) -> real {{").unwrap();
     let xyz = ["x", "y", "z"];
-    form(o, 3, 3, &|r, c| format!("mekfs[i].p[{}u]", r * 27 + c), &|_| unreachable!(), &|k| {
+    form(o, 3, 3, &|r, c| format!("mekfs[i].p[{}u]", mekf_p_index(r, c)), &|_, _| unreachable!(), &|k| {
         format!("e.{}", xyz[k])
     });
     // The 27-state NEES: P in place, e and the updated entries in the structure-of-arrays
@@ -40,15 +41,15 @@ pub fn generate() -> String {
         o,
         n,
         BLOCK,
-        &|r, c| format!("mekfs[i].p[{}u]", r * n + c),
-        &|k| format!("work[wk(i, {k}u)]"),
+        &|r, c| format!("mekfs[i].p[{}u]", mekf_p_index(r, c)),
+        &|r, c| format!("work[wk(i, {}u)]", mekf_p_index(r, c)),
         &|k| format!("work[wk(i, {}u)]", e0 + k),
     );
     writeln!(o, "#endif\n#if kf|ekf").unwrap();
     writeln!(o, "/// eᵀ A⁻¹ e of a symmetric 6×6 A (row-major): the 7-state filters' NEES (run.rs `nees7`).")
         .unwrap();
     writeln!(o, "fn run_form6(s: array<real, 36>, e: array<real, 6>) -> real {{").unwrap();
-    form(o, 6, 6, &|r, c| format!("s[{}u]", r * 6 + c), &|_| unreachable!(), &|k| format!("e[{k}u]"));
+    form(o, 6, 6, &|r, c| format!("s[{}u]", r * 6 + c), &|_, _| unreachable!(), &|k| format!("e[{k}u]"));
     // T P Tᵀ (ekf.rs `angle_rate_covariance`), T 6×7 row-major.
     writeln!(o, "/// T P Tᵀ of a 7-state filter (ekf.rs `angle_rate_covariance`), T 6×7 row-major.").unwrap();
     writeln!(o, "fn run_cov6(f: ptr<function, Filter7Gpu>, t: array<real, 42>) -> array<real, 36> {{")
@@ -92,7 +93,7 @@ const BLOCK: usize = 9;
 /// e by `e(k)`. Elimination without pivoting, blocked by rows of `block` (`block` = n: all of A
 /// in registers): a block row lives in registers while its own pivots are eliminated, then
 /// each later entry is loaded once (from A for the first block, then from the workspace
-/// element `work(r · n + c)`), updated by the block's pivots in order and stored back to the
+/// element `work(r, c)`), updated by the block's pivots in order and stored back to the
 /// workspace. Every entry sees the same pivots in the same order with the same expressions as
 /// unblocked, so the rounding does not depend on `block`; blocked, the 27-state form makes
 /// ~1 000 storage accesses against ~10 000 for a loop over the workspace, which llvmpipe makes
@@ -102,11 +103,11 @@ fn form(
     n: usize,
     block: usize,
     load: &dyn Fn(usize, usize) -> String,
-    work: &dyn Fn(usize) -> String,
+    work: &dyn Fn(usize, usize) -> String,
     e: &dyn Fn(usize) -> String,
 ) {
     assert_eq!(n % block, 0, "whole blocks");
-    let src = |blk: usize, r: usize, k: usize| if blk == 0 { load(r, k) } else { work(r * n + k) };
+    let src = |blk: usize, r: usize, k: usize| if blk == 0 { load(r, k) } else { work(r, k) };
     for k in 0..n {
         writeln!(o, "    var y{k} = {};", e(k)).unwrap();
     }
@@ -144,7 +145,7 @@ fn form(
                 for c in rows.clone() {
                     t = format!("({t} - f{c} * a{c}_{k})");
                 }
-                writeln!(o, "            {} = {t};", work(r * n + k)).unwrap();
+                writeln!(o, "            {} = {t};", work(r, k)).unwrap();
             }
             let mut t = format!("y{r}");
             for c in rows.clone() {

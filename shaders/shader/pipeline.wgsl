@@ -185,13 +185,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
 #endif
             }
 #if mekf
-            // Literal indices: a run-time index into the local copy of P would keep all of it
-            // in memory.
-            trace[base + EST_ATT_VAR + 6u] = mk.p[0u];
-            trace[base + EST_ATT_VAR + 7u] = mk.p[28u];
-            trace[base + EST_ATT_VAR + 8u] = mk.p[56u];
+            // P's diagonal read at literal indices (mekf_cov.wgsl): a run-time index into the
+            // local copy of P would keep all of it in memory.
+            var dg = mekf_cov_diagonal(&mk);
+            for (var r = 0u; r < 3u; r = r + 1u) {
+                trace[base + EST_ATT_VAR + 6u + r] = dg[r];
+            }
             // The calibration states and their variances (trace.rs `pipeline_record`): P's
-            // diagonal at rows 3..15 (two calibrated heads), literal indices as above.
+            // diagonal at rows 3..15 (two calibrated heads).
             for (var r = 0u; r < 3u; r = r + 1u) {
                 trace[base + EST_MEKF_CAL + r] = mk.bias[r];
                 trace[base + EST_MEKF_CAL + 3u + r] = mk.scale[r];
@@ -199,18 +200,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             for (var r = 0u; r < 3u * MEKF_CAL_HEADS; r = r + 1u) {
                 trace[base + EST_MEKF_CAL + 6u + r] = mk.mis[r];
             }
-            trace[base + EST_MEKF_CAL_VAR + 0u] = mk.p[84u];
-            trace[base + EST_MEKF_CAL_VAR + 1u] = mk.p[112u];
-            trace[base + EST_MEKF_CAL_VAR + 2u] = mk.p[140u];
-            trace[base + EST_MEKF_CAL_VAR + 3u] = mk.p[168u];
-            trace[base + EST_MEKF_CAL_VAR + 4u] = mk.p[196u];
-            trace[base + EST_MEKF_CAL_VAR + 5u] = mk.p[224u];
-            trace[base + EST_MEKF_CAL_VAR + 6u] = mk.p[252u];
-            trace[base + EST_MEKF_CAL_VAR + 7u] = mk.p[280u];
-            trace[base + EST_MEKF_CAL_VAR + 8u] = mk.p[308u];
-            trace[base + EST_MEKF_CAL_VAR + 9u] = mk.p[336u];
-            trace[base + EST_MEKF_CAL_VAR + 10u] = mk.p[364u];
-            trace[base + EST_MEKF_CAL_VAR + 11u] = mk.p[392u];
+            for (var r = 0u; r < 6u + 3u * MEKF_CAL_HEADS; r = r + 1u) {
+                trace[base + EST_MEKF_CAL_VAR + r] = dg[3u + r];
+            }
 #endif
             let rec = truth_record(c, inp);
             for (var r = 0u; r < TRACE_WIDTH; r = r + 1u) {
@@ -229,7 +221,6 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     smos[i] = smo;
 #endif
 #if mekf
-    mekf_cov_mirror(&mk);
     mekfs[i] = mk;
 #endif
     if (window) {

@@ -40,7 +40,8 @@ struct LogUniformGpu {
     in_window: u32,
 }
 
-/// Offsets in an instance's RUN_WORK workspace (shared constants): the matrix at 0, e at RUN_WORK_E.
+/// Offsets in an instance's RUN_WORK workspace (shared constants): the matrix (packed upper
+/// triangle, `mekf_p_index`) at 0, e at RUN_WORK_E.
 /// Structure of arrays: element k of instance i at work[k · count + i] (`wk`), so that the
 /// invocations of a workgroup read and write neighbouring addresses.
 
@@ -95,8 +96,8 @@ fn smo_finite(o: SmoGpu) -> bool {
 
 #endif
 #if mekf
-/// mekf.rs `Mekf::is_finite` (q, bias, scale factors, P's pair) of instance i, in place; P's
-/// upper triangle only, whose bit copy the lower one is (mekf_cov.wgsl `mekf_cov_mirror`).
+/// mekf.rs `Mekf::is_finite` (q, bias, scale factors, P's pair) of instance i, in place; P is
+/// stored as its packed upper triangle (mekf_state.wgsl `mekf_p_index`).
 fn mekf_finite(i: u32) -> bool {
     var ok = true;
     for (var k = 0u; k < 4u; k = k + 1u) {
@@ -105,10 +106,8 @@ fn mekf_finite(i: u32) -> bool {
     for (var k = 0u; k < 3u; k = k + 1u) {
         ok = ok && is_finite_real(mekfs[i].bias[k]) && is_finite_real(mekfs[i].scale[k]);
     }
-    for (var r = 0u; r < MEKF_N; r = r + 1u) {
-        for (var c = r; c < MEKF_N; c = c + 1u) {
-            ok = ok && is_finite_real(mekfs[i].p[r * MEKF_N + c]) && is_finite_real(mekfs[i].p_lo[r * MEKF_N + c]);
-        }
+    for (var k = 0u; k < MEKF_P_LEN; k = k + 1u) {
+        ok = ok && is_finite_real(mekfs[i].p[k]) && is_finite_real(mekfs[i].p_lo[k]);
     }
     return ok;
 }
@@ -193,8 +192,8 @@ fn run_mekf_head_errors(i: u32, h: u32, head: HeadGpu, lf_arg: real) -> vec3<rea
 
 /// P's diagonal at rows at, at + 1, at + 2 of instance i's MEKF.
 fn run_mekf_var(i: u32, at: u32) -> vec3<real> {
-    let d = MEKF_N + 1u;
-    return vec3<real>(mekfs[i].p[at * d], mekfs[i].p[(at + 1u) * d], mekfs[i].p[(at + 2u) * d]);
+    let k = vec3<u32>(mekf_p_index(at, at), mekf_p_index(at + 1u, at + 1u), mekf_p_index(at + 2u, at + 2u));
+    return vec3<real>(mekfs[i].p[k.x], mekfs[i].p[k.y], mekfs[i].p[k.z]);
 }
 
 #endif

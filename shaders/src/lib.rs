@@ -399,39 +399,40 @@ mod tests {
                 literal += 1;
             }
         }
-        // P0 (729 + 27), Φ P Φᵀ, Q and three head updates: tens of thousands of accesses.
-        assert!(literal > 10_000, "only {literal} literal accesses: is mekf_cov.wgsl in SHARED?");
+        // P0 (2 × 378 + 27), Φ P Φᵀ, Q, three head updates and the 7-state filters: 9 671.
+        assert!(literal > 8_000, "only {literal} literal accesses: is mekf_cov.wgsl in SHARED?");
     }
 
-    /// The MEKF's step keeps only the upper triangle of P's pair live (codegen/mekf_cov.rs `p`,
-    /// `add_pair`): outside `mekf_cov_mirror` no access touches the lower triangle, which is
-    /// written there only, and every kernel that stores a stepped MEKF state mirrors it first.
+    /// Every literal index into the MEKF's P (the generated covariance algebra, the run stage's
+    /// NEES) lies in the packed upper triangle, and the accesses are there: the struct's arrays
+    /// are MEKF_P_LEN long, so a full-matrix index (up to 728) would read past them or, below
+    /// 378, the wrong entry without any error.
     #[test]
-    fn the_mekf_step_touches_only_p_upper_triangle_and_mirrors_before_storing() {
-        let n = attmc_reference::constants::MEKF_N as usize;
-        let mut upper = 0;
-        let stages = STAGES.iter().filter(|s| s.name != RUN.name).map(|s| (s.name, s.source));
-        for (name, src) in SHARED.iter().copied().chain(stages) {
-            let mirror = src.find("fn mekf_cov_mirror(").map(|a| a..a + src[a..].find("\n}\n").expect("end"));
-            let hits =
-                ["(*m).p[", "(*m).p_lo[", "mk.p[", "mk.p_lo["].into_iter().flat_map(|p| src.match_indices(p));
+    fn every_literal_index_into_p_is_a_packed_upper_triangle_index() {
+        let len = attmc_reference::constants::MEKF_P_LEN as usize;
+        let mut seen = vec![false; len];
+        let mut accesses = 0;
+        for (name, src) in SHARED.iter().copied().chain(STAGES.iter().map(|s| (s.name, s.source))) {
+            let hits = ["(*m).p[", "(*m).p_lo[", "mk.p[", "mk.p_lo[", "mekfs[i].p["]
+                .into_iter()
+                .flat_map(|p| src.match_indices(p));
             for (k, pat) in hits {
-                if mirror.as_ref().is_some_and(|r| r.contains(&k)) {
-                    continue;
-                }
                 let rest = &src[k + pat.len()..];
-                let index: usize = rest[..rest.find("u]").expect("literal index")].parse().expect("literal");
+                let Some(index) = rest.find("u]").and_then(|e| rest[..e].parse::<usize>().ok()) else {
+                    continue;
+                };
                 let line = src[..k].lines().count();
-                assert!(index / n <= index % n, "{name}.wgsl line {line}: P's lower triangle at {index}");
-                upper += 1;
-            }
-            for (k, _) in src.match_indices("mekfs[i] = mk;") {
-                let before = src[..k].trim_end();
-                assert!(before.ends_with("mekf_cov_mirror(&mk);"), "{name}.wgsl: stores the MEKF unmirrored");
+                assert!(
+                    index < len,
+                    "{name}.wgsl line {line}: index {index} is past the packed triangle ({len})"
+                );
+                seen[index] = true;
+                accesses += 1;
             }
         }
-        // P0, Φ P Φᵀ + Q and three head updates: 9 000 accesses to the upper triangle.
-        assert!(upper > 5_000, "only {upper} accesses to P: is mekf_cov.wgsl in SHARED?");
+        // P0, Φ P Φᵀ + Q, three head updates and the NEES: every entry, ~9 000 accesses.
+        assert!(seen.iter().all(|&s| s), "entries never accessed: is mekf_cov.wgsl in SHARED?");
+        assert!(accesses > 5_000, "only {accesses} accesses to P");
     }
 
     /// No stage reads a uniform buffer: lavapipe (Mesa 22.3) inlines uniform-buffer values into

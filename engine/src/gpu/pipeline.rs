@@ -9,7 +9,7 @@ use super::run_acc::RunAccGpu;
 use super::truth::{TruthParamsGpu, TruthStateGpu};
 use super::{GpuContext, GpuError, KernelQueue, Real};
 use attmc_reference::bank::{self as bank_ix, Bank, EstimatorSet};
-use attmc_reference::constants::MEKF_P_LEN;
+use attmc_reference::constants::{MEKF_P_LEN, mekf_p_index};
 use attmc_reference::mekf::{CALIBRATED_HEADS, LF0, Mekf, N};
 use attmc_reference::params::{FilterTuning, InstanceParams};
 use attmc_reference::truth;
@@ -101,9 +101,10 @@ pub struct MekfGpu<R> {
     pub lf_b_lo: [R; 6],
     /// Last corrected rate.
     pub w: [R; 3],
-    /// Covariance, high part, row-major 27×27.
+    /// Covariance, high part: the upper triangle of the symmetric 27×27 P packed by rows
+    /// (`constants::mekf_p_index`).
     pub p: [R; MEKF_P_LEN as usize],
-    /// Covariance, low part (P = p + p_lo), row-major 27×27.
+    /// Covariance, low part (P = p + p_lo), packed as `p`.
     pub p_lo: [R; MEKF_P_LEN as usize],
 }
 
@@ -165,9 +166,20 @@ fn mekf<R: Real>(m: &Mekf) -> MekfGpu<R> {
         lf_a_lo: std::array::from_fn(|k| r(m.lf_lo[k / 3].0[k % 3])),
         lf_b_lo: std::array::from_fn(|k| r(m.lf_lo[k / 3].1[k % 3])),
         w: [m.w.x, m.w.y, m.w.z].map(r),
-        p: std::array::from_fn(|k| r(m.p[(k / N, k % N)])),
-        p_lo: std::array::from_fn(|k| r(m.p_lo[(k / N, k % N)])),
+        p: std::array::from_fn(|k| r(m.p[packed_entry(k)])),
+        p_lo: std::array::from_fn(|k| r(m.p_lo[packed_entry(k)])),
     }
+}
+
+/// (i, j), i ≤ j, of entry k of P's packed upper triangle: the inverse of
+/// `constants::mekf_p_index`.
+fn packed_entry(k: usize) -> (usize, usize) {
+    let (mut i, mut start) = (0, 0);
+    while start + (N - i) <= k {
+        start += N - i;
+        i += 1;
+    }
+    (i, i + (k - start))
 }
 
 const _: () = assert!(
@@ -443,8 +455,8 @@ impl<R: Real> MekfGpu<R> {
             scale_lo: v3(&self.scale_lo, 0),
             mis_lo: std::array::from_fn(|h| v3(&self.mis_lo, 3 * h)),
             lf_lo: std::array::from_fn(|h| (v3(&self.lf_a_lo, 3 * h), v3(&self.lf_b_lo, 3 * h))),
-            p: attmc_reference::nalgebra::SMatrix::from_fn(|i, j| self.p[i * N + j].to_f64()),
-            p_lo: attmc_reference::nalgebra::SMatrix::from_fn(|i, j| self.p_lo[i * N + j].to_f64()),
+            p: attmc_reference::nalgebra::SMatrix::from_fn(|i, j| self.p[mekf_p_index(i, j)].to_f64()),
+            p_lo: attmc_reference::nalgebra::SMatrix::from_fn(|i, j| self.p_lo[mekf_p_index(i, j)].to_f64()),
             w: v3(&self.w, 0),
         }
     }
@@ -543,6 +555,24 @@ mod tests {
                 ]
             );
         };
+    }
+
+    /// P's pair goes to the packed upper triangle and comes back as the reference's full
+    /// symmetric matrix, every entry bit for bit (f64).
+    #[test]
+    fn the_mekf_covariance_round_trips_through_its_packed_triangle() {
+        let mut m = Mekf::default();
+        for i in 0..N {
+            for j in i..N {
+                let v = (1 + i * N + j) as f64 * 1.25e-3;
+                (m.p[(i, j)], m.p[(j, i)]) = (v, v);
+                (m.p_lo[(i, j)], m.p_lo[(j, i)]) = (v * 1e-17, v * 1e-17);
+            }
+        }
+        let back = mekf::<f64>(&m).to_reference();
+        assert_eq!(back.p, m.p);
+        assert_eq!(back.p_lo, m.p_lo);
+        assert!((0..MEKF_P_LEN as usize).all(|k| mekf_p_index(packed_entry(k).0, packed_entry(k).1) == k));
     }
 
     #[test]

@@ -2,8 +2,8 @@
 // Crassidis 2014). Twin of cpu-reference/src/mekf.rs: δθ (0..3), δβ (3..6), δk (6..9),
 // misalignment of heads 1, 2 (9..15), low-frequency oscillators (a, b) of heads 1, 2 (15..27).
 // Every access to P (the compensated pair p, p_lo) is in mekf_cov.wgsl, generated with literal
-// indices (shaders/codegen/); it reads and writes the upper triangle only (P is exactly
-// symmetric), and a kernel that stepped the state calls mekf_cov_mirror before storing it.
+// indices (shaders/codegen/); P is exactly symmetric and stored as its packed upper triangle
+// (mekf_state.wgsl `mekf_p_index`).
 #import estimator
 #import star_tracker
 #import mekf_state
