@@ -30,28 +30,30 @@ pub const OTHER_REL_F64: f64 = 1e-6;
 // by 2–5 %.
 
 /// f32, attitude error of KF, EKF and SMO and the controller's pointing error: measured
-/// ≤ 8.0e-3 (the KF's std in case 2 over an hour: the spread of a 3760″ offset).
-pub const ATT_REL_F32: f64 = 2.5e-2;
-/// f32, NEES of KF and EKF: measured ≤ 7.6e-3.
-pub const NEES_REL_F32: f64 = 2.5e-2;
-/// f32, rate error of every estimator: measured ≤ 2.5e-3 (the MEKF's, case 3 over an hour).
+/// ≤ 5.9e-3 (the pointing error's std in case 1 over an hour).
+pub const ATT_REL_F32: f64 = 1.8e-2;
+/// f32, NEES of KF and EKF: measured ≤ 6.2e-3 (the EKF's, case 1 over an hour).
+pub const NEES_REL_F32: f64 = 1.8e-2;
+/// f32, rate error of every estimator: measured ≤ 2.9e-3 (the MEKF's std, case 2 over an hour;
+/// a margin of 1.7).
 pub const RATE_REL_F32: f64 = 5e-3;
 /// f32, the MEKF's attitude, bias, scale-factor and misalignment errors and its attitude NEES:
-/// measured ≤ 5.5e-3 (head 2's misalignment, case 3 over an hour).
+/// measured ≤ 5.6e-3 (head 2's misalignment, case 3 over an hour).
 pub const MEKF_REL_F32: f64 = 1.5e-2;
 /// f32, every signed per-axis error (attitude of every estimator; the MEKF's bias, scale
-/// factor and misalignment), its mean over the RMS: measured ≤ 1.43e-2 (the MEKF's y scale
-/// factor in cases 2 and 3: the mean of a nearly zero-mean error, 128 runs × 300 s).
-pub const SIGNED_REL_F32: f64 = 4.5e-2;
+/// factor and misalignment), its mean over the RMS: measured ≤ 1.2e-2 (the EKF's x attitude
+/// error, case 2 over an hour: the mean of a nearly zero-mean error).
+pub const SIGNED_REL_F32: f64 = 3.6e-2;
 /// f32, every filter's own σ per axis (mean; spread over the RMS): measured ≤ 5.0e-5 (the KF's
-/// and EKF's in case 3 over an hour; the MEKF's, from its compensated covariance, ≤ 4.2e-6).
+/// and EKF's in case 3 over an hour; the MEKF's, from its compensated covariance, ≤ 4.7e-6).
 pub const SIGMA_REL_F32: f64 = 1.5e-4;
-/// f32, the MEKF's 27-state NEES: measured ≤ 8.2e-3 in runs of 300 s and, for its mean, ≤ 6.8e-3
+/// f32, the MEKF's 27-state NEES: measured ≤ 7.0e-3 in runs of 300 s and, for its mean, ≤ 6.6e-3
 /// after an hour too (the covariance is a compensated pair: held as a plain f32 matrix, its
 /// rounding made P indefinite in the heads' common-misalignment direction and the mean 1.9 off).
-/// The spread over 16 runs after an hour is not reproduced to this: 1.8e-2 (case 2), 2.8e-2
-/// (case 1), 5.2e-2 (case 3), from an f32 offset of the misalignment estimates of 1–4e-8 rad
-/// whose source is open (docs/validation.md); validate fails those campaigns.
+/// The spread over 16 runs after an hour is not reproduced to this: 1.9e-2 (case 2), 2.7e-2
+/// (case 1), 5.2e-2 (case 3), from per-run f32 offsets of the heads' common misalignment of
+/// 2–5 mas (a tenth of its σ) set while the MEKF acquires (docs/validation.md); validate fails
+/// those campaigns.
 pub const MEKF_NEES_REL_F32: f64 = 2e-2;
 
 /// Agreement of one metric column over all logged times.
