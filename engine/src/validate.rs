@@ -51,9 +51,9 @@ pub const SIGMA_REL_F32: f64 = 1.5e-4;
 /// after an hour too (the covariance is a compensated pair: held as a plain f32 matrix, its
 /// rounding made P indefinite in the heads' common-misalignment direction and the mean 1.9 off).
 /// The spread over 16 runs after an hour is not reproduced to this: 1.9e-2 (case 2), 2.7e-2
-/// (case 1), 5.2e-2 (case 3), from per-run f32 offsets of the heads' common misalignment of
-/// 2–5 mas (a tenth of its σ) set while the MEKF acquires (docs/validation.md); validate fails
-/// those campaigns.
+/// (case 1), 5.2e-2 (case 3), from f32 offsets of the estimates of 0.03–0.07 σ in P's weakest
+/// directions (the heads' differential misalignment and low-frequency errors), set along the
+/// acquisition slew every run shares (docs/validation.md); validate fails those campaigns.
 pub const MEKF_NEES_REL_F32: f64 = 2e-2;
 
 /// Agreement of one metric column over all logged times.
