@@ -135,7 +135,7 @@ fn draw_panel<DB: DrawingBackend>(
     let ok = |y: f64| y.is_finite() && (!p.log_y || y > 0.0);
     let (y0, y1) =
         ys.filter(|y| ok(*y)).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| (a.min(y), b.max(y)));
-    let (x0, x1) = if x0.is_finite() && x1 > x0 { (x0, x1) } else { (0.0, 1.0) };
+    let (x0, x1) = x_span(x0, x1);
     let (y0, y1) = if y0.is_finite() && y1 > y0 {
         (y0, y1)
     } else if y0.is_finite() {
@@ -143,9 +143,11 @@ fn draw_panel<DB: DrawingBackend>(
     } else {
         (1.0, 10.0)
     };
+    // A log axis over less than a decade gets no labels from plotters: linear there.
+    let (log_x, log_y) = (p.log_x && x1 >= 10.0 * x0, p.log_y && y1 >= 10.0 * y0);
     // A log axis over more than a factor 4 labels only 1, 2 and 5 × 10ᵏ (its grid keeps 1 … 9).
-    let sparse_x = p.log_x && x1 > 4.0 * x0;
-    let sparse_y = p.log_y && y1 > 4.0 * y0;
+    let sparse_x = log_x && x1 > 4.0 * x0;
+    let sparse_y = log_y && y1 > 4.0 * y0;
     let mut b = ChartBuilder::on(area);
     b.margin(8);
     if text {
@@ -189,6 +191,10 @@ fn draw_panel<DB: DrawingBackend>(
                     .map(|(x, y)| (x, clamp(y)))
                     .collect();
                 let style = c.stroke_width(if s.thin { 1 } else { 2 });
+                // A lone point draws no line: mark it (a throughput plot of one instance count).
+                if pts.len() == 1 {
+                    chart.draw_series(pts.iter().map(|&q| Circle::new(q, 4, c.filled()))).map_err(e)?;
+                }
                 let drawn = chart.draw_series(LineSeries::new(pts, style)).map_err(e)?;
                 if text && !s.label.is_empty() {
                     drawn
@@ -220,7 +226,7 @@ fn draw_panel<DB: DrawingBackend>(
         }};
     }
     let pad = 0.05 * (y1 - y0);
-    match (p.log_x, p.log_y) {
+    match (log_x, log_y) {
         (false, true) => finish!(b.build_cartesian_2d(x0..x1, (y0..y1).log_scale()).map_err(e)?),
         (false, false) => finish!(b.build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad)).map_err(e)?),
         (true, true) => finish!(b.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale()).map_err(e)?),
@@ -592,6 +598,18 @@ impl ColourScale {
         }
         let (a, b) = (self.coord(self.lo), self.coord(self.hi));
         if b > a { ((self.coord(v) - a) / (b - a)).clamp(0.0, 1.0) } else { 0.5 }
+    }
+}
+
+/// The x axis's range over the points' [min, max]: itself when it has a width; around a single
+/// x (one instance count in a throughput plot) a factor 2 either side (or ±1 at or below 0),
+/// so the point lies inside the axes; [0, 1] when there is no point.
+fn x_span(min: f64, max: f64) -> (f64, f64) {
+    match (min.is_finite(), max > min) {
+        (true, true) => (min, max),
+        (true, false) if min > 0.0 => (0.5 * min, 2.0 * min),
+        (true, false) => (min - 1.0, min + 1.0),
+        _ => (0.0, 1.0),
     }
 }
 
@@ -1155,7 +1173,7 @@ pub fn sweep_plot(dir: &Path, stem: &str, fig: &SweepFigure) -> anyhow::Result<V
 mod tests {
     use super::{
         ColourScale, SweepFigure, criterion_unit, linear_ticks, log_tick_label, plot_font_available,
-        range_text, sweep_plot, tick_label, value_labels,
+        range_text, sweep_plot, tick_label, value_labels, x_span,
     };
 
     #[test]
@@ -1250,6 +1268,16 @@ mod tests {
         assert_eq!(criterion_unit("att_rms_mean_arcsec"), ("att_rms_mean", Some("arcsec")));
         assert_eq!(criterion_unit("convergence_median_s"), ("convergence_median", Some("s")));
         assert_eq!(criterion_unit("divergence_rate"), ("divergence_rate", None));
+    }
+
+    #[test]
+    fn a_single_x_lies_inside_its_axis() {
+        let (lo, hi) = x_span(256.0, 256.0);
+        assert!(lo < 256.0 && 256.0 < hi, "{lo} {hi}");
+        let (lo, hi) = x_span(-3.0, -3.0);
+        assert!(lo < -3.0 && -3.0 < hi);
+        assert_eq!(x_span(1.0, 5.0), (1.0, 5.0));
+        assert_eq!(x_span(f64::INFINITY, f64::NEG_INFINITY), (0.0, 1.0));
     }
 
     #[test]
