@@ -284,7 +284,8 @@ pub const STREAM_SWEEP_LHS: u32 = 16;
 /// Index of P(i, j) (either order) in the packed upper triangle of [`MEKF_P_LEN`] entries: row
 /// r holds P(r, r … N−1) and starts at r (2N − r + 1) / 2. The layout of `MekfGpu` (p, p_lo),
 /// of the generated covariance algebra (shaders/codegen/mekf_cov.rs) and of the run stage's
-/// NEES workspace (shaders/codegen/run_nees.rs); WGSL twin `mekf_p_index` (mekf_state.wgsl).
+/// NEES workspace (shaders/codegen/run_nees.rs); the WGSL gets its literals (and the table
+/// `MEKF_P_DIAG` of run_nees.wgsl).
 pub const fn mekf_p_index(i: usize, j: usize) -> usize {
     let (r, c) = if i <= j { (i, j) } else { (j, i) };
     r * (2 * MEKF_N as usize - r + 1) / 2 + (c - r)

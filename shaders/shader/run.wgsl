@@ -41,7 +41,7 @@ struct LogUniformGpu {
 }
 
 /// Offsets in an instance's RUN_WORK workspace (shared constants): the matrix (packed upper
-/// triangle, `mekf_p_index`) at 0, e at RUN_WORK_E.
+/// triangle, constants::mekf_p_index) at 0, e at RUN_WORK_E.
 /// Structure of arrays: element k of instance i at work[k · count + i] (`wk`), so that the
 /// invocations of a workgroup read and write neighbouring addresses.
 
@@ -97,7 +97,7 @@ fn smo_finite(o: SmoGpu) -> bool {
 #endif
 #if mekf
 /// mekf.rs `Mekf::is_finite` (q, bias, scale factors, P's pair) of instance i, in place; P is
-/// stored as its packed upper triangle (mekf_state.wgsl `mekf_p_index`).
+/// stored as its packed upper triangle (constants::mekf_p_index).
 fn mekf_finite(i: u32) -> bool {
     var ok = true;
     for (var k = 0u; k < 4u; k = k + 1u) {
@@ -192,8 +192,8 @@ fn run_mekf_head_errors(i: u32, h: u32, head: HeadGpu, lf_arg: real) -> vec3<rea
 
 /// P's diagonal at rows at, at + 1, at + 2 of instance i's MEKF.
 fn run_mekf_var(i: u32, at: u32) -> vec3<real> {
-    let k = vec3<u32>(mekf_p_index(at, at), mekf_p_index(at + 1u, at + 1u), mekf_p_index(at + 2u, at + 2u));
-    return vec3<real>(mekfs[i].p[k.x], mekfs[i].p[k.y], mekfs[i].p[k.z]);
+    let d = MEKF_P_DIAG;
+    return vec3<real>(mekfs[i].p[d[at]], mekfs[i].p[d[at + 1u]], mekfs[i].p[d[at + 2u]]);
 }
 
 #endif

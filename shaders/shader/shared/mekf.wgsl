@@ -3,7 +3,7 @@
 // misalignment of heads 1, 2 (9..15), low-frequency oscillators (a, b) of heads 1, 2 (15..27).
 // Every access to P (the compensated pair p, p_lo) is in mekf_cov.wgsl, generated with literal
 // indices (shaders/codegen/); P is exactly symmetric and stored as its packed upper triangle
-// (mekf_state.wgsl `mekf_p_index`).
+// (constants::mekf_p_index).
 #import estimator
 #import star_tracker
 #import mekf_state

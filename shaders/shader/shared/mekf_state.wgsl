@@ -18,14 +18,7 @@ struct MekfGpu {
     lf_a_lo: array<real, 6>,
     lf_b_lo: array<real, 6>,
     w: array<real, 3>,
-    /// P = p + p_lo, its upper triangle packed by rows (`mekf_p_index`).
+    /// P = p + p_lo, its upper triangle packed by rows (constants::mekf_p_index).
     p: array<real, MEKF_P_LEN>,
     p_lo: array<real, MEKF_P_LEN>,
 }
-
-/// Index of P(i, j), i ≤ j, in the packed upper triangle: row r starts at r (2N − r + 1) / 2.
-/// Twin of constants::mekf_p_index (the generated code uses its literals).
-fn mekf_p_index(i: u32, j: u32) -> u32 {
-    return i * (2u * MEKF_N - i + 1u) / 2u + (j - i);
-}
-
