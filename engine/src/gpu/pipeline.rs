@@ -166,20 +166,20 @@ fn mekf<R: Real>(m: &Mekf) -> MekfGpu<R> {
         lf_a_lo: std::array::from_fn(|k| r(m.lf_lo[k / 3].0[k % 3])),
         lf_b_lo: std::array::from_fn(|k| r(m.lf_lo[k / 3].1[k % 3])),
         w: [m.w.x, m.w.y, m.w.z].map(r),
-        p: std::array::from_fn(|k| r(m.p[packed_entry(k)])),
-        p_lo: std::array::from_fn(|k| r(m.p_lo[packed_entry(k)])),
+        p: packed(&m.p),
+        p_lo: packed(&m.p_lo),
     }
 }
 
-/// (i, j), i ≤ j, of entry k of P's packed upper triangle: the inverse of
-/// `constants::mekf_p_index`.
-fn packed_entry(k: usize) -> (usize, usize) {
-    let (mut i, mut start) = (0, 0);
-    while start + (N - i) <= k {
-        start += N - i;
-        i += 1;
+/// The upper triangle of a symmetric 27×27 matrix, packed as `constants::mekf_p_index` says.
+fn packed<R: Real>(a: &attmc_reference::nalgebra::SMatrix<f64, N, N>) -> [R; MEKF_P_LEN as usize] {
+    let mut out = [R::from_f64(0.0); MEKF_P_LEN as usize];
+    for i in 0..N {
+        for j in i..N {
+            out[mekf_p_index(i, j)] = R::from_f64(a[(i, j)]);
+        }
     }
-    (i, i + (k - start))
+    out
 }
 
 const _: () = assert!(
@@ -572,7 +572,6 @@ mod tests {
         let back = mekf::<f64>(&m).to_reference();
         assert_eq!(back.p, m.p);
         assert_eq!(back.p_lo, m.p_lo);
-        assert!((0..MEKF_P_LEN as usize).all(|k| mekf_p_index(packed_entry(k).0, packed_entry(k).1) == k));
     }
 
     #[test]
