@@ -306,6 +306,12 @@ pub fn mekf_propagation_touches(i: usize, j: usize) -> bool {
         || (i == j && ((3..6).contains(&i) || (9..MEKF_LF0 as usize).contains(&i)))
 }
 
+/// Veltkamp's splitting factor 2^⌈p/2⌉ + 1 for f64 (p = 53): `mathfn::split` and the f64
+/// shaders' `REAL_SPLIT` (SPEC §8).
+pub const VELTKAMP_SPLIT_F64: f64 = 134_217_729.0;
+/// The same for f32 (p = 24), the f32 shaders' `REAL_SPLIT`.
+pub const VELTKAMP_SPLIT_F32: f64 = 4_097.0;
+
 /// Gravitational parameter of the Earth, m³/s² (SPEC §2).
 pub const EARTH_MU_M3_S2: f64 = 3.986004418e14;
 /// Equatorial radius of the Earth, m (SPEC §2).

@@ -139,6 +139,38 @@ pub fn two_sum(a: f64, b: f64) -> (f64, f64) {
     (s, (a - (s - bb)) + (b - bb))
 }
 
+/// `(hi, lo)` with `a = hi + lo` exactly, `hi` holding the upper half of the significand
+/// (Veltkamp's split by [`VELTKAMP_SPLIT_F64`]), for [`two_product`]. Twin: `split_real`.
+pub fn split(a: f64) -> (f64, f64) {
+    let c = VELTKAMP_SPLIT_F64 * a;
+    let hi = c - (c - a);
+    (hi, a - hi)
+}
+
+/// `(a b, e)` with `a b = p + e` exactly (Dekker's TwoProduct from two splits: exact without a
+/// fused multiply-add, which WGSL does not guarantee). Twin: `two_product_real`.
+pub fn two_product(a: f64, b: f64) -> (f64, f64) {
+    let p = a * b;
+    let (ah, al) = split(a);
+    let (bh, bl) = split(b);
+    (p, ((ah * bh - p) + ah * bl + al * bh) + al * bl)
+}
+
+/// Σ aᵢ bᵢ over four terms as an unevaluated pair `(s, e)`, as accurate as if computed in
+/// twice the precision (Ogita, Rump & Oishi 2005, Dot2: TwoProducts, a TwoSum cascade `s`, the
+/// errors summed in `e`). For products whose rounding would otherwise be a bias (the star
+/// tracker's q_S0←B ⊗ q_BI, docs/validation.md). Twin: `dot2_4`.
+pub fn dot2_4(a: [f64; 4], b: [f64; 4]) -> (f64, f64) {
+    let (p0, e0) = two_product(a[0], b[0]);
+    let (p1, e1) = two_product(a[1], b[1]);
+    let (p2, e2) = two_product(a[2], b[2]);
+    let (p3, e3) = two_product(a[3], b[3]);
+    let (s1, f1) = two_sum(p0, p1);
+    let (s2, f2) = two_sum(s1, p2);
+    let (s3, f3) = two_sum(s2, p3);
+    (s3, ((e0 + e1) + (f1 + e2)) + ((f2 + e3) + f3))
+}
+
 /// (sin x, cos x) for |x| ≤ 200 rad (orbit phases, low-frequency sinusoids), SPEC §8.
 ///
 /// Cody–Waite reduction by π/2 in three parts (each k·part exact for the stated range in f32),
@@ -285,6 +317,38 @@ mod tests {
         #[test]
         fn atan2_matches_libm(y in 0.0f64..10.0, x in 0.0f64..10.0) {
             prop_assert!((atan2_pos(y, x) - y.atan2(x)).abs() < ATAN_ABS);
+        }
+    }
+
+    proptest! {
+        /// Dekker's TwoProduct is exact: its error is the fused multiply-add's a b − p.
+        #[test]
+        fn two_product_is_exact(a in -1e6f64..1e6, b in -1e6f64..1e6) {
+            let (p, e) = two_product(a, b);
+            prop_assert_eq!(p, a * b);
+            prop_assert_eq!(e, a.mul_add(b, -p));
+        }
+
+        /// Dot2's pair is the exact dot product to a few units of u² (Ogita, Rump & Oishi:
+        /// γ₄² Σ|aᵢbᵢ| with γ₄ ≈ 4u), checked against the same sum over f32-valued inputs,
+        /// whose products are exact in f64 and whose sum is then taken by TwoSum in order.
+        #[test]
+        fn dot2_is_the_dot_product_to_u_squared(
+            a in proptest::array::uniform4(-1.0f32..1.0),
+            b in proptest::array::uniform4(-1.0f32..1.0),
+        ) {
+            let (a, b) = (a.map(f64::from), b.map(f64::from));
+            let (s, e) = dot2_4(a, b);
+            // Exact products (24 × 24 bits), summed as a (hi, lo) pair by TwoSum.
+            let (mut hi, mut lo) = (0.0, 0.0);
+            for i in 0..4 {
+                let (t, err) = two_sum(hi, a[i] * b[i]);
+                hi = t;
+                lo += err;
+            }
+            let mag: f64 = (0..4).map(|i| (a[i] * b[i]).abs()).sum();
+            let tol = 16.0 * f64::EPSILON * f64::EPSILON * mag + f64::MIN_POSITIVE;
+            prop_assert!(((s - hi) + (e - lo)).abs() <= tol, "{s} + {e} vs {hi} + {lo}");
         }
     }
 

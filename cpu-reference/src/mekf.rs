@@ -352,8 +352,11 @@ pub fn head_update_terms(
     // r₀ = q_SI ⊗ (mount ⊗ q̂)⁻¹ from the difference (q̂'s low part included): two small
     // rotations, so no rounding of the slowly varying corr ⊗ mount (an f32 ulp, 3e-8 rad, that
     // stays put between steps and biased the misalignment estimates) enters the residual.
+    // mount ⊗ q̂ is a Dot2 pair: a plain f32 product's rounding stays put in nadir hold too.
     let mount = p.star_tracker.heads[h].q_s0b;
-    let r0 = relative_rotation(q_si, &ZERO, &mount.mul(&m.q), &mount.mul(&m.q_lo));
+    let (pred, pred_lo) = mount.mul_dot2(&m.q);
+    let pred_lo = Quat(std::array::from_fn(|i| pred_lo.0[i] + mount.mul(&m.q_lo).0[i]));
+    let r0 = relative_rotation(q_si, &ZERO, &pred, &pred_lo);
     let z = r0.mul(&head_correction(m, h).conj()).to_rotvec();
     let mut hm = SMatrix::<f64, 3, N>::zeros();
     let mount = p.star_tracker.heads[h].q_s0b;

@@ -71,6 +71,22 @@ impl Quat {
         Quat::from_parts(q0 * p0 - v.dot(&w), q0 * w + p0 * v - v.cross(&w))
     }
 
+    /// [`Quat::mul`] as an unevaluated pair `(hi, lo)`, each component a [`mathfn::dot2_4`]: the
+    /// product as if computed in twice the precision. Where a plain f32 product's rounding does
+    /// not average out (docs/validation.md): the star tracker's q_S0←B ⊗ q_BI and the MEKF's
+    /// prediction of it. Twin: `quat_mul_dot2`.
+    pub fn mul_dot2(&self, p: &Quat) -> (Quat, Quat) {
+        let [q0, q1, q2, q3] = self.0;
+        let b = p.0;
+        let r = [
+            mathfn::dot2_4([q0, -q1, -q2, -q3], b),
+            mathfn::dot2_4([q1, q0, q3, -q2], b),
+            mathfn::dot2_4([q2, -q3, q0, q1], b),
+            mathfn::dot2_4([q3, q2, -q1, q0], b),
+        ];
+        (Quat(r.map(|c| c.0)), Quat(r.map(|c| c.1)))
+    }
+
     /// Passive attitude matrix of eq 2.32: `A(q) = (q0² − |v|²) I + 2 v vᵀ − 2 q0 [v×]`.
     pub fn to_matrix(&self) -> Matrix3<f64> {
         let (q0, v) = (self.scalar(), self.vector());
@@ -173,6 +189,24 @@ pub fn relative_rotation(a: &Quat, a_lo: &Quat, b: &Quat, b_lo: &Quat) -> Quat {
     Quat::from_parts(s.abs(), d.mul(&b.conj()).vector())
 }
 
+/// A rotation near the identity as `[δ, v]`, the quaternion (1 − δ, v) with δ = |v|²/(1 + q0):
+/// the scalar's distance from 1 to full relative precision (in f32 a plain cos(θ/2) for a
+/// 1e-3-rad misalignment lies 7 ulps below 1, rounded alike at every step). For the star
+/// tracker's chain of small rotations. Twin: `quat_near`.
+pub fn near_identity(q: &Quat) -> [f64; 4] {
+    let v = q.vector();
+    [v.dot(&v) / (1.0 + q.0[0]), v.x, v.y, v.z]
+}
+
+/// a ⊗ b of two rotations in [`near_identity`]'s form, in that form:
+/// δ = δa + δb − δa δb + va·vb, v = va + vb − δa vb − δb va − va × vb. Twin: `quat_near_mul`.
+pub fn near_mul(a: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
+    let va = Vector3::new(a[1], a[2], a[3]);
+    let vb = Vector3::new(b[1], b[2], b[3]);
+    let v = ((va + vb) - (a[0] * vb + b[0] * va)) - va.cross(&vb);
+    [(a[0] + b[0]) - (a[0] * b[0] - va.dot(&vb)), v.x, v.y, v.z]
+}
+
 /// (hi, lo) ← hi + lo + δ for a small increment δ, the attitude held as the unevaluated sum of
 /// two quaternions (`lo` below half an ulp of `hi`), added per component by TwoSum
 /// ([`mathfn::two_sum`]) so that the rounding of `hi` is kept in `lo` instead of walking the
@@ -248,6 +282,34 @@ mod tests {
             rotate_compensated(&mut hi, &mut lo, &phi);
             prop_assert!((0..4).all(|i| (hi.0[i] + lo.0[i] - want.0[i]).abs() < PAIR_EPS), "{hi:?} {want:?}");
             prop_assert!((0..4).all(|i| lo.0[i].abs() <= 0.5 * f64::EPSILON * hi.0[i].abs().max(f64::MIN_POSITIVE) + 1e-300));
+        }
+    }
+
+    proptest! {
+        /// The near-identity form composes as the quaternion product, and keeps 1 − q0 to its
+        /// own relative precision where the plain product's scalar has only an absolute one.
+        #[test]
+        fn near_identity_products_are_the_product(a in rotvec(2e-3), b in rotvec(2e-3)) {
+            let (qa, qb) = (Quat::from_rotvec(&a), Quat::from_rotvec(&b));
+            let want = qa.mul(&qb);
+            let d = near_mul(&near_identity(&qa), &near_identity(&qb));
+            prop_assert!((1..4).all(|i| (d[i] - want.0[i]).abs() < PAIR_EPS * 1e-2), "{d:?} {want:?}");
+            // 1 − q0 = 2 sin²(θ/4), from the angle of the product; δ is a sum of terms of
+            // the size of δa + δb that may cancel, so its error is a few ulps of those.
+            let theta = want.to_rotvec().norm();
+            let delta = 2.0 * (0.25 * theta).sin().powi(2);
+            let scale = (a.norm() + b.norm()).powi(2) / 8.0;
+            prop_assert!((d[0] - delta).abs() <= 8.0 * f64::EPSILON * scale, "{} vs {delta}", d[0]);
+        }
+
+        /// mul_dot2's pair is the product, its low part below an ulp of the high one.
+        #[test]
+        fn dot2_product_is_the_product(q in unit_quat(), p in unit_quat()) {
+            let want = q.mul(&p);
+            let (hi, lo) = q.mul_dot2(&p);
+            prop_assert!((0..4).all(|i| (hi.0[i] + lo.0[i] - want.0[i]).abs() < PAIR_EPS), "{hi:?} {want:?}");
+            // The pair is not normalised (Dot2's cascade): lo is the roundings of terms ≤ 1.
+            prop_assert!((0..4).all(|i| lo.0[i].abs() <= 4.0 * f64::EPSILON));
         }
     }
 

@@ -2,7 +2,7 @@
 
 use crate::mathfn;
 use crate::params::{HeadParams, StarTrackerParams};
-use crate::quaternion::Quat;
+use crate::quaternion::{self, Quat};
 use crate::rng::StreamCtx;
 use nalgebra::Vector3;
 
@@ -49,11 +49,16 @@ pub fn available(st: &StarTrackerParams, rate_rad_s: f64) -> bool {
 
 /// The head's measured q_SI (eq 3.61):
 /// `δq_noise ⊗ δq_lf ⊗ δq_bias ⊗ δq_mis ⊗ q_S0←B ⊗ q_BI`, drawing 3 normals from block 0 of the
-/// head's stream at `step`.
+/// head's stream at `step`. Formed as D ⊗ (q_S0←B ⊗ q_BI): the small rotations composed near
+/// the identity ([`quaternion::near_mul`]), q_S0←B ⊗ q_BI a Dot2 pair ([`Quat::mul_dot2`]) over
+/// the truth's whole attitude (`q_bi`'s pair hi + lo, the compensated pair of
+/// `dynamics::rk4_step`), the sum rounded once. In f32 the plain chain's roundings stay put
+/// from step to step, a sensor bias of milliarcseconds per head that the MEKF's NEES spread
+/// responds to (docs/validation.md).
 pub fn measure(
     st: &StarTrackerParams,
     head: &HeadParams,
-    q_bi: &Quat,
+    (q_bi, q_bi_lo): (&Quat, &Quat),
     rate_rad_s: f64,
     t_s: f64,
     rng: &StreamCtx,
@@ -64,5 +69,13 @@ pub fn measure(
     let noise = Vector3::new(n[0], n[1], n[2]).component_mul(&sigma);
     let q_noise = Quat::from_rotvec(&noise);
     let q_lf = Quat::from_rotvec(&low_frequency_error(st, head, t_s));
-    q_noise.mul(&q_lf).mul(&head.q_bias).mul(&head.q_mis).mul(&head.q_s0b).mul(q_bi)
+    let near = |q: &Quat| quaternion::near_identity(q);
+    let d = quaternion::near_mul(
+        &quaternion::near_mul(&quaternion::near_mul(&near(&q_noise), &near(&q_lf)), &near(&head.q_bias)),
+        &near(&head.q_mis),
+    );
+    let (hi, lo) = head.q_s0b.mul_dot2(q_bi);
+    let lo_bi = head.q_s0b.mul(q_bi_lo);
+    let corr = Quat([-d[0], d[1], d[2], d[3]]).mul(&hi);
+    Quat(std::array::from_fn(|i| hi.0[i] + ((lo.0[i] + lo_bi.0[i]) + corr.0[i])))
 }

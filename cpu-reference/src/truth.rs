@@ -134,8 +134,15 @@ pub fn step(
         let rate = s.w_bi.norm();
         if star_tracker::available(st, rate) {
             for h in 0..st.n_heads as usize {
-                out.heads[h] =
-                    Some(star_tracker::measure(st, &st.heads[h], &s.q_bi, rate, t_new, &rng.heads[h], k));
+                out.heads[h] = Some(star_tracker::measure(
+                    st,
+                    &st.heads[h],
+                    (&s.q_bi, &s.q_bi_lo),
+                    rate,
+                    t_new,
+                    &rng.heads[h],
+                    k,
+                ));
             }
         }
     }

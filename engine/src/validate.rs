@@ -25,37 +25,38 @@ pub const OTHER_REL_F64: f64 = 1e-6;
 // f32 GPU vs f64 reference. Each tolerance is about 3× the largest deviation measured with
 // `attmc validate --precision f32` on lavapipe (thesis cases 1–3; 64 runs × 300 s, 128 × 300 s,
 // 16 × 3600 s and the default 16 × 60 s; seed 1): rounding only, since the attitudes (the
-// truth's and the MEKF's) are compensated pairs and small rotations are taken from differences
+// truth's and the MEKF's) are compensated pairs, small rotations are taken from differences
 // (attmc_reference::quaternion), without which the MEKF moved by 4–15 % and every rate error
-// by 2–5 %.
+// by 2–5 %, and the star tracker's products are formed so that no rounding stays put from
+// step to step (attmc_reference::star_tracker::measure).
 
 /// f32, attitude error of KF, EKF and SMO and the controller's pointing error: measured
-/// ≤ 5.9e-3 (the pointing error's std in case 1 over an hour).
+/// ≤ 5.9e-3 (the pointing error's mean in case 1 over an hour).
 pub const ATT_REL_F32: f64 = 1.8e-2;
-/// f32, NEES of KF and EKF: measured ≤ 6.2e-3 (the EKF's, case 1 over an hour).
+/// f32, NEES of KF and EKF: measured ≤ 6.3e-3 (the EKF's, case 1 over an hour).
 pub const NEES_REL_F32: f64 = 1.8e-2;
-/// f32, rate error of every estimator: measured ≤ 2.9e-3 (the MEKF's std, case 2 over an hour;
-/// a margin of 1.7).
+/// f32, rate error of every estimator: measured ≤ 2.3e-3 (the MEKF's std, case 2 over an hour;
+/// a margin of 2.1).
 pub const RATE_REL_F32: f64 = 5e-3;
 /// f32, the MEKF's attitude, bias, scale-factor and misalignment errors and its attitude NEES:
-/// measured ≤ 5.6e-3 (head 2's misalignment, case 3 over an hour).
-pub const MEKF_REL_F32: f64 = 1.5e-2;
+/// measured ≤ 2.8e-3 (the scale-factor error's std, case 2 over an hour).
+pub const MEKF_REL_F32: f64 = 8.5e-3;
 /// f32, every signed per-axis error (attitude of every estimator; the MEKF's bias, scale
 /// factor and misalignment), its mean over the RMS: measured ≤ 1.2e-2 (the EKF's x attitude
-/// error, case 2 over an hour: the mean of a nearly zero-mean error).
+/// error, case 2 over an hour: the mean of a nearly zero-mean error; the MEKF's ≤ 6.8e-3).
 pub const SIGNED_REL_F32: f64 = 3.6e-2;
 /// f32, every filter's own σ per axis (mean; spread over the RMS): measured ≤ 5.0e-5 (the KF's
-/// and EKF's in case 3 over an hour; the MEKF's, from its compensated covariance, ≤ 4.7e-6).
+/// and EKF's in case 3 over an hour; the MEKF's, from its compensated covariance, ≤ 2.4e-6).
 pub const SIGMA_REL_F32: f64 = 1.5e-4;
-/// f32, the MEKF's 27-state NEES: measured ≤ 7.0e-3 in runs of 300 s and, for its mean, ≤ 6.6e-3
-/// after an hour too (the covariance is a compensated pair: held as a plain f32 matrix, its
-/// rounding made P indefinite in the heads' common-misalignment direction and the mean 1.9 off).
-/// The spread over 16 runs after an hour is not reproduced to this: 1.9e-2 (case 2), 2.7e-2
-/// (case 1), 5.2e-2 (case 3), from f32 offsets of the estimates of 0.03–0.07 σ in P's weakest
-/// directions (the heads' differential misalignment and low-frequency errors), mostly from a
-/// per-head bias of ~1 mas in the f32 truth's star-tracker product q_S0←B ⊗ q_BI in nadir
-/// hold (docs/validation.md); validate fails those campaigns.
-pub const MEKF_NEES_REL_F32: f64 = 2e-2;
+/// f32, the MEKF's 27-state NEES, mean and spread over the runs: measured ≤ 3.9e-3 (the spread
+/// over 16 runs after an hour, case 1). That spread is the most sensitive statistic here: every
+/// run of a thesis case has the same truth trajectory, so an f32 rounding that stays put from
+/// step to step is common to the runs and lies in P's weakest directions (the heads'
+/// differential misalignment). With the star tracker's products rounded plainly (a bias of
+/// ~1 mas per head in nadir hold; with 212″ misalignments a constant rotation of up to 12 mas
+/// per run) it was 2.7e-2 (case 1) and 5.2e-2 (case 3); with P a plain f32 matrix its mean was
+/// 1.9 off (docs/validation.md).
+pub const MEKF_NEES_REL_F32: f64 = 1.2e-2;
 
 /// Agreement of one metric column over all logged times.
 #[derive(Clone, Debug, PartialEq)]

@@ -264,11 +264,36 @@ pub fn compose_with(stage: &Stage, precision: Precision, defines: &[&str]) -> Re
         Precision::F64 => format!("{:?}", f64::MAX),
     };
     out.push_str(&format!("const REAL_MAX: real = {real_max};\n"));
+    // Veltkamp's splitting factor for the precision (mathfn.wgsl's split_real).
+    let split = match precision {
+        Precision::F32 => attmc_reference::constants::VELTKAMP_SPLIT_F32,
+        Precision::F64 => attmc_reference::constants::VELTKAMP_SPLIT_F64,
+    };
+    out.push_str(&format!("const REAL_SPLIT: real = {split:?};\n"));
+    out.push_str(hold_source(precision));
     let mut done = Vec::new();
     visit(stage.name, stage.source, defines, &mut done, &mut Vec::new(), &mut out)?;
     out.push_str(&format!("// ---- {}.wgsl ----\n", stage.name));
     out.push_str(&strip_imports(&preprocess(stage.name, stage.source, defines)?));
     Ok(out)
+}
+
+/// `real_hold(x, unit)` and `real_hold4`: x unchanged, through an operation no shader compiler
+/// can see through, so that no algebraic rewrite crosses it (the error-free transformations of
+/// mathfn.wgsl depend on each rounding happening where it is written). In f32, x's bits OR'd
+/// with a zero computed at run time from `unit` (1.0 read from a buffer); in f64, a multiply by
+/// `unit`, as the f64 pipeline has always had (its parity with the reference unchanged).
+fn hold_source(precision: Precision) -> &'static str {
+    match precision {
+        Precision::F32 => {
+            "fn real_hold(x: real, unit: real) -> real {\n    return bitcast<f32>(bitcast<u32>(x) | (bitcast<u32>(unit) ^ 0x3f800000u));\n}\n\
+             fn real_hold4(x: vec4<real>, unit: real) -> vec4<real> {\n    return bitcast<vec4<f32>>(bitcast<vec4<u32>>(x) | vec4<u32>(bitcast<u32>(unit) ^ 0x3f800000u));\n}\n"
+        }
+        Precision::F64 => {
+            "fn real_hold(x: real, unit: real) -> real {\n    return x * unit;\n}\n\
+             fn real_hold4(x: vec4<real>, unit: real) -> vec4<real> {\n    return x * unit;\n}\n"
+        }
+    }
 }
 
 /// A parsed and validated shader.

@@ -91,35 +91,38 @@ fn thesis_cases_gpu_vs_reference() {
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
-/// Tier 3 over an hour: the f32 MEKF alone, thesis case 1, 16 runs × 3600 s, against the
-/// reference with `attmc validate`'s f32 tolerances: every mean, and every spread but the
-/// 27-state NEES's (over an hour an open finding, `MEKF_NEES_REL_F32`; printed). The hour is
-/// where f32 rounding accumulates in the weakly observable misalignment combinations: with P
-/// held as a plain f32 matrix the 27-state NEES mean was off by up to 1.9 relative (16 runs)
-/// and the σ from P were not reproduced.
+/// Tier 3 over an hour: the f32 MEKF alone, thesis cases 1 and 3 (case 3: misalignments of
+/// 212″), 16 runs × 3600 s, against the reference with `attmc validate`'s f32 tolerances, every
+/// mean and every spread. The hour is where f32 rounding accumulates in the weakly observable
+/// misalignment combinations, and every run of a case has the same truth trajectory, so a
+/// rounding that stays put is common to the runs: with P a plain f32 matrix the 27-state NEES
+/// mean was off by up to 1.9; with the star tracker's q_S0←B ⊗ q_BI and its prediction plain
+/// f32 products and its small rotations composed as plain quaternions, the NEES spread by
+/// 2.7e-2 (case 1) and 5.2e-2 (case 3) against `MEKF_NEES_REL_F32`'s 1.2e-2.
 #[test]
 fn an_hour_of_the_f32_mekf_agrees_with_the_reference() {
     let Some(gpu) = gpu_or_skip("an_hour_of_the_f32_mekf_agrees_with_the_reference") else { return };
-    let mut s = scenario("thesis-case1", 3600.0);
-    s.estimators.run = vec![attmc::scenario::EstimatorName::Mekf];
-    // 16 runs, as the tolerances were measured (one GPU dispatch holds them all).
-    let (cs, _) = run_cpu(&s, SEED, 0..16, |_| {}).unwrap();
-    let (gs, _) = run_gpu::<f32>(gpu, &s, SEED, 0..16, &GpuOptions::default(), |_| {}).unwrap();
-    assert_eq!(gs.excluded, cs.excluded);
-    let rows = compare(&gs, &cs, Precision::F32, None);
-    assert!(
-        rows.iter().any(|a| a.estimator == "mekf" && a.metric == "nees"),
-        "the 27-state NEES is compared"
-    );
     let mut failures = Vec::new();
-    for a in rows {
-        eprintln!(
-            "case 1, 16 x 3600 s, f32 {:>4} {:<20} mean rel {:.2e} std rel {:.2e} (tol {:.0e})",
-            a.estimator, a.metric, a.mean_rel, a.std_rel, a.tolerance
+    for case in ["thesis-case1", "thesis-case3"] {
+        let mut s = scenario(case, 3600.0);
+        s.estimators.run = vec![attmc::scenario::EstimatorName::Mekf];
+        // 16 runs, as the tolerances were measured (one GPU dispatch holds them all).
+        let (cs, _) = run_cpu(&s, SEED, 0..16, |_| {}).unwrap();
+        let (gs, _) = run_gpu::<f32>(gpu, &s, SEED, 0..16, &GpuOptions::default(), |_| {}).unwrap();
+        assert_eq!(gs.excluded, cs.excluded);
+        let rows = compare(&gs, &cs, Precision::F32, None);
+        assert!(
+            rows.iter().any(|a| a.estimator == "mekf" && a.metric == "nees"),
+            "the 27-state NEES is compared"
         );
-        let nees27 = a.estimator == "mekf" && a.metric == "nees";
-        if !a.counts_equal || a.mean_rel > a.tolerance || (!nees27 && a.std_rel > a.tolerance) {
-            failures.push(format!("{} {}: {a:?}", a.estimator, a.metric));
+        for a in rows {
+            eprintln!(
+                "{case}, 16 x 3600 s, f32 {:>4} {:<20} mean rel {:.2e} std rel {:.2e} (tol {:.0e})",
+                a.estimator, a.metric, a.mean_rel, a.std_rel, a.tolerance
+            );
+            if !a.counts_equal || a.mean_rel > a.tolerance || a.std_rel > a.tolerance {
+                failures.push(format!("{case} {} {}: {a:?}", a.estimator, a.metric));
+            }
         }
     }
     assert!(failures.is_empty(), "{failures:#?}");

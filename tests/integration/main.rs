@@ -16,6 +16,8 @@ mod gpu_pipeline;
 mod gpu_trace;
 /// The truth-and-sensors stage on the GPU against the reference (SPEC §9 tiers 2–4).
 mod gpu_truth;
+/// The error-free transformations of mathfn.wgsl inside a kernel.
+mod mathfn_gpu;
 /// Physics sanity of the reference truth model and sensors (SPEC §9 tier 5).
 mod physics;
 /// Tier 1 (SPEC §9): Philox blocks and normals, GPU vs reference.

@@ -279,7 +279,15 @@ fn star_tracker_noise_matches_table_3_2() {
     for (rate_deg, want3) in cases {
         let mut s2 = Vector3::zeros();
         for k in 0..n {
-            let q = star_tracker::measure(&st, &head, &q_bi, f64::to_radians(rate_deg), 0.0, &rng, k);
+            let q = star_tracker::measure(
+                &st,
+                &head,
+                (&q_bi, &attmc_reference::quaternion::ZERO),
+                f64::to_radians(rate_deg),
+                0.0,
+                &rng,
+                k,
+            );
             let d = q.mul(&truth_s.conj()).to_rotvec() * arcsec;
             s2 += d.component_mul(&d);
         }

@@ -85,20 +85,56 @@ fn sincos_quadrant(r: real, q: i32) -> vec2<real> {
 }
 
 /// (a + b, e) with a + b = s + e exactly (Knuth's TwoSum), per component. `unit` is 1.0 read
-/// from a buffer: multiplying by it is exact, and it keeps the driver's algebraic optimiser
-/// from rewriting (a + b) − a as b, which turns e into 0 (Mesa's NIR does: measured, the f32
-/// MEKF then moved by 1–2 % from f64 as without compensation). Twin of mathfn::two_sum.
+/// from a buffer, and each intermediate passes through `real_hold4` (the composer's prelude),
+/// which the driver cannot see through: without it Mesa's NIR rewrites (a + b) − a as b and
+/// the error term comes out 0 (measured: with a plain multiply by `unit` as the only guard,
+/// `two_sum_real(0.5520916, −0.05041077)` returned 0 for −2.2e-8 when its operands were
+/// themselves sums of products). Twin of mathfn::two_sum.
 fn two_sum4(a: vec4<real>, b: vec4<real>, unit: real) -> array<vec4<real>, 2> {
-    let s = (a + b) * unit;
-    let bb = (s - a) * unit;
-    return array<vec4<real>, 2>(s, (a - (s - bb) * unit) + (b - bb));
+    let s = real_hold4(a + b, unit);
+    let bb = real_hold4(s - a, unit);
+    return array<vec4<real>, 2>(s, (a - real_hold4(s - bb, unit)) + (b - bb));
 }
 
-/// two_sum4 for one real: (a + b, e) as a vec2; the same run-time `unit` against folding.
+/// two_sum4 for one real: (a + b, e) as a vec2; the same guard against folding.
 fn two_sum_real(a: real, b: real, unit: real) -> vec2<real> {
-    let s = (a + b) * unit;
-    let bb = (s - a) * unit;
-    return vec2<real>(s, (a - (s - bb) * unit) + (b - bb));
+    let s = real_hold(a + b, unit);
+    let bb = real_hold(s - a, unit);
+    return vec2<real>(s, (a - real_hold(s - bb, unit)) + (b - bb));
+}
+
+/// (hi, lo) with a = hi + lo exactly, hi the upper half of the significand (Veltkamp's split
+/// by REAL_SPLIT, each step held against folding). Twin of mathfn::split.
+fn split_real(a: real, unit: real) -> vec2<real> {
+    let c = real_hold(REAL_SPLIT * a, unit);
+    let hi = real_hold(c - real_hold(c - a, unit), unit);
+    return vec2<real>(hi, a - hi);
+}
+
+/// (a b, e) with a b = p + e exactly (Dekker's TwoProduct: WGSL's fma need not be fused).
+/// Twin of mathfn::two_product.
+fn two_product_real(a: real, b: real, unit: real) -> vec2<real> {
+    let p = real_hold(a * b, unit);
+    let x = split_real(a, unit);
+    let y = split_real(b, unit);
+    let e1 = real_hold(x.x * y.x - p, unit);
+    let e2 = real_hold(e1 + x.x * y.y, unit);
+    let e3 = real_hold(e2 + x.y * y.x, unit);
+    return vec2<real>(p, e3 + x.y * y.y);
+}
+
+/// a · b over four terms as an unevaluated pair (s, e), as accurate as if computed in twice the
+/// precision (Dot2: the TwoProducts, a TwoSum cascade, the errors summed in the reference's
+/// order). Twin of mathfn::dot2_4.
+fn dot2_4(a: vec4<real>, b: vec4<real>, unit: real) -> vec2<real> {
+    let p0 = two_product_real(a.x, b.x, unit);
+    let p1 = two_product_real(a.y, b.y, unit);
+    let p2 = two_product_real(a.z, b.z, unit);
+    let p3 = two_product_real(a.w, b.w, unit);
+    let s1 = two_sum_real(p0.x, p1.x, unit);
+    let s2 = two_sum_real(s1.x, p2.x, unit);
+    let s3 = two_sum_real(s2.x, p3.x, unit);
+    return vec2<real>(s3.x, ((p0.y + p1.y) + (s1.y + p2.y)) + ((s2.y + p3.y) + s3.y));
 }
 
 /// (sin x, cos x) for |x| ≤ 200 rad: Cody–Waite reduction by π/2 in three parts.

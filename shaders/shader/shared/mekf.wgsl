@@ -62,7 +62,9 @@ fn mekf_head_residual(m: ptr<function, MekfGpu>, p: TruthParamsGpu, h: u32, q_si
     var r: MekfResidual;
     // mekf.rs `head_update_terms`: z = rotvec(r₀ ⊗ corr⁻¹), r₀ = q_SI ⊗ (mount ⊗ q̂)⁻¹ from the
     // difference: two small rotations, no rounding of the slowly varying corr ⊗ mount in z.
-    let r0 = quat_relative(q_si, QUAT_ZERO, quat_mul(mount, v4((*m).q)), quat_mul(mount, v4((*m).q_lo)));
+    // mount ⊗ q̂ as a Dot2 pair: its plain f32 rounding would stay put between steps.
+    let pred = quat_mul_dot2(mount, v4((*m).q), p.unit);
+    let r0 = quat_relative(q_si, QUAT_ZERO, pred[0], pred[1] + quat_mul(mount, v4((*m).q_lo)));
     r.z = quat_to_rotvec(quat_mul(r0, quat_conj(corr)));
     // M = A(corr ⊗ mount), row-major.
     for (var c = 0u; c < 3u; c = c + 1u) {

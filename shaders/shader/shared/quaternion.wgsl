@@ -19,6 +19,16 @@ fn quat_mul(q: vec4<real>, p: vec4<real>) -> vec4<real> {
     return vec4<real>(q.x * p.x - dot(v, w), q.x * w + p.x * v - cross3(v, w));
 }
 
+/// quat_mul as an unevaluated pair (hi, lo), each component a dot2_4 (as if in twice the
+/// precision), where a plain product's rounding does not average out. Twin of Quat::mul_dot2.
+fn quat_mul_dot2(q: vec4<real>, p: vec4<real>, unit: real) -> array<vec4<real>, 2> {
+    let r0 = dot2_4(vec4<real>(q.x, -q.y, -q.z, -q.w), p, unit);
+    let r1 = dot2_4(vec4<real>(q.y, q.x, q.w, -q.z), p, unit);
+    let r2 = dot2_4(vec4<real>(q.z, -q.w, q.x, q.y), p, unit);
+    let r3 = dot2_4(vec4<real>(q.w, q.z, -q.y, q.x), p, unit);
+    return array<vec4<real>, 2>(vec4<real>(r0.x, r1.x, r2.x, r3.x), vec4<real>(r0.y, r1.y, r2.y, r3.y));
+}
+
 /// Conjugate (inverse of a unit quaternion).
 fn quat_conj(q: vec4<real>) -> vec4<real> {
     return vec4<real>(q.x, -q.yzw);
@@ -57,6 +67,22 @@ fn quat_from_rotvec(phi: vec3<real>) -> vec4<real> {
     }
     let sc = sincos_real(0.5 * angle);
     return vec4<real>(sc.y, phi * (sc.x / angle));
+}
+
+/// A rotation near the identity as (δ, v), the quaternion (1 − δ, v) with δ = |v|²/(1 + q0):
+/// the scalar's distance from 1 to full relative precision. In f32 a plain cos(θ/2) for a
+/// 1e-3-rad misalignment lies 7 ulps below 1, rounded alike at every step, and any product with
+/// it carries that rounding as a constant rotation. Twin of quaternion::near_identity.
+fn quat_near(q: vec4<real>) -> vec4<real> {
+    return vec4<real>(dot(q.yzw, q.yzw) / (1.0 + q.x), q.yzw);
+}
+
+/// a ⊗ b of two near-identity rotations (quat_near's form), in that form:
+/// δ = δa + δb − δa δb + va·vb, v = va + vb − δa vb − δb va − va × vb. Twin of quaternion::near_mul.
+fn quat_near_mul(a: vec4<real>, b: vec4<real>) -> vec4<real> {
+    let va = a.yzw;
+    let vb = b.yzw;
+    return vec4<real>((a.x + b.x) - (a.x * b.x - dot(va, vb)), ((va + vb) - (a.x * vb + b.x * va)) - cross3(va, vb));
 }
 
 /// The low part of an attitude held as one quaternion (quaternion::ZERO).

@@ -38,12 +38,18 @@ fn str_low_frequency(p: TruthParamsGpu, h: u32, t: real) -> vec3<real> {
     return v;
 }
 
-/// Measured q_SI (eq 3.61), 3 normals from block 0 of the head's stream at `step`.
-fn str_measure(p: TruthParamsGpu, h: u32, q_bi: vec4<real>, rate: real, t: real, ctx: StreamCtx, step: u32) -> vec4<real> {
+/// Measured q_SI (eq 3.61), 3 normals from block 0 of the head's stream at `step`:
+/// D ⊗ (q_S0←B ⊗ q_BI), D = δq_noise ⊗ δq_lf ⊗ δq_bias ⊗ δq_mis composed near the identity
+/// (quat_near), q_S0←B ⊗ q_BI a Dot2 pair over the truth's whole attitude (q_bi + q_bi_lo), and
+/// the sum rounded once: no f32 rounding that stays put from step to step (docs/validation.md).
+fn str_measure(p: TruthParamsGpu, h: u32, q_bi: vec4<real>, q_bi_lo: vec4<real>, rate: real, t: real, ctx: StreamCtx, step: u32) -> vec4<real> {
     let n = stream_normals4(ctx, step, 0u).xyz;
     let noise = n * str_noise_sigma(p, h, rate);
     let q_noise = quat_from_rotvec(noise);
     let q_lf = quat_from_rotvec(str_low_frequency(p, h, t));
     let hd = p.heads[h];
-    return quat_mul(quat_mul(quat_mul(quat_mul(quat_mul(q_noise, q_lf), v4(hd.q_bias)), v4(hd.q_mis)), v4(hd.q_s0b)), q_bi);
+    let d = quat_near_mul(quat_near_mul(quat_near_mul(quat_near(q_noise), quat_near(q_lf)), quat_near(v4(hd.q_bias))), quat_near(v4(hd.q_mis)));
+    let mount = v4(hd.q_s0b);
+    let r = quat_mul_dot2(mount, q_bi, p.unit);
+    return r[0] + ((r[1] + quat_mul(mount, q_bi_lo)) + quat_mul(vec4<real>(-d.x, d.yzw), r[0]));
 }

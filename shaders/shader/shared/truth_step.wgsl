@@ -104,15 +104,15 @@ fn truth_advance_with(
             let nh = u32(p.n_heads);
             if (nh > 0u) {
                 inp.has_head[0] = true;
-                inp.heads[0] = str_measure(p, 0u, (*c).q, rate, inp.t, StreamCtx(key, run, STREAM_STR_HEAD0), k1);
+                inp.heads[0] = str_measure(p, 0u, (*c).q, (*c).q_lo, rate, inp.t, StreamCtx(key, run, STREAM_STR_HEAD0), k1);
             }
             if (nh > 1u) {
                 inp.has_head[1] = true;
-                inp.heads[1] = str_measure(p, 1u, (*c).q, rate, inp.t, StreamCtx(key, run, STREAM_STR_HEAD0 + 1u), k1);
+                inp.heads[1] = str_measure(p, 1u, (*c).q, (*c).q_lo, rate, inp.t, StreamCtx(key, run, STREAM_STR_HEAD0 + 1u), k1);
             }
             if (nh > 2u) {
                 inp.has_head[2] = true;
-                inp.heads[2] = str_measure(p, 2u, (*c).q, rate, inp.t, StreamCtx(key, run, STREAM_STR_HEAD0 + 2u), k1);
+                inp.heads[2] = str_measure(p, 2u, (*c).q, (*c).q_lo, rate, inp.t, StreamCtx(key, run, STREAM_STR_HEAD0 + 2u), k1);
             }
         }
     }
