@@ -131,8 +131,9 @@ fn sincos_quadrant(r: f64, q: i32) -> (f64, f64) {
 }
 
 /// `(a + b, e)` with `a + b = s + e` exactly (Knuth's TwoSum, six additions, any magnitudes):
-/// the rounding error of a sum, for compensated accumulation (SPEC §8). Twin: `two_sum4` in
-/// mathfn.wgsl, which multiplies by a run-time 1.0 so that no shader compiler folds it.
+/// the rounding error of a sum, for compensated accumulation (SPEC §8). Twin: `two_sum4` and
+/// `two_sum_real` in mathfn.wgsl, which hold each intermediate through `real_hold` so that no
+/// shader compiler folds it.
 pub fn two_sum(a: f64, b: f64) -> (f64, f64) {
     let s = a + b;
     let bb = s - a;

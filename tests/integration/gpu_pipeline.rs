@@ -108,36 +108,38 @@ fn worst_cal(gpu: &[f64], reference: &[f64]) -> [f64; 3] {
 /// f64: the estimators repeat the reference's arithmetic with small-matrix inverses written
 /// out (adjugate, Gauss–Jordan) where the reference uses nalgebra's, so each update differs by
 /// rounding (~1e-16 relative); the filters are contractive, so it stays there. Measured on
-/// lavapipe over 60 s: ≤ 4.1e-15 (quaternion components) and 6.7e-16 rad/s; 1e-12 leaves room
+/// lavapipe over 60 s: ≤ 1.2e-15 (quaternion components) and 1.4e-16 rad/s; 1e-12 leaves room
 /// for drivers that fuse multiply-adds.
 pub(crate) const F64_EST: f64 = 1e-12;
 /// f32 quaternion components: rounding of 6e-8 per operation through the Kalman gains, the
 /// MEKF's attitude and the truth's compensated. Measured on lavapipe over 60 s (cases 1 and 2):
-/// ≤ 1.3e-6 (the EKF; the MEKF 1.7e-7); bound about 3× that.
+/// ≤ 1.3e-6 (the EKF; the MEKF 1.6e-7); bound about 3× that.
 pub(crate) const F32_EST: f64 = 4e-6;
-/// f32 rates, rad/s: measured ≤ 9.6e-8 (as above); bound about 3× that.
+/// f32 rates, rad/s: measured ≤ 9.9e-8 (as above); bound about 3× that.
 pub(crate) const F32_EST_RATE: f64 = 3e-7;
 
 /// f64 attitude variances (the trace's `EST_ATT_VAR`), relative: measured on lavapipe over 60 s
-/// ≤ 2.2e-13 (the MEKF's P in case 1, the 7-state filters' ≤ 1.7e-15); another GPU's fused
-/// multiply-adds change each operation by an ulp, the size of the differences in operation
-/// order already measured here, so 1e-12 (4.5×).
+/// ≤ 7.3e-15 (the MEKF's P in case 1, the 7-state filters' ≤ 1.7e-15). Another GPU's fused
+/// multiply-adds change each operation by an ulp; with the star tracker's products plain (where
+/// lavapipe's contraction differed from the reference's order) the MEKF's P differed by
+/// 2.2e-13, the size such differences reach, so 1e-12 (4.5× that).
 pub(crate) const F64_VAR_REL: f64 = 1e-12;
-/// f32 attitude variances, relative: measured ≤ 2.8e-4 (the MEKF's in case 1; KF and EKF
-/// ≤ 1.6e-5); bound about 3× that.
-pub(crate) const F32_VAR_REL: f64 = 1e-3;
+/// f32 attitude variances, relative: measured ≤ 1.7e-5 (the EKF's in case 2; the MEKF's, a
+/// compensated pair, ≤ 2.0e-6); bound about 3× that.
+pub(crate) const F32_VAR_REL: f64 = 5e-5;
 /// f64 MEKF calibration variances (`EST_MEKF_CAL_VAR`), relative: measured on lavapipe over 60 s
-/// ≤ 4.5e-13 (case 1); 2e-12 (4.4×) for fused multiply-adds, as for the attitude's.
+/// ≤ 6.3e-15 (case 1); 2e-12 for fused multiply-adds, as for the attitude's (4.4× the 4.5e-13
+/// measured with plain star-tracker products).
 pub(crate) const F64_CAL_VAR_REL: f64 = 2e-12;
-/// f32 MEKF calibration variances, relative: measured ≤ 6.9e-4 (case 2, 6.6e-4 case 1); about 3×.
-pub(crate) const F32_CAL_VAR_REL: f64 = 2e-3;
+/// f32 MEKF calibration variances, relative: measured ≤ 2.0e-6 (case 1, 8.0e-7 case 2); about 3×.
+pub(crate) const F32_CAL_VAR_REL: f64 = 6e-6;
 /// f64 MEKF calibration estimates (bias, scale factors, misalignments), each group relative to
-/// its largest magnitude: measured on lavapipe over 60 s ≤ 6.3e-12 (case 1's scale factors);
-/// 3e-11 (4.8×) for fused multiply-adds.
+/// its largest magnitude: measured on lavapipe over 60 s ≤ 1.9e-12 (case 1's scale factors);
+/// 3e-11 for fused multiply-adds (4.8× the 6.3e-12 measured with plain star-tracker products).
 pub(crate) const F64_CAL_REL: f64 = 3e-11;
-/// f32 MEKF calibration estimates, likewise: measured ≤ 2.2e-3 (bias, case 2; scale, case 1);
-/// about 3×.
-pub(crate) const F32_CAL_REL: f64 = 7e-3;
+/// f32 MEKF calibration estimates, likewise: measured ≤ 1.1e-3 (bias, case 2; scale 9.8e-4,
+/// case 1); about 3×.
+pub(crate) const F32_CAL_REL: f64 = 3.5e-3;
 
 /// `tol` on the quaternion components, `tol_rate` on the rates (rad/s).
 fn check(preset: &str, tol: f64, tol_rate: f64, f64_path: bool) {

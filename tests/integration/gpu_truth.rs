@@ -101,7 +101,7 @@ fn truth_stage_f64_matches_the_reference() {
 /// f32 over 300 s: one step's rounding is ~6e-8 relative, kept out of the attitude by the
 /// compensated pair (quaternion::add_compensated); the closed loop damps what remains (time
 /// constant ~30 s). Measured on lavapipe (cases 1 and 2): |Δq| 1.6e-7, |Δω| 4.5e-8 rad/s,
-/// |Δgyro| 9.4e-8 rad/s, |Δq_str| 2.2e-7, |Δbias| 1.9e-12 rad/s, |Δu| 8.8e-5 N·m. Bounds: about
+/// |Δgyro| 9.5e-8 rad/s, |Δq_str| 1.6e-7, |Δbias| 1.9e-12 rad/s, |Δu| 8.8e-5 N·m. Bounds: about
 /// 3× those.
 pub(crate) const F32_ATT: f64 = 5e-7;
 /// Rates, rad/s.
@@ -109,8 +109,8 @@ pub(crate) const F32_RATE: f64 = 1.5e-7;
 /// Gyro samples, rad/s: the mean rate from the difference of two compensated attitudes
 /// (quaternion::relative_rotation), over 0.1 s.
 pub(crate) const F32_GYRO: f64 = 3e-7;
-/// Star-tracker quaternions: the attitude through five f32 products.
-pub(crate) const F32_STR: f64 = 7e-7;
+/// Star-tracker quaternions: the attitude through the Dot2 mount product, rounded once.
+pub(crate) const F32_STR: f64 = 5e-7;
 /// Gyro bias, rad/s: f32 rounding of a ~5e-7 rad/s random walk over 3000 samples.
 pub(crate) const F32_BIAS: f64 = 6e-12;
 /// Control torque, N·m: the PD law on the f32 attitude and rate (Kp ≤ 105 N·m, Kd ≤ 1470 N·m·s

@@ -90,8 +90,9 @@ pub struct TruthParamsGpu<R> {
     pub noise_rates: [R; 4],
     /// Heads.
     pub heads: [HeadGpu<R>; MAX_HEADS as usize],
-    /// 1.0, read at run time: the compensated sums multiply by it so that no shader compiler
-    /// folds them algebraically (`two_sum4` in mathfn.wgsl).
+    /// 1.0, read at run time: the error-free transformations derive from it the value that
+    /// `real_hold` (shaders/src/lib.rs) combines with each intermediate, so that no shader
+    /// compiler folds them algebraically (`two_sum4` in mathfn.wgsl).
     pub unit: R,
 }
 
