@@ -51,7 +51,7 @@ struct MekfResidual {
 
 /// One head's residual: z, H (attitude block M, identity on its misalignment and
 /// low-frequency states) and R's σ from the noise table.
-fn mekf_head_residual(m: ptr<function, MekfGpu>, p: TruthParamsGpu, h: u32, q_si: vec4<real>, rate: real) -> MekfResidual {
+fn mekf_head_residual(m: ptr<function, MekfGpu>, p: TruthParamsGpu, h: u32, q_si: vec4<real>, rate: real, pred: array<vec4<real>, 2>) -> MekfResidual {
     var corr = vec4<real>(1.0, 0.0, 0.0, 0.0);
     let cal = h < MEKF_CAL_HEADS;
     if (cal) {
@@ -62,8 +62,7 @@ fn mekf_head_residual(m: ptr<function, MekfGpu>, p: TruthParamsGpu, h: u32, q_si
     var r: MekfResidual;
     // mekf.rs `head_update_terms`: z = rotvec(r₀ ⊗ corr⁻¹), r₀ = q_SI ⊗ (mount ⊗ q̂)⁻¹ from the
     // difference: two small rotations, no rounding of the slowly varying corr ⊗ mount in z.
-    // mount ⊗ q̂ as a Dot2 pair: its plain f32 rounding would stay put between steps.
-    let pred = quat_mul_dot2(mount, v4((*m).q), p.unit);
+    // pred = mount ⊗ q̂ as a Dot2 pair (mekf_step): its plain f32 rounding would stay put.
     let r0 = quat_relative(q_si, QUAT_ZERO, pred[0], pred[1] + quat_mul(mount, v4((*m).q_lo)));
     r.z = quat_to_rotvec(quat_mul(r0, quat_conj(corr)));
     // M = A(corr ⊗ mount), row-major.
@@ -75,7 +74,7 @@ fn mekf_head_residual(m: ptr<function, MekfGpu>, p: TruthParamsGpu, h: u32, q_si
         r.mm[3u + c] = col.y;
         r.mm[6u + c] = col.z;
     }
-    r.sigma = str_noise_sigma(p, h, rate);
+    r.sigma = str_noise_sigma(p, p.heads[h], rate);
     return r;
 }
 
@@ -153,20 +152,30 @@ fn mekf_step(m: ptr<function, MekfGpu>, p: TruthParamsGpu, e: EstimatorParamsGpu
         var g: MekfGain;
         var z = vec3<real>(0.0, 0.0, 0.0);
         var have = false;
+        // The head's mount ⊗ q̂ as a Dot2 pair, one site for every head (the branches below
+        // hold only what needs the head's literal index).
+        var mount = v4(p.heads[0].q_s0b);
+        if (hd == 1u) {
+            mount = v4(p.heads[1].q_s0b);
+        }
+        if (hd == 2u) {
+            mount = v4(p.heads[2].q_s0b);
+        }
+        let pred = quat_mul_dot2(mount, v4((*m).q), p.unit);
         if (hd == 0u && inp.has_head[0]) {
-            let r = mekf_head_residual(m, p, 0u, inp.heads[0], rate);
+            let r = mekf_head_residual(m, p, 0u, inp.heads[0], rate, pred);
             g = mekf_cov_gain_h0(m, r.mm, r.sigma);
             z = r.z;
             have = true;
         }
         if (hd == 1u && inp.has_head[1]) {
-            let r = mekf_head_residual(m, p, 1u, inp.heads[1], rate);
+            let r = mekf_head_residual(m, p, 1u, inp.heads[1], rate, pred);
             g = mekf_cov_gain_h1(m, r.mm, r.sigma);
             z = r.z;
             have = true;
         }
         if (hd == 2u && inp.has_head[2]) {
-            let r = mekf_head_residual(m, p, 2u, inp.heads[2], rate);
+            let r = mekf_head_residual(m, p, 2u, inp.heads[2], rate, pred);
             g = mekf_cov_gain_h2(m, r.mm, r.sigma);
             z = r.z;
             have = true;

@@ -98,21 +98,20 @@ fn truth_advance_with(
     if (k1 % u32(p.str_period_steps) == 0u) {
         let rate = norm3((*c).w);
         if (p.max_rate < 0.0 || rate <= p.max_rate) {
-            // Heads 0, 1, 2 written out (MAX_HEADS = 3) so that each head index is a literal:
-            // a run-time h makes naga copy `p.heads` to a local array indexed lane by lane on
-            // llvmpipe (docs/gpu.md).
-            let nh = u32(p.n_heads);
-            if (nh > 0u) {
-                inp.has_head[0] = true;
-                inp.heads[0] = str_measure(p, 0u, (*c).q, (*c).q_lo, rate, inp.t, StreamCtx(key, run, STREAM_STR_HEAD0), k1);
-            }
-            if (nh > 1u) {
-                inp.has_head[1] = true;
-                inp.heads[1] = str_measure(p, 1u, (*c).q, (*c).q_lo, rate, inp.t, StreamCtx(key, run, STREAM_STR_HEAD0 + 1u), k1);
-            }
-            if (nh > 2u) {
-                inp.has_head[2] = true;
-                inp.heads[2] = str_measure(p, 2u, (*c).q, (*c).q_lo, rate, inp.t, StreamCtx(key, run, STREAM_STR_HEAD0 + 2u), k1);
+            // One measurement site for every head (the Dot2 product is large); the head's
+            // parameters are picked by literal indices: a run-time h makes naga copy `p.heads`
+            // to a local array indexed lane by lane on llvmpipe (docs/gpu.md).
+            let nh = min(u32(p.n_heads), 3u);
+            for (var h = 0u; h < nh; h = h + 1u) {
+                var hd = p.heads[0];
+                if (h == 1u) {
+                    hd = p.heads[1];
+                }
+                if (h == 2u) {
+                    hd = p.heads[2];
+                }
+                inp.has_head[h] = true;
+                inp.heads[h] = str_measure(p, hd, (*c).q, (*c).q_lo, rate, inp.t, StreamCtx(key, run, STREAM_STR_HEAD0 + h), k1);
             }
         }
     }
