@@ -263,7 +263,7 @@ pub fn exp_neg(x: f64) -> f64 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use proptest::prelude::*;
 
@@ -331,26 +331,54 @@ mod tests {
         }
 
         /// Dot2's pair is the exact dot product to a few units of u² (Ogita, Rump & Oishi:
-        /// γ₄² Σ|aᵢbᵢ| with γ₄ ≈ 4u), checked against the same sum over f32-valued inputs,
-        /// whose products are exact in f64 and whose sum is then taken by TwoSum in order.
+        /// γ₄² Σ|aᵢbᵢ| with γ₄ ≈ 4u), for full-precision inputs whose TwoProduct errors are
+        /// not zero: the residual s + e − Σ aᵢbᵢ is formed exactly, as an expansion.
         #[test]
         fn dot2_is_the_dot_product_to_u_squared(
-            a in proptest::array::uniform4(-1.0f32..1.0),
-            b in proptest::array::uniform4(-1.0f32..1.0),
+            a in proptest::array::uniform4(-1.0f64..1.0),
+            b in proptest::array::uniform4(-1.0f64..1.0),
         ) {
-            let (a, b) = (a.map(f64::from), b.map(f64::from));
             let (s, e) = dot2_4(a, b);
-            // Exact products (24 × 24 bits), summed as a (hi, lo) pair by TwoSum.
-            let (mut hi, mut lo) = (0.0, 0.0);
-            for i in 0..4 {
-                let (t, err) = two_sum(hi, a[i] * b[i]);
-                hi = t;
-                lo += err;
-            }
             let mag: f64 = (0..4).map(|i| (a[i] * b[i]).abs()).sum();
             let tol = 16.0 * f64::EPSILON * f64::EPSILON * mag + f64::MIN_POSITIVE;
-            prop_assert!(((s - hi) + (e - lo)).abs() <= tol, "{s} + {e} vs {hi} + {lo}");
+            prop_assert!(dot_residual(a, b, s, e).abs() <= tol, "{s} + {e} for {a:?}·{b:?}");
         }
+    }
+
+    /// (s + e) − Σ aᵢbᵢ, exactly up to the final rounding: each product exact as a TwoProduct
+    /// pair (`two_product_is_exact`), every term added to a nonoverlapping expansion by TwoSum
+    /// (Shewchuk's grow-expansion), the expansion summed last.
+    pub(crate) fn dot_residual(a: [f64; 4], b: [f64; 4], s: f64, e: f64) -> f64 {
+        let mut terms = vec![s, e];
+        for i in 0..4 {
+            let (p, q) = two_product(a[i], b[i]);
+            terms.push(-p);
+            terms.push(-q);
+        }
+        let mut h: Vec<f64> = Vec::new();
+        for x in terms {
+            let mut q = x;
+            let mut next = Vec::with_capacity(h.len() + 1);
+            for &c in &h {
+                let (t, err) = two_sum(q, c);
+                if err != 0.0 {
+                    next.push(err);
+                }
+                q = t;
+            }
+            next.push(q);
+            h = next;
+        }
+        h.iter().sum()
+    }
+
+    /// The residual helper sees a plain dot product's rounding: the test above can fail.
+    #[test]
+    fn a_plain_dot_product_misses_by_more_than_u_squared() {
+        let (a, b) = ([0.1, 0.2, 0.3, 0.4], [0.7, -0.3, 0.9, -0.6]);
+        let plain: f64 = (0..4).map(|i| a[i] * b[i]).sum();
+        let mag: f64 = (0..4).map(|i| (a[i] * b[i]).abs()).sum();
+        assert!(dot_residual(a, b, plain, 0.0).abs() > 16.0 * f64::EPSILON * f64::EPSILON * mag);
     }
 
     #[test]

@@ -190,9 +190,11 @@ pub fn relative_rotation(a: &Quat, a_lo: &Quat, b: &Quat, b_lo: &Quat) -> Quat {
 }
 
 /// A rotation near the identity as `[δ, v]`, the quaternion (1 − δ, v) with δ = |v|²/(1 + q0):
-/// the scalar's distance from 1 to full relative precision (in f32 a plain cos(θ/2) for a
-/// 1e-3-rad misalignment lies 7 ulps below 1, rounded alike at every step). For the star
-/// tracker's chain of small rotations. Twin: `quat_near`.
+/// the scalar's distance from 1 to full relative precision. For the star tracker's chain of
+/// small rotations, applied as a small correction to the accurate mount product (in f32 a plain
+/// cos(θ/2) of a 212″-per-axis misalignment, |θ| ≈ 1.8e-3 rad, lies 7 ulps below 1 and the noise
+/// moves it by less than an ulp, so each plain product with it is rounded alike at every step).
+/// Twin: `quat_near`.
 pub fn near_identity(q: &Quat) -> [f64; 4] {
     let v = q.vector();
     [v.dot(&v) / (1.0 + q.0[0]), v.x, v.y, v.z]
@@ -302,12 +304,19 @@ mod tests {
             prop_assert!((d[0] - delta).abs() <= 8.0 * f64::EPSILON * scale, "{} vs {delta}", d[0]);
         }
 
-        /// mul_dot2's pair is the product, its low part below an ulp of the high one.
+        /// mul_dot2's pair is the exact product to Dot2's bound (each component's residual
+        /// formed exactly), its rows those of `mul`.
         #[test]
         fn dot2_product_is_the_product(q in unit_quat(), p in unit_quat()) {
             let want = q.mul(&p);
             let (hi, lo) = q.mul_dot2(&p);
             prop_assert!((0..4).all(|i| (hi.0[i] + lo.0[i] - want.0[i]).abs() < PAIR_EPS), "{hi:?} {want:?}");
+            let [q0, q1, q2, q3] = q.0;
+            let rows = [[q0, -q1, -q2, -q3], [q1, q0, q3, -q2], [q2, -q3, q0, q1], [q3, q2, -q1, q0]];
+            for (c, row) in rows.iter().enumerate() {
+                let r = crate::mathfn::tests::dot_residual(*row, p.0, hi.0[c], lo.0[c]);
+                prop_assert!(r.abs() <= 16.0 * f64::EPSILON * f64::EPSILON * 4.0, "component {c}: {r:e}");
+            }
             // The pair is not normalised (Dot2's cascade): lo is the roundings of terms ≤ 1.
             prop_assert!((0..4).all(|i| lo.0[i].abs() <= 4.0 * f64::EPSILON));
         }

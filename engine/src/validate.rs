@@ -36,14 +36,15 @@ pub const ATT_REL_F32: f64 = 1.8e-2;
 /// f32, NEES of KF and EKF: measured ≤ 6.3e-3 (the EKF's, case 1 over an hour).
 pub const NEES_REL_F32: f64 = 1.8e-2;
 /// f32, rate error of every estimator: measured ≤ 2.3e-3 (the MEKF's std, case 2 over an hour;
-/// a margin of 2.1).
+/// a margin of 2.2).
 pub const RATE_REL_F32: f64 = 5e-3;
 /// f32, the MEKF's attitude, bias, scale-factor and misalignment errors and its attitude NEES:
 /// measured ≤ 2.8e-3 (the scale-factor error's std, case 2 over an hour).
 pub const MEKF_REL_F32: f64 = 8.5e-3;
 /// f32, every signed per-axis error (attitude of every estimator; the MEKF's bias, scale
 /// factor and misalignment), its mean over the RMS: measured ≤ 1.2e-2 (the EKF's x attitude
-/// error, case 2 over an hour: the mean of a nearly zero-mean error; the MEKF's ≤ 6.8e-3).
+/// error, case 2 over an hour: the mean of a nearly zero-mean error; the MEKF's ≤ 6.8e-3, its
+/// y scale-factor error, case 2, 128 × 300 s).
 pub const SIGNED_REL_F32: f64 = 3.6e-2;
 /// f32, every filter's own σ per axis (mean; spread over the RMS): measured ≤ 5.0e-5 (the KF's
 /// and EKF's in case 3 over an hour; the MEKF's, from its compensated covariance, ≤ 2.4e-6).
@@ -53,9 +54,9 @@ pub const SIGMA_REL_F32: f64 = 1.5e-4;
 /// run of a thesis case has the same truth trajectory, so an f32 rounding that stays put from
 /// step to step is common to the runs and lies in P's weakest directions (the heads'
 /// differential misalignment). With the star tracker's products rounded plainly (a bias of
-/// ~1 mas per head in nadir hold; with 212″ misalignments a constant rotation of up to 12 mas
-/// per run) it was 2.7e-2 (case 1) and 5.2e-2 (case 3); with P a plain f32 matrix its mean was
-/// 1.9 off (docs/validation.md).
+/// ~1 mas per head in nadir hold; with 212″ misalignments a rounding that stays put for the
+/// whole run) it differs by 2.7e-2 (case 1) and 5.2e-2 (case 3); with P a plain f32 matrix its
+/// mean is 1.9 off (docs/validation.md).
 pub const MEKF_NEES_REL_F32: f64 = 1.2e-2;
 
 /// Agreement of one metric column over all logged times.

@@ -90,9 +90,9 @@ pub struct TruthParamsGpu<R> {
     pub noise_rates: [R; 4],
     /// Heads.
     pub heads: [HeadGpu<R>; MAX_HEADS as usize],
-    /// 1.0, read at run time: the error-free transformations derive from it the value that
-    /// `real_hold` (shaders/src/lib.rs) combines with each intermediate, so that no shader
-    /// compiler folds them algebraically (`two_sum4` in mathfn.wgsl).
+    /// 1.0, read at run time: `real_hold` (shaders/src/lib.rs) combines each intermediate of the
+    /// error-free transformations with it (f32: a zero derived from its bits, OR'd in; f64: a
+    /// multiply), so that no shader compiler folds them algebraically (`two_sum4` in mathfn.wgsl).
     pub unit: R,
 }
 

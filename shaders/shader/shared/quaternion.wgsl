@@ -70,9 +70,10 @@ fn quat_from_rotvec(phi: vec3<real>) -> vec4<real> {
 }
 
 /// A rotation near the identity as (δ, v), the quaternion (1 − δ, v) with δ = |v|²/(1 + q0):
-/// the scalar's distance from 1 to full relative precision. In f32 a plain cos(θ/2) for a
-/// 1e-3-rad misalignment lies 7 ulps below 1, rounded alike at every step, and any product with
-/// it carries that rounding as a constant rotation. Twin of quaternion::near_identity.
+/// the scalar's distance from 1 to full relative precision, for small rotations applied as a
+/// correction to an accurate product (in f32 a plain cos(θ/2) of a 212″-per-axis misalignment
+/// lies 7 ulps below 1 and the noise moves it by less than an ulp, so each plain product with it
+/// is rounded alike at every step). Twin of quaternion::near_identity.
 fn quat_near(q: vec4<real>) -> vec4<real> {
     return vec4<real>(dot(q.yzw, q.yzw) / (1.0 + q.x), q.yzw);
 }
