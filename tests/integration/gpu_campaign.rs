@@ -96,9 +96,10 @@ fn thesis_cases_gpu_vs_reference() {
 /// mean and every spread. The hour is where f32 rounding accumulates in the weakly observable
 /// misalignment combinations, and every run of a case has the same truth trajectory, so a
 /// rounding that stays put is common to the runs: with P a plain f32 matrix the 27-state NEES
-/// mean was off by up to 1.9; with the star tracker's q_S0←B ⊗ q_BI and its prediction plain
-/// f32 products and its small rotations composed as plain quaternions, the NEES spread by
-/// 2.7e-2 (case 1) and 5.2e-2 (case 3) against `MEKF_NEES_REL_F32`'s 1.2e-2.
+/// mean is off by up to 1.9; with the star tracker's q_S0←B ⊗ q_BI and its prediction plain
+/// f32 products and its small rotations composed as plain quaternions, the NEES spread differs
+/// by 2.7e-2 (case 1) and 5.2e-2 (case 3), against `MEKF_NEES_REL_F32`'s 1.2e-2 (measured
+/// 3.9e-3 and 3.3e-3 as the code is).
 #[test]
 fn an_hour_of_the_f32_mekf_agrees_with_the_reference() {
     let Some(gpu) = gpu_or_skip("an_hour_of_the_f32_mekf_agrees_with_the_reference") else { return };
