@@ -276,6 +276,9 @@ pub(crate) mod tests {
     /// Absolute error of sin/cos against libm: one ulp of an argument up to π (the libm side
     /// rounds 2πt once) plus one ulp of the result.
     const TRIG_ABS: f64 = 1e-15;
+    /// Dot2's bound for the unevaluated pair over four terms, in units of u² Σ|aᵢbᵢ|: γ₄² with
+    /// γ₄ ≈ 4u (Ogita, Rump & Oishi 2005), an error bound, not a measurement.
+    pub(crate) const DOT2_PAIR_U2: f64 = 16.0;
     /// Absolute error of atan2 against libm: π/2 − atan(x/y) rounds at ulp(π/2) = 2.2e-16, plus
     /// the series' own rounding.
     const ATAN_ABS: f64 = 1e-15;
@@ -340,7 +343,7 @@ pub(crate) mod tests {
         ) {
             let (s, e) = dot2_4(a, b);
             let mag: f64 = (0..4).map(|i| (a[i] * b[i]).abs()).sum();
-            let tol = 16.0 * f64::EPSILON * f64::EPSILON * mag + f64::MIN_POSITIVE;
+            let tol = DOT2_PAIR_U2 * f64::EPSILON * f64::EPSILON * mag + f64::MIN_POSITIVE;
             prop_assert!(dot_residual(a, b, s, e).abs() <= tol, "{s} + {e} for {a:?}·{b:?}");
         }
     }
@@ -378,7 +381,7 @@ pub(crate) mod tests {
         let (a, b) = ([0.1, 0.2, 0.3, 0.4], [0.7, -0.3, 0.9, -0.6]);
         let plain: f64 = (0..4).map(|i| a[i] * b[i]).sum();
         let mag: f64 = (0..4).map(|i| (a[i] * b[i]).abs()).sum();
-        assert!(dot_residual(a, b, plain, 0.0).abs() > 16.0 * f64::EPSILON * f64::EPSILON * mag);
+        assert!(dot_residual(a, b, plain, 0.0).abs() > DOT2_PAIR_U2 * f64::EPSILON * f64::EPSILON * mag);
     }
 
     #[test]

@@ -287,6 +287,13 @@ mod tests {
         }
     }
 
+    /// near_mul's vector part against the plain product's: both round terms of the size of the
+    /// small rotations (≤ 4e-3 rad here), so a few ulps of those, 1e-17.
+    const NEAR_VEC_EPS: f64 = 1e-17;
+    /// near_mul's δ against 2 sin²(θ/4): a sum of terms of the size of δa + δb that may cancel,
+    /// so a few ulps of (|a| + |b|)²/8: 8 ulps.
+    const NEAR_DELTA_ULPS: f64 = 8.0;
+
     proptest! {
         /// The near-identity form composes as the quaternion product, and keeps 1 − q0 to its
         /// own relative precision where the plain product's scalar has only an absolute one.
@@ -295,13 +302,13 @@ mod tests {
             let (qa, qb) = (Quat::from_rotvec(&a), Quat::from_rotvec(&b));
             let want = qa.mul(&qb);
             let d = near_mul(&near_identity(&qa), &near_identity(&qb));
-            prop_assert!((1..4).all(|i| (d[i] - want.0[i]).abs() < PAIR_EPS * 1e-2), "{d:?} {want:?}");
+            prop_assert!((1..4).all(|i| (d[i] - want.0[i]).abs() < NEAR_VEC_EPS), "{d:?} {want:?}");
             // 1 − q0 = 2 sin²(θ/4), from the angle of the product; δ is a sum of terms of
             // the size of δa + δb that may cancel, so its error is a few ulps of those.
             let theta = want.to_rotvec().norm();
             let delta = 2.0 * (0.25 * theta).sin().powi(2);
             let scale = (a.norm() + b.norm()).powi(2) / 8.0;
-            prop_assert!((d[0] - delta).abs() <= 8.0 * f64::EPSILON * scale, "{} vs {delta}", d[0]);
+            prop_assert!((d[0] - delta).abs() <= NEAR_DELTA_ULPS * f64::EPSILON * scale, "{} vs {delta}", d[0]);
         }
 
         /// mul_dot2's pair is the exact product to Dot2's bound (each component's residual
@@ -315,7 +322,9 @@ mod tests {
             let rows = [[q0, -q1, -q2, -q3], [q1, q0, q3, -q2], [q2, -q3, q0, q1], [q3, q2, -q1, q0]];
             for (c, row) in rows.iter().enumerate() {
                 let r = crate::mathfn::tests::dot_residual(*row, p.0, hi.0[c], lo.0[c]);
-                prop_assert!(r.abs() <= 16.0 * f64::EPSILON * f64::EPSILON * 4.0, "component {c}: {r:e}");
+                // Σ|aᵢbᵢ| ≤ 4 for unit factors.
+                let tol = crate::mathfn::tests::DOT2_PAIR_U2 * f64::EPSILON * f64::EPSILON * 4.0;
+                prop_assert!(r.abs() <= tol, "component {c}: {r:e}");
             }
             // The pair is not normalised (Dot2's cascade): lo is the roundings of terms ≤ 1.
             prop_assert!((0..4).all(|i| lo.0[i].abs() <= 4.0 * f64::EPSILON));

@@ -149,6 +149,10 @@ fn mekf_step(m: ptr<function, MekfGpu>, p: TruthParamsGpu, e: EstimatorParamsGpu
     // site so that the driver sees its 378-entry increment once, not once per head.
     let nh = min(u32(p.n_heads), 3u);
     for (var hd = 0u; hd < nh; hd = hd + 1u) {
+        // No sample from this head this step: nothing to predict or update.
+        if (!inp.has_head[hd]) {
+            continue;
+        }
         var g: MekfGain;
         var z = vec3<real>(0.0, 0.0, 0.0);
         var have = false;
